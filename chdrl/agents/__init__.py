@@ -1,0 +1,24 @@
+"""Agents behind one interface (:class:`~chdrl.agents.base.Agent`) and a registry by recipe ``type``.
+
+Add an agent (TD3, A2C, CMA-ES) with :func:`register_agent` and a config class registered through
+:func:`chdrl.config.register_agent_config`; the loops need no change.
+"""
+
+from chdrl.agents.base import Agent, AgentContext, EpisodeAssembler, Experience, episode_return
+from chdrl.agents.cem import CEMAgent
+from chdrl.agents.ppo import PPOAgent
+from chdrl.agents.sac import SACAgent
+
+AGENTS: dict[str, type[Agent]] = {"sac": SACAgent, "ppo": PPOAgent, "cem": CEMAgent}
+
+
+def register_agent(type_name: str, agent_cls: type[Agent]) -> None:
+    AGENTS[type_name] = agent_cls
+
+
+def build_agent(name: str, config, ctx: AgentContext) -> Agent:
+    return AGENTS[config.type](name, config, ctx)
+
+
+__all__ = ["Agent", "AgentContext", "Experience", "EpisodeAssembler", "episode_return", "SACAgent",
+           "PPOAgent", "CEMAgent", "AGENTS", "register_agent", "build_agent"]

@@ -1,0 +1,137 @@
+"""CEM, the local population agent of CSPC: separable CEM (CEM-RL's ``sepCEM``) over mu_phi's flat parameters.
+
+Reference values (REFERENCE_NOTES.md): population 10, antithetic sampling, 5 parents weighted by
+log((parents + 1) / i) normalised, sigma_init 1e-3, damping 1e-3 decaying to 1e-5
+(damp <- 0.95 damp + 0.05 damp_limit), no elitism. Fitness = the return of one deterministic episode
+per member (``squash(mu_phi(s))``), its steps counted. The reported policy is the best member of the last
+generation. The distribution update runs inside ``explore`` whenever a generation is fully evaluated
+(paper: distinctive update, Algorithm 3 lines 16-17). Transfers replace a member, never the mean.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterator
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torch.nn.utils import parameters_to_vector, vector_to_parameters
+
+from chdrl.agents.base import Agent, AgentContext, Experience, episode_return
+from chdrl.config.schema import CEMConfig
+from chdrl.evaluation import MAX_ROLLOUT
+from chdrl.nets import deterministic_actor
+
+
+class CEMAgent(Agent):
+    kind = "population"
+
+    def __init__(self, name: str, config: CEMConfig, ctx: AgentContext):
+        super().__init__(name, config, ctx)
+        self.parents = config.parents or config.pop_size // 2
+        if self.parents > config.pop_size:
+            raise ValueError(f"agents.{name}.parents ({self.parents}) exceeds pop_size ({config.pop_size})")
+        self._gen = torch.Generator().manual_seed(ctx.seed + 7_919)
+        self._worker = self.new_mean_policy()  # the module a member's parameters are loaded into to act
+        self._best_module = self.new_mean_policy()  # the reported policy (best of the last generation)
+        self.policy = deterministic_actor(self._worker, self.action_spec)
+        self.mu = parameters_to_vector(self._worker.parameters()).detach().clone()
+        self.n_params = self.mu.numel()
+        self.cov = torch.full((self.n_params,), config.sigma_init)
+        self.damp = config.damp
+        w = torch.tensor([math.log((self.parents + 1) / i) for i in range(1, self.parents + 1)])
+        self.weights = w / w.sum()
+        self.best = self.mu.clone()
+        self.best_fitness = -math.inf
+        self.generations = 0
+        self.population = self._ask()
+        self.fitness: list[float | None] = [None] * config.pop_size
+
+    # -- sepCEM --------------------------------------------------------------------------------
+    def _ask(self) -> torch.Tensor:
+        pop = self.config.pop_size
+        if self.config.antithetic and pop % 2 == 0:
+            half = torch.randn(pop // 2, self.n_params, generator=self._gen)
+            eps = torch.cat([half, -half])
+        else:
+            eps = torch.randn(pop, self.n_params, generator=self._gen)
+        members = self.mu + eps * self.cov.sqrt()
+        if self.config.elitism and self.generations > 0:
+            members[-1] = self.best
+        return members
+
+    def _tell(self) -> None:
+        scores = torch.tensor(self.fitness)
+        order = torch.argsort(scores, descending=True)
+        elite = self.population[order[: self.parents]]
+        old_mu = self.mu
+        cfg = self.config
+        self.damp = cfg.damp_tau * self.damp + (1 - cfg.damp_tau) * cfg.damp_limit
+        self.mu = self.weights @ elite
+        z = elite - old_mu
+        self.cov = self.weights @ (z * z) / self.parents + self.damp
+        self.best = self.population[order[0]].clone()
+        self.best_fitness = float(scores[order[0]])
+        vector_to_parameters(self.best, self._best_module.parameters())
+        self.generations += 1
+
+    # -- acting ----------------------------------------------------------------------------------
+    def _next_member(self) -> int | None:
+        for i, f in enumerate(self.fitness):
+            if f is None:
+                return i
+        return None
+
+    @torch.no_grad()
+    def explore(self, n_steps: int) -> Iterator[Experience]:
+        """One deterministic episode per member until >= n_steps (whole episodes)."""
+        made = 0
+        while made < n_steps:
+            i = self._next_member()
+            vector_to_parameters(self.population[i], self._worker.parameters())
+            episode = self.env.rollout(MAX_ROLLOUT, self.policy, break_when_any_done=True, auto_reset=True)
+            self.fitness[i] = episode_return(episode)
+            steps = episode.shape[0]
+            made += steps
+            self.env_steps += steps
+            info = {}
+            if self._next_member() is None:  # generation complete: update the distribution, sample anew
+                self._tell()
+                info = {"best_fitness": self.best_fitness, "sigma_mean": float(self.cov.sqrt().mean())}
+                self.population = self._ask()
+                self.fitness = [None] * self.config.pop_size
+            yield Experience(steps, [episode], info)
+
+    @property
+    def mean_policy(self):
+        if self.generations == 0:
+            vector_to_parameters(self.mu, self._best_module.parameters())
+        return self._best_module
+
+    def member_policy(self, i: int):
+        module = self.new_mean_policy()
+        vector_to_parameters(self.population[i], module.parameters())
+        return module
+
+    def set_mean_policy(self, params: TensorDictBase, member: int | None = None) -> None:
+        """Replace population ``member`` (not the CEM mean); it is (re-)evaluated before the next update."""
+        if member is None:
+            raise ValueError(f"agent '{self.name}' is a population: a transfer into it names a member")
+        tmp = self.new_mean_policy()
+        TensorDict.from_module(tmp).data.copy_(params)
+        self.population[member] = parameters_to_vector(tmp.parameters()).detach()
+        self.fitness[member] = None
+
+    def state_dict(self):
+        return {**super().state_dict(), "mu": self.mu, "cov": self.cov, "damp": self.damp, "best": self.best,
+                "best_fitness": self.best_fitness, "generations": self.generations, "population": self.population,
+                "fitness": list(self.fitness), "generator": self._gen.get_state()}
+
+    def load_state_dict(self, state):
+        super().load_state_dict(state)
+        self.mu, self.cov, self.damp = state["mu"].clone(), state["cov"].clone(), state["damp"]
+        self.best, self.best_fitness = state["best"].clone(), state["best_fitness"]
+        self.generations, self.population = state["generations"], state["population"].clone()
+        self.fitness = list(state["fitness"])
+        self._gen.set_state(state["generator"])
+        vector_to_parameters(self.best if self.generations else self.mu, self._best_module.parameters())

@@ -1,0 +1,136 @@
+"""PPO, the local on-policy agent of CSPC, over TorchRL's ``ClipPPOLoss``, ``GAE`` and ``Collector``.
+
+SpinningUp-style defaults (REFERENCE_NOTES.md): 1000-step rollouts; 80 policy passes with early stop
+once the approximate KL exceeds 1.5 x target_kl; 80 critic passes; separate Adam optimizers for the
+policy (3e-4) and the critic (1e-3); GAE lambda 0.97, gamma 0.99, clip 0.2. Its update runs inside
+``explore`` each time a rollout completes (paper: distinctive update, Algorithm 3 line 14).
+"""
+
+from __future__ import annotations
+
+from typing import Iterator
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from chdrl.agents.base import Agent, AgentContext, EpisodeAssembler, Experience
+from chdrl.config.schema import PPOConfig
+from chdrl.nets import PPOActorNet, state_value, tanh_gaussian_actor
+
+
+class PPOAgent(Agent):
+    kind = "on_policy"
+
+    def __init__(self, name: str, config: PPOConfig, ctx: AgentContext):
+        super().__init__(name, config, ctx)
+        self._mu_phi = self.new_mean_policy()
+        self.actor = tanh_gaussian_actor(PPOActorNet(self._mu_phi, self.act_dim, config.log_std_init),
+                                         self.action_spec)
+        self.critic = state_value(self.obs_dim, self.hidden, ctx.activation)
+        self.advantage = GAE(gamma=config.gamma, lmbda=config.lam, value_network=self.critic, average_gae=False)
+        self.loss = ClipPPOLoss(
+            self.actor, self.critic, clip_epsilon=config.clip, entropy_bonus=config.entropy_coeff > 0,
+            entropy_coeff=config.entropy_coeff, critic_coeff=1.0, loss_critic_type="l2", normalize_advantage=True)
+        self.pi_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.pi_lr)
+        self.vf_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.vf_lr)
+        self.collector = Collector(self.env, self.actor, frames_per_batch=config.rollout_steps, total_frames=-1,
+                                   device=ctx.device)
+        self._iter = None
+        self._assembler = EpisodeAssembler()
+        self.updates = 0
+        self._last_info: dict[str, float] = {}
+
+    @property
+    def mean_policy(self):
+        return self._mu_phi
+
+    @property
+    def value_network(self):
+        return self.critic
+
+    def explore(self, n_steps: int) -> Iterator[Experience]:
+        """Whole rollouts until >= n_steps; each rollout is followed by a PPO update."""
+        if self._iter is None:
+            self._iter = iter(self.collector)
+        made = 0
+        while made < n_steps:
+            batch = next(self._iter)
+            steps = batch.numel()
+            made += steps
+            self.env_steps += steps
+            episodes = self._assembler.push(batch)
+            info = self.update(batch.reshape(-1))
+            yield Experience(steps, episodes, info)
+
+    def update(self, rollout: TensorDictBase) -> dict[str, float]:
+        cfg = self.config
+        with torch.no_grad():
+            self.advantage(rollout)
+        n = rollout.shape[0]
+        mb = cfg.minibatch_size or n
+        pi_active, kl, pi_passes = True, 0.0, 0
+        out = None
+        for epoch in range(max(cfg.epochs, cfg.value_epochs)):
+            pi_epoch = pi_active and epoch < cfg.epochs
+            v_epoch = epoch < cfg.value_epochs
+            if not (pi_epoch or v_epoch):
+                break
+            perm = torch.randperm(n) if mb < n else None
+            for start in range(0, n, mb):
+                part = rollout[perm[start:start + mb]] if perm is not None else rollout
+                out = self.loss(part)
+                kl = float(out["kl_approx"]) if "kl_approx" in out.keys() else 0.0
+                # SpinningUp: stop the policy passes once the KL to the rollout policy exceeds 1.5 x target
+                if pi_epoch and cfg.target_kl is not None and kl > 1.5 * cfg.target_kl:
+                    pi_active = pi_epoch = False
+                loss = out["loss_critic"] if v_epoch else 0.0
+                if pi_epoch:
+                    loss = loss + out["loss_objective"] + (out["loss_entropy"] if "loss_entropy" in out.keys() else 0.0)
+                if not torch.is_tensor(loss):
+                    continue
+                self.pi_optimizer.zero_grad(set_to_none=True)
+                self.vf_optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                if cfg.max_grad_norm is not None:
+                    torch.nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
+                if pi_epoch:
+                    self.pi_optimizer.step()
+                if v_epoch:
+                    self.vf_optimizer.step()
+            pi_passes += int(pi_epoch)
+        self.updates += 1
+        self._last_info = {"loss_objective": float(out["loss_objective"]), "loss_critic": float(out["loss_critic"]),
+                           "kl": kl, "pi_passes": float(pi_passes)}
+        return self._last_info
+
+    def losses(self) -> dict[str, float]:
+        return dict(self._last_info)
+
+    def set_value(self, params: TensorDictBase) -> None:
+        TensorDict.from_module(self.critic).data.copy_(params)
+
+    def reset_optimizers(self) -> None:
+        """Fresh Adam moments after receiving new weights (a reference-code flaw, fixed)."""
+        self.pi_optimizer.state.clear()
+        self.vf_optimizer.state.clear()
+
+    def state_dict(self):
+        return {**super().state_dict(), "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                "pi_optimizer": self.pi_optimizer.state_dict(), "vf_optimizer": self.vf_optimizer.state_dict(),
+                "updates": self.updates, "collector": self.collector.state_dict()}
+
+    def load_state_dict(self, state):
+        super().load_state_dict(state)
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.pi_optimizer.load_state_dict(state["pi_optimizer"])
+        self.vf_optimizer.load_state_dict(state["vf_optimizer"])
+        self.updates = state["updates"]
+        self.collector.load_state_dict(state["collector"])
+
+    def close(self):
+        self.collector.shutdown()
+        super().close()

@@ -1,0 +1,119 @@
+"""SAC, the global off-policy agent of CSPC, over TorchRL's ``SACLoss``, ``SoftUpdate`` and ``Collector``.
+
+Reference variant (``variant: value``): policy, V, Q1, Q2; target network on V only (polyak 0.995);
+fixed alpha 0.2; tanh-squashed Gaussian with log-std clipped to [-20, 2] (REFERENCE_NOTES.md).
+``variant: twin_q`` is SAC v2 (no V; target twin Q). Note TorchRL's V-variant ``SACLoss`` trains each
+Q net on one half of the batch (its ``qvalue_v1_loss``), where SpinningUp feeds both the full batch.
+"""
+
+from __future__ import annotations
+
+from typing import Iterator
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.objectives import SACLoss, SoftUpdate
+
+from chdrl.agents.base import Agent, AgentContext, EpisodeAssembler, Experience
+from chdrl.config.schema import SACConfig
+from chdrl.nets import SACActorNet, action_value, state_value, tanh_gaussian_actor
+
+
+class SACAgent(Agent):
+    kind = "off_policy"
+
+    def __init__(self, name: str, config: SACConfig, ctx: AgentContext):
+        super().__init__(name, config, ctx)
+        act = ctx.activation
+        self._mu_phi = self.new_mean_policy()
+        self.actor = tanh_gaussian_actor(
+            SACActorNet(self._mu_phi, self.act_dim, config.log_std_min, config.log_std_max), self.action_spec)
+        self.value = state_value(self.obs_dim, self.hidden, act) if config.variant == "value" else None
+        qvalue = action_value(self.obs_dim, self.act_dim, self.hidden, act)
+        self.loss = SACLoss(
+            self.actor, qvalue, self.value, num_qvalue_nets=2, loss_function=config.loss_function,
+            alpha_init=config.alpha, fixed_alpha=not config.auto_alpha, action_spec=self.action_spec,
+            delay_actor=False, delay_qvalue=self.value is None, delay_value=self.value is not None)
+        self.loss.make_value_estimator(gamma=config.gamma)
+        self.target_updater = SoftUpdate(self.loss, eps=config.polyak)
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=config.lr)
+        self.collector = Collector(
+            self.env, self.actor, frames_per_batch=config.frames_per_batch, total_frames=-1,
+            init_random_frames=config.random_steps, device=ctx.device)
+        self._iter = None
+        self._assembler = EpisodeAssembler()
+        self.updates = 0
+        self._update_credit = 0.0
+        self._last_losses: TensorDictBase | None = None
+
+    @property
+    def mean_policy(self):
+        return self._mu_phi
+
+    @property
+    def value_network(self):
+        return self.value
+
+    def explore(self, n_steps: int) -> Iterator[Experience]:
+        if self._iter is None:
+            self._iter = iter(self.collector)
+        made = 0
+        while made < n_steps:
+            batch = next(self._iter)
+            steps = batch.numel()
+            made += steps
+            self.env_steps += steps
+            yield Experience(steps, self._assembler.push(batch))
+
+    def train(self, n_updates: int, memory) -> dict[str, float]:
+        """``n_updates * updates_per_step`` gradient steps, one memory batch each (Algorithm 3 lines 2-10)."""
+        if len(memory) < max(self.config.update_after, self.config.batch_size):
+            return {}
+        self._update_credit += n_updates * self.config.updates_per_step
+        todo = int(self._update_credit)
+        self._update_credit -= todo
+        for _ in range(todo):
+            self._update(memory.sample(self.config.batch_size))
+        return {}
+
+    def _update(self, batch: TensorDictBase) -> None:
+        out = self.loss(batch)
+        loss = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+        if "loss_value" in out.keys():
+            loss = loss + out["loss_value"]
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        self.target_updater.step()
+        self.updates += 1
+        self._last_losses = out
+
+    def losses(self) -> dict[str, float]:
+        if self._last_losses is None:
+            return {}
+        keys = [k for k in ("loss_actor", "loss_qvalue", "loss_value", "alpha", "entropy")
+                if k in self._last_losses.keys()]
+        return {k: float(self._last_losses[k].detach()) for k in keys}
+
+    def set_value(self, params: TensorDictBase) -> None:
+        raise TypeError("SAC does not receive a value function")
+
+    def value_params(self) -> TensorDict:
+        return TensorDict.from_module(self.value).detach().clone()
+
+    def state_dict(self):
+        return {**super().state_dict(), "loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "updates": self.updates, "update_credit": self._update_credit,
+                "collector": self.collector.state_dict()}
+
+    def load_state_dict(self, state):
+        super().load_state_dict(state)
+        self.loss.load_state_dict(state["loss"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.updates, self._update_credit = state["updates"], state["update_credit"]
+        self.collector.load_state_dict(state["collector"])
+
+    def close(self):
+        self.collector.shutdown()
+        super().close()

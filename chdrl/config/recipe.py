@@ -1,0 +1,153 @@
+"""Load, override and validate a recipe YAML; every failure is one :class:`RecipeError` line."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from chdrl.config.schema import AGENT_CONFIGS, AgentConfig, RecipeModel
+from chdrl.errors import RecipeError
+
+
+@dataclass
+class Recipe:
+    """A validated recipe: the typed top level plus one typed config per agent."""
+
+    model: RecipeModel
+    agents: dict[str, AgentConfig]
+    source: str = "<dict>"
+
+    def __getattr__(self, item):  # recipe.env, recipe.seed, ... read through to the model
+        if item in ("model", "agents", "source"):
+            raise AttributeError(item)
+        return getattr(self.model, item)
+
+    @property
+    def method(self) -> str:
+        return self.model.method or self.model.name
+
+    def to_dict(self) -> dict[str, Any]:
+        out = self.model.model_dump(mode="json")
+        out["agents"] = {k: v.model_dump(mode="json") for k, v in self.agents.items()}
+        return out
+
+
+def _fmt_loc(prefix: str, loc: tuple) -> str:
+    parts = [prefix] if prefix else []
+    parts += [str(p) for p in loc]
+    return ".".join(parts) or "<recipe>"
+
+
+def _check_keys(raw: Any, model: type[BaseModel], path: str) -> None:
+    """Reject unknown keys with the list of valid ones (pydantic alone only says 'extra input')."""
+    if not isinstance(raw, dict):
+        return
+    fields = model.model_fields
+    for key, value in raw.items():
+        where = f"{path}.{key}" if path else str(key)
+        if key not in fields:
+            close = difflib.get_close_matches(str(key), list(fields), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise RecipeError(f"unknown recipe key '{where}'{hint}; valid keys here: {', '.join(fields)}")
+        ann = fields[key].annotation
+        for cand in getattr(ann, "__args__", ()) + (ann,):
+            if isinstance(cand, type) and issubclass(cand, BaseModel):
+                _check_keys(value, cand, where)
+            elif getattr(cand, "__origin__", None) is list:
+                inner = cand.__args__[0]
+                if isinstance(inner, type) and issubclass(inner, BaseModel) and isinstance(value, list):
+                    for i, item in enumerate(value):
+                        _check_keys(item, inner, f"{where}.{i}")
+
+
+def _validate(model: type[BaseModel], raw: Any, path: str):
+    _check_keys(raw, model, path)
+    try:
+        return model.model_validate(raw)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        got = err.get("input")
+        got_s = "" if isinstance(got, dict) else f" (got {got!r})"
+        raise RecipeError(f"recipe key '{_fmt_loc(path, err['loc'])}': {err['msg']}{got_s}") from None
+
+
+def _check_env(env_id: str) -> None:
+    import gymnasium as gym
+
+    if env_id not in gym.registry:
+        close = difflib.get_close_matches(env_id, list(gym.registry), n=3)
+        hint = f"; did you mean {', '.join(close)}?" if close else "; MuJoCo tasks look like 'Hopper-v5'"
+        raise RecipeError(f"recipe key 'env': unknown gymnasium env id '{env_id}'{hint}")
+
+
+def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
+    if not isinstance(raw, dict):
+        raise RecipeError(f"{source}: a recipe must be a YAML mapping, got {type(raw).__name__}")
+    model = _validate(RecipeModel, raw, "")
+    if not model.agents:
+        raise RecipeError("recipe key 'agents': at least one agent is required")
+    agents: dict[str, AgentConfig] = {}
+    for name, section in model.agents.items():
+        where = f"agents.{name}"
+        if not isinstance(section, dict) or "type" not in section:
+            raise RecipeError(f"recipe key '{where}.type' is required; choose one of: {', '.join(AGENT_CONFIGS)}")
+        kind = section["type"]
+        if kind not in AGENT_CONFIGS:
+            raise RecipeError(f"recipe key '{where}.type': unknown agent '{kind}'; choose one of: {', '.join(AGENT_CONFIGS)}")
+        agents[name] = _validate(AGENT_CONFIGS[kind], section, where)
+    _check_env(model.env)
+    if model.coop is None and len(agents) != 1:
+        raise RecipeError("a recipe with several agents needs a 'coop' section (the hierarchy); see recipes/cspc_hopper.yaml")
+    if model.coop is not None:
+        from chdrl.config.hierarchy import check_hierarchy
+
+        check_hierarchy(model.coop, agents)
+    return Recipe(model=model, agents=agents, source=source)
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    if "=" not in text:
+        raise RecipeError(f"override '{text}' must look like key.sub=value, e.g. total_steps=100000")
+    key, value = text.split("=", 1)
+    if not key or any(not p for p in key.split(".")):
+        raise RecipeError(f"override '{text}': empty key part")
+    try:
+        parsed = yaml.safe_load(value) if value != "" else None
+    except yaml.YAMLError:
+        parsed = value
+    return key.split("."), parsed
+
+
+def apply_overrides(raw: dict, overrides: list[str]) -> dict:
+    for text in overrides:
+        parts, value = parse_override(text)
+        node = raw
+        for i, part in enumerate(parts[:-1]):
+            nxt = node.get(part) if isinstance(node, dict) else None
+            if nxt is None:
+                nxt = node[part] = {}
+            if not isinstance(nxt, dict):
+                raise RecipeError(f"override '{text}': '{'.'.join(parts[: i + 1])}' is not a section")
+            node = nxt
+        node[parts[-1]] = value
+    return raw
+
+
+def load_recipe(path: str | Path, overrides: list[str] | None = None) -> Recipe:
+    path = Path(path)
+    if not path.is_file():
+        raise RecipeError(f"recipe file '{path}' not found; recipes live in recipes/*.yaml")
+    try:
+        raw = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        line = getattr(getattr(exc, "problem_mark", None), "line", None)
+        where = f" line {line + 1}" if line is not None else ""
+        raise RecipeError(f"recipe file '{path}'{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    if isinstance(raw, dict):
+        raw = apply_overrides(raw, overrides or [])
+    return validate_recipe(raw, source=str(path))

@@ -1,0 +1,138 @@
+"""Recipe schema: typed, strict sections of a recipe YAML.
+
+Every section forbids unknown keys; values are type-checked by pydantic. Agent sections are
+looked up by their ``type`` in :data:`AGENT_CONFIGS`, so a new agent (TD3, A2C, CMA-ES) registers
+its config class with :func:`register_agent_config` and needs no change here.
+Defaults are the reference CSPC values (``shared/paper/REFERENCE_NOTES.md``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, NonNegativeInt
+
+
+class Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class NetworkConfig(Section):
+    """Sizes shared by every agent of a run, so mean policies mu_phi can move between them."""
+
+    hidden: list[PositiveInt] = Field(default_factory=lambda: [400, 300])
+    activation: Literal["relu", "tanh", "elu"] = "relu"
+
+
+class EvalConfig(Section):
+    episodes: PositiveInt = 5  # paper: average return over five episodes
+    every: PositiveInt = 5000  # summed env steps between evaluations (single-agent runs)
+    max_episode_steps: PositiveInt | None = None  # None: the env's own time limit
+
+
+class MemoryConfig(Section):
+    """Local-global memory (paper: LGM). ``use_local: false`` is CSPC-LM, ``share_global: false`` CSPC-GM."""
+
+    global_capacity: PositiveInt = 1_000_000
+    local_capacity: PositiveInt = 20_000
+    p_local: float = Field(0.3, ge=0.0, le=1.0)
+    min_local: NonNegativeInt = 10_000
+    use_local: bool = True
+    share_global: bool = True
+
+
+class AgentConfig(Section):
+    type: str
+    hidden: list[PositiveInt] | None = None  # None: network.hidden (agents that swap policies must agree)
+
+
+class SACConfig(AgentConfig):
+    type: Literal["sac"] = "sac"
+    variant: Literal["value", "twin_q"] = "value"  # value: SAC with V(s) (reference); twin_q: SAC v2
+    lr: PositiveFloat = 1e-3
+    batch_size: PositiveInt = 100
+    gamma: float = Field(0.99, gt=0.0, le=1.0)
+    polyak: float = Field(0.995, ge=0.0, lt=1.0)  # target <- polyak * target + (1 - polyak) * online
+    alpha: PositiveFloat = 0.2
+    auto_alpha: bool = False
+    random_steps: NonNegativeInt = 10_000  # first steps with uniform random actions
+    update_after: NonNegativeInt = 1_000  # no gradient step before the memory holds this many
+    updates_per_step: PositiveFloat = 1.0
+    frames_per_batch: PositiveInt = 1  # collector batch; updates stay at updates_per_step per frame
+    log_std_min: float = -20.0
+    log_std_max: float = 2.0
+    loss_function: Literal["l2", "smooth_l1"] = "l2"
+
+
+class PPOConfig(AgentConfig):
+    type: Literal["ppo"] = "ppo"
+    rollout_steps: PositiveInt = 1000
+    epochs: PositiveInt = 80  # policy passes over the rollout (SpinningUp train_pi_iters)
+    value_epochs: PositiveInt = 80  # critic passes (SpinningUp train_v_iters)
+    minibatch_size: PositiveInt | None = None  # None: full batch, as SpinningUp
+    target_kl: PositiveFloat | None = 0.01  # early stop policy passes at KL > 1.5 * target_kl
+    clip: PositiveFloat = 0.2
+    gamma: float = Field(0.99, gt=0.0, le=1.0)
+    lam: float = Field(0.97, ge=0.0, le=1.0)
+    pi_lr: PositiveFloat = 3e-4
+    vf_lr: PositiveFloat = 1e-3
+    entropy_coeff: float = Field(0.0, ge=0.0)
+    log_std_init: float = -0.5
+    max_grad_norm: PositiveFloat | None = None
+
+
+class CEMConfig(AgentConfig):
+    type: Literal["cem"] = "cem"
+    pop_size: PositiveInt = 10
+    parents: PositiveInt | None = None  # None: pop_size // 2
+    sigma_init: PositiveFloat = 1e-3
+    damp: PositiveFloat = 1e-3
+    damp_limit: PositiveFloat = 1e-5
+    damp_tau: float = Field(0.95, ge=0.0, le=1.0)
+    antithetic: bool = True
+    elitism: bool = False
+
+
+AGENT_CONFIGS: dict[str, type[AgentConfig]] = {"sac": SACConfig, "ppo": PPOConfig, "cem": CEMConfig}
+
+
+def register_agent_config(type_name: str, config_cls: type[AgentConfig]) -> None:
+    AGENT_CONFIGS[type_name] = config_cls
+
+
+class TransferEdge(Section):
+    """One arrow of the hierarchy: ``src``'s mean policy may move to ``dst`` (to population ``member``)."""
+
+    src: str
+    dst: str
+    member: NonNegativeInt | None = None  # population slot for a population destination
+    value: bool = True  # also copy src's V(s) into dst's critic when both have one
+
+
+class CoopConfig(Section):
+    """The cooperative loop (Algorithm 1): the hierarchy, T_g, T, f and the CE switch."""
+
+    global_agent: str = "sac"
+    order: list[str] | None = None  # exploration order each iteration; None: agents' order
+    warmup_steps: NonNegativeInt = 50_000  # T_g
+    iteration_steps: PositiveInt = 10_000  # T
+    gap: float = 100.0  # f
+    transfers: list[TransferEdge] = Field(default_factory=list)
+    cooperative_exploration: bool = True  # False: CSPC-CE ablation, no transfer at all
+    local_off_policy_memory: Literal["global", "own"] = "global"
+
+
+class RecipeModel(Section):
+    name: str
+    method: str | None = None  # label in reports; defaults to name
+    env: str
+    seed: NonNegativeInt = 0
+    total_steps: PositiveInt
+    threads: PositiveInt = 1
+    device: str = "cpu"
+    run_dir: str = "runs"
+    network: NetworkConfig = Field(default_factory=NetworkConfig)
+    eval: EvalConfig = Field(default_factory=EvalConfig)
+    memory: MemoryConfig = Field(default_factory=MemoryConfig)
+    agents: dict[str, dict[str, Any]]
+    coop: CoopConfig | None = None

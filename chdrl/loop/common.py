@@ -1,0 +1,37 @@
+"""What every run needs: seeding, threads, the agents' context, a progress bar."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from chdrl.agents import AgentContext, build_agent
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def setup_torch(recipe) -> None:
+    # Small MLPs run far faster on one intra-op thread per process on this class of CPU.
+    torch.set_num_threads(recipe.threads)
+    seed_everything(recipe.seed)
+
+
+def agent_context(recipe, index: int = 0) -> AgentContext:
+    return AgentContext(env_id=recipe.env, seed=recipe.seed + 1_000 * index, hidden=list(recipe.network.hidden),
+                        activation=recipe.network.activation, device=recipe.device,
+                        max_episode_steps=recipe.eval.max_episode_steps)
+
+
+def build_agents(recipe) -> dict:
+    return {name: build_agent(name, cfg, agent_context(recipe, i)) for i, (name, cfg) in enumerate(recipe.agents.items())}
+
+
+def progress_bar(total: int, enabled: bool, desc: str):
+    return tqdm(total=total, disable=not enabled, desc=desc, unit="step", dynamic_ncols=True, mininterval=1.0)

@@ -1,0 +1,100 @@
+"""Networks. The paper's "what to transfer" is the mean policy mu_phi(s) (Section 4, CE).
+
+Every agent holds a :class:`MeanPolicy` with identical structure, so it can move between them:
+
+* SAC actor = mu_phi + a state-dependent log-std head on mu_phi's trunk, tanh-squashed Gaussian;
+* PPO actor = mu_phi + a state-independent log-std parameter, tanh-squashed Gaussian;
+* a CEM member = the deterministic ``squash(mu_phi(s))``.
+
+All three agents therefore act deterministically as ``squash(mu_phi(s))``: moving mu_phi moves
+the deterministic policy exactly, while the exploration noise (log-std) stays with the receiver.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+
+ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
+
+
+def mlp(in_dim: int, out_dim: int, hidden: list[int], activation: str, activate_last: bool = False) -> MLP:
+    return MLP(in_features=in_dim, out_features=out_dim, num_cells=list(hidden),
+               activation_class=ACTIVATIONS[activation], activate_last_layer=activate_last)
+
+
+class MeanPolicy(nn.Module):
+    """mu_phi(s): an MLP trunk and a linear mean head (pre-squash action mean)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: list[int], activation: str = "relu"):
+        super().__init__()
+        self.trunk = mlp(obs_dim, hidden[-1], hidden[:-1], activation, activate_last=True)
+        self.mean = nn.Linear(hidden[-1], act_dim)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.mean(self.trunk(obs))
+
+
+class SACActorNet(nn.Module):
+    def __init__(self, mu_phi: MeanPolicy, act_dim: int, log_std_min: float = -20.0, log_std_max: float = 2.0):
+        super().__init__()
+        self.mu_phi = mu_phi
+        self.log_std = nn.Linear(mu_phi.mean.in_features, act_dim)
+        self.log_std_min, self.log_std_max = log_std_min, log_std_max
+
+    def forward(self, obs):
+        h = self.mu_phi.trunk(obs)
+        log_std = self.log_std(h).clamp(self.log_std_min, self.log_std_max)
+        return self.mu_phi.mean(h), log_std.exp()
+
+
+class PPOActorNet(nn.Module):
+    def __init__(self, mu_phi: MeanPolicy, act_dim: int, log_std_init: float = -0.5):
+        super().__init__()
+        self.mu_phi = mu_phi
+        self.log_std = nn.Parameter(torch.full((act_dim,), float(log_std_init)))
+
+    def forward(self, obs):
+        loc = self.mu_phi(obs)
+        return loc, self.log_std.exp().expand_as(loc)
+
+
+def squash(mu: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+    """Same map as TanhNormal's deterministic sample: tanh, then affine onto [low, high]."""
+    return (high + low) / 2 + (high - low) / 2 * torch.tanh(mu)
+
+
+def tanh_gaussian_actor(net: nn.Module, action_spec) -> ProbabilisticActor:
+    module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
+    return ProbabilisticActor(
+        module, in_keys=["loc", "scale"], spec=action_spec, distribution_class=TanhNormal,
+        distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high, "tanh_loc": False},
+        return_log_prob=True)
+
+
+class DeterministicPolicy(nn.Module):
+    """``squash(mu_phi(s))`` as a TensorDict policy (a CEM member, or any agent's evaluation policy)."""
+
+    def __init__(self, mu_phi: MeanPolicy, action_spec):
+        super().__init__()
+        self.mu_phi = mu_phi
+        self.register_buffer("low", action_spec.space.low.clone())
+        self.register_buffer("high", action_spec.space.high.clone())
+
+    def forward(self, obs):
+        return squash(self.mu_phi(obs), self.low, self.high)
+
+
+def deterministic_actor(mu_phi: MeanPolicy, action_spec) -> TensorDictModule:
+    return TensorDictModule(DeterministicPolicy(mu_phi, action_spec), in_keys=["observation"], out_keys=["action"])
+
+
+def state_value(obs_dim: int, hidden: list[int], activation: str) -> ValueOperator:
+    return ValueOperator(mlp(obs_dim, 1, hidden, activation), in_keys=["observation"], out_keys=["state_value"])
+
+
+def action_value(obs_dim: int, act_dim: int, hidden: list[int], activation: str) -> ValueOperator:
+    return ValueOperator(mlp(obs_dim + act_dim, 1, hidden, activation), in_keys=["observation", "action"],
+                         out_keys=["state_action_value"])

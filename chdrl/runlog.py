@@ -1,0 +1,61 @@
+"""The run directory: resolved recipe, TorchRL CSV scalars, transfer events, summary.
+
+Layout (``<run_dir>/<name>_seed<seed>_<timestamp>/``)::
+
+    recipe.yaml            the resolved recipe (after overrides)
+    scalars/<agent>/<name>.csv   TorchRL CSVLogger rows "summed_step,value"
+    events.jsonl           one JSON object per transfer event (cooperative runs)
+    summary.json           final/best scores, summed steps, wall time, steps/s
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import yaml
+from torchrl.record.loggers import CSVLogger
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class RunLog:
+    def __init__(self, recipe, root: str | Path | None = None, name: str | None = None):
+        root = Path(root if root is not None else recipe.run_dir)
+        name = name or f"{recipe.name}_seed{recipe.seed}_{time.strftime('%Y%m%d-%H%M%S')}"
+        self.dir = root / name
+        suffix = 1
+        while self.dir.exists():
+            self.dir = root / f"{name}-{suffix}"
+            suffix += 1
+        self.dir.mkdir(parents=True)
+        atomic_write_text(self.dir / "recipe.yaml", yaml.safe_dump(recipe.to_dict(), sort_keys=False))
+        self.logger = CSVLogger(exp_name=self.dir.name, log_dir=str(root))
+        self._events = open(self.dir / "events.jsonl", "a")
+        self.start = time.perf_counter()
+
+    def scalar(self, agent: str, key: str, value: float, step: int) -> None:
+        self.logger.log_scalar(f"{agent}/{key}", float(value), step=int(step))
+
+    def event(self, **fields) -> None:
+        self._events.write(json.dumps(fields) + "\n")
+        self._events.flush()
+
+    def summary(self, **fields) -> dict:
+        fields.setdefault("wall_time_s", round(time.perf_counter() - self.start, 2))
+        atomic_write_text(self.dir / "summary.json", json.dumps(fields, indent=2))
+        return fields
+
+    def close(self) -> None:
+        self._events.close()
+        for fh in self.logger.experiment.files.values():
+            fh.close()
