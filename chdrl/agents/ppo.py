@@ -37,7 +37,7 @@ class PPOAgent(Agent):
         self.pi_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.pi_lr)
         self.vf_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.vf_lr)
         self.collector = Collector(self.env, self.actor, frames_per_batch=config.rollout_steps, total_frames=-1,
-                                   device=ctx.device)
+                                   device=ctx.device, auto_register_policy_transforms=False)
         self._iter = None
         self._assembler = EpisodeAssembler()
         self.updates = 0
@@ -102,7 +102,7 @@ class PPOAgent(Agent):
                     self.vf_optimizer.step()
             pi_passes += int(pi_epoch)
         self.updates += 1
-        self._last_info = {"loss_objective": float(out["loss_objective"]), "loss_critic": float(out["loss_critic"]),
+        self._last_info = {"loss_objective": float(out["loss_objective"].detach()), "loss_critic": float(out["loss_critic"].detach()),
                            "kl": kl, "pi_passes": float(pi_passes)}
         return self._last_info
 

@@ -1,0 +1,29 @@
+# One command sets up and runs the main job, one sets up and runs the tests.
+#   make run    - set up .venv, then a CSPC run on Hopper-v5 (progress bar with each agent's score)
+#   make test   - set up .venv, then the whole test suite
+VENV ?= .venv
+PY := $(VENV)/bin/python
+# The CPU build of torch 2.13 lies on this project's machines; elsewhere override, e.g. TORCH_SPEC="torch>=2.4".
+TORCH_SPEC ?= torch==2.13.0
+
+.PHONY: setup run test bench clean
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "$(TORCH_SPEC)"
+	$(PY) -m pip install -q -e ".[test,plot]"
+	touch $@
+
+run: setup
+	$(VENV)/bin/chdrl train recipes/cspc_hopper.yaml total_steps=200000
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(PY) bench/bench_memory.py
+
+clean:
+	rm -rf $(VENV) runs

@@ -1,0 +1,17 @@
+import pytest
+import torch
+
+torch.set_num_threads(1)
+
+
+def tiny_recipe(agent: dict, *, env="Pendulum-v1", steps=2000, hidden=(32, 32), every=None, episodes=2, **top):
+    base = {"name": f"test_{agent['type']}", "env": env, "seed": 0, "total_steps": steps,
+            "network": {"hidden": list(hidden)}, "eval": {"episodes": episodes, "every": every or steps},
+            "memory": {"global_capacity": 50_000}, "agents": {agent["type"]: agent}}
+    base.update(top)
+    return base
+
+
+@pytest.fixture
+def make_tiny_recipe():
+    return tiny_recipe

@@ -1,0 +1,43 @@
+"""``chdrl train`` end to end on a tiny budget, and its one-line errors (exit code 2)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from conftest import tiny_recipe
+
+
+def _chdrl(*args):
+    return subprocess.run([sys.executable, "-m", "chdrl.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_train_writes_run_directory(tmp_path):
+    recipe = tmp_path / "r.yaml"
+    recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "sac", "random_steps": 200, "update_after": 100,
+                                                   "batch_size": 32}, steps=600, every=300)))
+    out = _chdrl("train", recipe, "seed=3", "--run-dir", tmp_path / "runs", "--no-progress")
+    assert out.returncode == 0, out.stderr
+    (run,) = (tmp_path / "runs").iterdir()
+    assert run.name.startswith("test_sac_seed3_")
+    resolved = yaml.safe_load((run / "recipe.yaml").read_text())
+    assert resolved["seed"] == 3 and resolved["agents"]["sac"]["batch_size"] == 32
+    rows = [line.split(",") for line in (run / "scalars" / "sac" / "eval_score.csv").read_text().split()]
+    assert [int(r[0]) for r in rows] == [0, 300, 600]
+    assert (run / "scalars" / "sac" / "train_return.csv").stat().st_size > 0
+    assert (run / "scalars" / "sac" / "loss_qvalue.csv").stat().st_size > 0
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["summed_steps"] == 600 and len(summary["curve"]) == 3
+
+
+def test_bad_input_is_one_line_exit_2(tmp_path):
+    out = _chdrl("train", tmp_path / "missing.yaml")
+    assert out.returncode == 2
+    assert out.stderr.strip().count("\n") == 0 and "not found" in out.stderr and "Traceback" not in out.stderr
+    recipe = tmp_path / "r.yaml"
+    recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "sac"})))
+    out = _chdrl("train", recipe, "agents.sac.gamma=abc")
+    assert out.returncode == 2 and "agents.sac.gamma" in out.stderr and "Traceback" not in out.stderr

@@ -1,0 +1,41 @@
+"""Each agent learns a cheap task within a small budget (seeded; thresholds set from runs made here).
+
+Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6.
+Runs made here (torch 2.13 CPU): SAC Pendulum 5000 steps -> -129 (4000 -> -147); PPO Pendulum
+30000 steps -> best -741; CEM InvertedPendulum-v5 20000 steps -> best 174.
+"""
+
+from chdrl.config import validate_recipe
+from chdrl.loop.single import train_single
+from chdrl.runlog import RunLog
+from conftest import tiny_recipe
+
+
+def _run(tmp_path, raw):
+    recipe = validate_recipe(raw)
+    return train_single(recipe, RunLog(recipe, root=tmp_path), progress=False)
+
+
+def test_sac_learns_pendulum(tmp_path):
+    raw = tiny_recipe({"type": "sac", "random_steps": 1000, "update_after": 500, "batch_size": 128, "polyak": 0.99},
+                      steps=5000, hidden=(64, 64), every=1000, episodes=5)
+    summary = _run(tmp_path, raw)
+    assert summary["curve"][0][1] < -1000  # untrained
+    assert summary["final_score"] > -400, summary["curve"]
+
+
+def test_ppo_learns_pendulum(tmp_path):
+    raw = tiny_recipe({"type": "ppo", "rollout_steps": 1000, "epochs": 10, "value_epochs": 10, "minibatch_size": 250,
+                       "target_kl": None, "log_std_init": 0.0, "pi_lr": 0.001},
+                      steps=30000, hidden=(64, 64), every=6000, episodes=5)
+    summary = _run(tmp_path, raw)
+    assert summary["summed_steps"] == 30000
+    assert summary["best_score"] > -1000, summary["curve"]
+
+
+def test_cem_learns_inverted_pendulum(tmp_path):
+    raw = tiny_recipe({"type": "cem", "sigma_init": 0.1, "damp": 0.01, "damp_limit": 0.001},
+                      env="InvertedPendulum-v5", steps=20000, hidden=(16,), every=4000, episodes=5)
+    summary = _run(tmp_path, raw)
+    assert summary["summed_steps"] >= 20000  # whole episodes: CEM may overshoot by < one episode
+    assert summary["best_score"] > 100, summary["curve"]

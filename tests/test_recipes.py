@@ -1,0 +1,88 @@
+"""Recipe validation: every bad input is a one-line RecipeError naming the key and the valid choices."""
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from chdrl.config import load_recipe, validate_recipe
+from chdrl.errors import RecipeError
+from conftest import tiny_recipe
+
+RECIPES = sorted(Path(__file__).resolve().parents[1].joinpath("recipes").rglob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", RECIPES, ids=lambda p: p.stem)
+def test_shipped_recipes_load(path):
+    recipe = load_recipe(path)
+    assert recipe.total_steps > 0 and recipe.agents
+
+
+def _err(raw) -> str:
+    with pytest.raises(RecipeError) as info:
+        validate_recipe(raw)
+    msg = str(info.value)
+    assert "\n" not in msg
+    return msg
+
+
+def test_unknown_top_level_key():
+    raw = tiny_recipe({"type": "sac"})
+    raw["totl_steps"] = 5
+    msg = _err(raw)
+    assert "totl_steps" in msg and "total_steps" in msg
+
+
+def test_unknown_agent_key_lists_valid_ones():
+    msg = _err(tiny_recipe({"type": "sac", "lrr": 0.1}))
+    assert "agents.sac.lrr" in msg and "batch_size" in msg and "did you mean 'lr'" in msg
+
+
+def test_unknown_nested_key():
+    raw = tiny_recipe({"type": "sac"})
+    raw["eval"]["episods"] = 3
+    assert "eval.episods" in _err(raw)
+
+
+def test_wrong_type():
+    msg = _err(tiny_recipe({"type": "sac", "batch_size": "many"}))
+    assert "agents.sac.batch_size" in msg and "'many'" in msg
+
+
+def test_out_of_range():
+    raw = tiny_recipe({"type": "sac"})
+    raw["memory"]["p_local"] = 1.5
+    assert "memory.p_local" in _err(raw)
+
+
+def test_unknown_env_suggests():
+    msg = _err(tiny_recipe({"type": "sac"}, env="Hoper-v5"))
+    assert "Hoper-v5" in msg and "Hopper-v5" in msg
+
+
+def test_unknown_agent_type_lists_choices():
+    msg = _err(tiny_recipe({"type": "dqn"}))
+    assert "'dqn'" in msg and "sac, ppo, cem" in msg
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(RecipeError, match="not found"):
+        load_recipe(tmp_path / "nope.yaml")
+
+
+def test_invalid_yaml(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("name: [unclosed\n")
+    with pytest.raises(RecipeError, match="not valid YAML"):
+        load_recipe(p)
+
+
+def test_overrides_apply_and_are_validated(tmp_path):
+    p = tmp_path / "r.yaml"
+    p.write_text(yaml.safe_dump(tiny_recipe({"type": "sac"})))
+    recipe = load_recipe(p, ["agents.sac.lr=3e-4", "total_steps=123", "seed=7"])
+    assert recipe.agents["sac"].lr == pytest.approx(3e-4) and recipe.total_steps == 123 and recipe.seed == 7
+    with pytest.raises(RecipeError, match="agents.sac.nope"):
+        load_recipe(p, ["agents.sac.nope=1"])
+    with pytest.raises(RecipeError, match="key.sub=value"):
+        load_recipe(p, ["total_steps"])
