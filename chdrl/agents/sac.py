@@ -39,7 +39,7 @@ class SACAgent(Agent):
         self.target_updater = SoftUpdate(self.loss, eps=config.polyak)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=config.lr)
         self.collector = Collector(
-            self.env, self.actor, frames_per_batch=config.frames_per_batch, total_frames=-1, auto_register_policy_transforms=False,
+            self.env, self.actor, frames_per_batch=config.frames_per_batch, total_frames=-1,
             init_random_frames=config.random_steps, device=ctx.device, auto_register_policy_transforms=False)
         self._iter = None
         self._assembler = EpisodeAssembler()
