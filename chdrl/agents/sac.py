@@ -66,18 +66,31 @@ class SACAgent(Agent):
             self.env_steps += steps
             yield Experience(steps, self._assembler.push(batch))
 
-    def train(self, n_updates: int, memory) -> dict[str, float]:
-        """``n_updates * updates_per_step`` gradient steps, one memory batch each (Algorithm 3 lines 2-10)."""
-        if len(memory) < max(self.config.update_after, self.config.batch_size):
-            return {}
-        self._update_credit += n_updates * self.config.updates_per_step
+    def updates_due(self, new_steps: int, summed_steps: int, memory_len: int) -> int:
+        """Gradient steps owed for ``new_steps`` env steps ending at ``summed_steps`` (any agent's steps).
+
+        One update per env step (``updates_per_step``), counted only for steps past ``update_after``
+        and once the memory holds a batch; steps before that owe nothing.
+        """
+        if memory_len < self.config.batch_size:
+            return 0
+        counted = min(new_steps, summed_steps - self.config.update_after)
+        if counted <= 0:
+            return 0
+        self._update_credit += counted * self.config.updates_per_step
         todo = int(self._update_credit)
         self._update_credit -= todo
-        for _ in range(todo):
-            self._update(memory.sample(self.config.batch_size))
+        return todo
+
+    def train(self, n_updates: int, memory, summed_steps: int | None = None) -> dict[str, float]:
+        """Gradient steps for ``n_updates`` new env steps, one memory batch each (Algorithm 3 lines 2-10)."""
+        summed = self.env_steps if summed_steps is None else summed_steps
+        for _ in range(self.updates_due(n_updates, summed, len(memory))):
+            self.learn(memory.sample(self.config.batch_size))
         return {}
 
-    def _update(self, batch: TensorDictBase) -> None:
+    def learn(self, batch: TensorDictBase) -> TensorDictBase:
+        """One SAC gradient step on ``batch`` (policy, Q, V, alpha) and the target update."""
         out = self.loss(batch)
         loss = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
         if "loss_value" in out.keys():
@@ -88,6 +101,7 @@ class SACAgent(Agent):
         self.target_updater.step()
         self.updates += 1
         self._last_losses = out
+        return out
 
     def losses(self) -> dict[str, float]:
         if self._last_losses is None:

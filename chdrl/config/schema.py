@@ -119,7 +119,7 @@ class CoopConfig(Section):
     gap: float = 100.0  # f
     transfers: list[TransferEdge] = Field(default_factory=list)
     cooperative_exploration: bool = True  # False: CSPC-CE ablation, no transfer at all
-    local_off_policy_memory: Literal["global", "own"] = "global"
+    global_updates: Literal["all_steps", "own_steps"] = "all_steps"  # all_steps: Algorithm 1 line 6
 
 
 class RecipeModel(Section):

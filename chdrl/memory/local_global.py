@@ -218,16 +218,26 @@ class LocalGlobalMemory:
             rb, n, name = self._local, self._len_local, "local"
         else:
             rb, n, name = self._global, self._len_global, "global"
+        td = self._draw(rb, n, name, batch_size)
+        self.n_batches += 1
+        if from_local:
+            self.n_local_batches += 1
+        self.last_from_local = from_local
+        return td
+
+    def sample_global(self, batch_size: int | None = None) -> TensorDictBase:
+        """A uniform batch from global memory alone (local off-policy agents, e.g. C3SAC / 3SAC); not counted."""
+        batch_size = self.batch_size if batch_size is None else _check_int("batch_size", batch_size, minimum=1)
+        return self._draw(self._global, self._len_global, "global", batch_size)
+
+    @staticmethod
+    def _draw(rb, n: int, name: str, batch_size: int) -> TensorDictBase:
         if batch_size > n:
             raise ValueError(
                 f"batch_size ({batch_size}) is larger than the {n} transitions stored in {name} memory"
             )
         td = rb.sample(batch_size)
         td.pop("index", None)  # sampler metadata added by TensorDictReplayBuffer.sample
-        self.n_batches += 1
-        if from_local:
-            self.n_local_batches += 1
-        self.last_from_local = from_local
         return td
 
     @property

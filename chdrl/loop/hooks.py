@@ -1,0 +1,202 @@
+"""TorchRL trainer hooks of the cooperative loop, each one mechanism of the paper.
+
+* :class:`MemoryRelayHook` - local-global memory writes (LGM, Algorithm 2 lines 9-13).
+* :class:`GlobalReplayHook` - the global agent's replay, one Bernoulli-chosen batch per env step
+  (LGM, Algorithm 3 lines 3-8; Algorithm 1 line 6).
+* :class:`GlobalLearnerStepper` - one gradient step of the global agent (Algorithm 3 line 9).
+* :class:`DistinctiveUpdateHook` - local off-policy agents learn by their own rule (DU; C3SAC, 3SAC).
+* :class:`ScoreHook` - test scores after each iteration (Algorithm 1 line 10), logging, progress bar.
+The policy transfer hook (CE) lives in :mod:`chdrl.transfer`.
+"""
+
+from __future__ import annotations
+
+from tensordict import TensorDictBase
+from torchrl.trainers import OptimizationStepper, TrainerHookBase
+
+from chdrl.agents import episode_return
+from chdrl.loop.pool import Pool
+from chdrl.loop.schedule import CooperativeCollector
+
+
+class _Hook(TrainerHookBase):
+    stage: str
+
+    def register(self, trainer, name: str | None = None):
+        name = name or type(self).__name__
+        trainer.register_op(self.stage, self)
+        trainer.register_module(name, self)
+
+    def state_dict(self):
+        return {}
+
+    def load_state_dict(self, state_dict):
+        pass
+
+
+class MemoryRelayHook(_Hook):
+    """Every finished episode goes to global memory, and to local memory when the gating rule holds."""
+
+    stage = "batch_process"
+
+    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log):
+        self.pool, self.collector, self.memory, self.run_log = pool, collector, memory, run_log
+        self.episodes = {name: 0 for name in pool.agents}
+        self.local_episodes = {name: 0 for name in pool.agents}
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        chunk, pool = self.collector.current, self.pool
+        agent = pool.agents[chunk.agent]
+        step = pool.summed_steps
+        for episode in chunk.experience.episodes:
+            ret = episode_return(episode)
+            self.run_log.scalar(chunk.agent, "train_return", ret, step)
+            self.episodes[chunk.agent] += 1
+            if self.memory is not None and self.memory.add_episode(
+                    episode, from_global_agent=pool.is_global(chunk.agent),
+                    accepted_transfer=agent.accepted_transfer, episode_return=ret, min_score=pool.min_score):
+                self.local_episodes[chunk.agent] += 1
+        for key, value in chunk.experience.info.items():
+            self.run_log.scalar(chunk.agent, key, value, step)
+        return batch
+
+    def state_dict(self):
+        return {"episodes": dict(self.episodes), "local_episodes": dict(self.local_episodes)}
+
+    def load_state_dict(self, state_dict):
+        self.episodes.update(state_dict["episodes"])
+        self.local_episodes.update(state_dict["local_episodes"])
+
+
+class GlobalReplayHook(_Hook):
+    """Owes the global agent one gradient step per env step, and serves one memory batch per step.
+
+    ``all_steps`` (Algorithm 1 line 6): the global agent updates for every agent's steps; ``own_steps``
+    (3SAC): only for its own.
+    """
+
+    stage = "batch_process"
+
+    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, all_steps: bool = True):
+        self.pool, self.collector, self.memory, self.all_steps = pool, collector, memory, all_steps
+        self.remaining = 0
+        self.updates = 0
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        chunk, agent = self.collector.current, self.pool.global_agent
+        if self.memory is not None and agent.kind == "off_policy" and (
+                self.all_steps or self.pool.is_global(chunk.agent)):
+            self.remaining = agent.updates_due(chunk.experience.steps, self.pool.summed_steps, len(self.memory))
+        return batch
+
+    def sample(self, batch: TensorDictBase) -> TensorDictBase:
+        # torchrl 0.14: an op that returns None does not end Trainer.optim_steps (the collector batch is used
+        # instead); only StopIteration does, so the quota of owed updates ends with it.
+        if self.remaining <= 0:
+            raise StopIteration
+        self.remaining -= 1
+        self.updates += 1
+        return self.memory.sample()
+
+    def register(self, trainer, name: str | None = None):
+        super().register(trainer, name)
+        trainer.register_op("process_optim_batch", self.sample)
+
+    def state_dict(self):
+        return {"updates": self.updates}
+
+    def load_state_dict(self, state_dict):
+        self.updates = state_dict["updates"]
+
+
+class GlobalLearnerStepper(OptimizationStepper):
+    """The global agent's own gradient step (its loss, optimizer and target update), once per memory batch."""
+
+    def __init__(self, agent):
+        self.agent = agent
+
+    def step(self, trainer, sub_batch: TensorDictBase) -> TensorDictBase:
+        return self.agent.learn(sub_batch).detach()
+
+    def register(self, trainer, name: str = "optimization_stepper"):
+        trainer.register_module(name, self)
+
+    def state_dict(self):
+        return {}
+
+    def load_state_dict(self, state_dict):
+        pass
+
+
+class _GlobalOnly:
+    """Local off-policy agents replay the shared global memory uniformly (3SAC: "only shared global memory")."""
+
+    def __init__(self, memory):
+        self.memory = memory
+
+    def __len__(self):
+        return self.memory.len_global
+
+    def sample(self, batch_size=None):
+        return self.memory.sample_global(batch_size)
+
+
+class DistinctiveUpdateHook(_Hook):
+    """Local off-policy agents take their own gradient steps for their own env steps (DU)."""
+
+    stage = "batch_process"
+
+    def __init__(self, pool: Pool, collector: CooperativeCollector, memory):
+        self.pool, self.collector, self.view = pool, collector, _GlobalOnly(memory) if memory is not None else None
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        chunk = self.collector.current
+        agent = self.pool.agents[chunk.agent]
+        if self.view is not None and agent.kind == "off_policy" and not self.pool.is_global(chunk.agent):
+            agent.train(chunk.experience.steps, self.view, summed_steps=agent.env_steps)
+        return batch
+
+
+class ScoreHook(_Hook):
+    """Scores every agent (K deterministic episodes, not counted) when an iteration ends (Algorithm 1 line 10)."""
+
+    stage = "post_steps"
+
+    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log, episodes: int, bar,
+                 replay: GlobalReplayHook):
+        self.pool, self.collector, self.memory, self.run_log = pool, collector, memory, run_log
+        self.episodes, self.bar, self.replay = episodes, bar, replay
+        self.curves: dict[str, list[tuple[int, float]]] = {name: [] for name in pool.agents}
+        self.fresh = False  # scores from this iteration, not yet acted on by the transfer hook
+
+    def score(self, names) -> None:
+        step = self.pool.summed_steps
+        for name in names:
+            agent = self.pool.agents[name]
+            score = agent.evaluate(self.episodes)
+            self.pool.scores[name] = score
+            self.curves[name].append((step, score))
+            self.run_log.scalar(name, "eval_score", score, step)
+            for key, value in (agent.losses() if hasattr(agent, "losses") else {}).items():
+                self.run_log.scalar(name, key, value, step)
+        if self.memory is not None:
+            self.run_log.scalar("memory", "local_fraction", self.memory.local_fraction, step)
+            self.run_log.scalar("memory", "len_local", self.memory.len_local, step)
+            self.run_log.scalar("memory", "len_global", self.memory.len_global, step)
+        self.run_log.scalar("coop", "global_updates", self.replay.updates, step)
+        self.bar.set_postfix({n: f"{s:.0f}" for n, s in self.pool.scores.items()}, refresh=False)
+
+    def __call__(self) -> None:
+        chunk = self.collector.current
+        self.bar.update(chunk.experience.steps)
+        if chunk.phase == "warmup" and chunk.last_of_turn:
+            self.score([self.pool.global_name])
+        elif self.collector.iteration_done or self.pool.summed_steps >= self.collector.total_steps:
+            self.score(list(self.pool.agents))
+            self.fresh = self.collector.iteration_done
+
+    def state_dict(self):
+        return {"curves": self.curves}
+
+    def load_state_dict(self, state_dict):
+        self.curves = state_dict["curves"]

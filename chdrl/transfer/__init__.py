@@ -1,0 +1,3 @@
+from chdrl.transfer.hook import PolicyTransferHook, TransferEvent
+
+__all__ = ["PolicyTransferHook", "TransferEvent"]

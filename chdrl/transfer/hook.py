@@ -1,0 +1,90 @@
+"""Cooperative exploration (CE): hierarchical policy transfer as a TorchRL trainer hook.
+
+Algorithm 1 lines 11-19: after the scores of an iteration, for every arrow ``src -> dst`` of the
+recipe's hierarchy with ``S_src - S_dst > f``, the mean policy mu_phi of ``src`` re-initialises
+``dst`` (a population ``dst``: one member, not its mean; an on-policy ``dst`` also takes ``src``'s
+V(s) as its critic when ``src`` has one, and fresh optimizer moments). A receiver from the global
+agent is marked as having accepted a transfer, which opens the local memory to its episodes.
+
+Two flaws of the reference code are fixed here: a transfer happens only on the iteration whose
+scores call for it (its "transferred" flags were never reset, pushing a stale SAC policy into CEM
+every iteration), and PPO's optimizer moments are reset after it receives new weights. All decisions
+of an iteration are taken on the same scores and the policies as they were scored (sources are
+snapshotted before any transfer is applied), so PPO -> CEM moves PPO's own scored policy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from torchrl.trainers import TrainerHookBase
+
+from chdrl.config.schema import TransferEdge
+from chdrl.loop.pool import Pool
+
+
+@dataclass
+class TransferEvent:
+    summed_step: int
+    iteration: int
+    src: str
+    dst: str
+    member: int | None
+    src_score: float
+    dst_score: float
+    gap: float
+    value_copied: bool
+
+
+class PolicyTransferHook(TrainerHookBase):
+    def __init__(self, pool: Pool, edges: list[TransferEdge], gap: float, scores_ready=None, on_event=None):
+        self.pool, self.edges, self.gap = pool, list(edges), float(gap)
+        self.scores_ready = scores_ready  # the ScoreHook whose ``fresh`` flag says an iteration was scored
+        self.on_event = on_event
+        self.events: list[TransferEvent] = []
+
+    def decide(self, scores: dict[str, float]) -> list[TransferEdge]:
+        """Arrows whose performance gap exceeds f on these scores (paper: "when to transfer")."""
+        return [e for e in self.edges if scores[e.src] - scores[e.dst] > self.gap]
+
+    def step(self, scores: dict[str, float] | None = None) -> list[TransferEvent]:
+        scores = dict(self.pool.scores if scores is None else scores)
+        chosen = self.decide(scores)
+        agents = self.pool.agents
+        sources = {e.src for e in chosen}
+        policies = {s: agents[s].get_mean_policy() for s in sources}
+        values = {s: agents[s].value_params() for s in sources
+                  if agents[s].value_network is not None and hasattr(agents[s], "value_params")}
+        new = []
+        for edge in chosen:
+            dst = agents[edge.dst]
+            dst.set_mean_policy(policies[edge.src], member=edge.member)
+            copy_value = edge.value and edge.src in values and dst.kind == "on_policy"
+            if copy_value:
+                dst.set_value(values[edge.src])
+            if hasattr(dst, "reset_optimizers"):
+                dst.reset_optimizers()
+            if self.pool.is_global(edge.src):
+                dst.accepted_transfer = True
+            event = TransferEvent(self.pool.summed_steps, self.pool.iteration, edge.src, edge.dst, edge.member,
+                                  scores[edge.src], scores[edge.dst], scores[edge.src] - scores[edge.dst], copy_value)
+            new.append(event)
+            if self.on_event is not None:
+                self.on_event(event)
+        self.events.extend(new)
+        return new
+
+    def __call__(self) -> None:
+        if self.scores_ready is not None and self.scores_ready.fresh:
+            self.scores_ready.fresh = False
+            self.step()
+
+    def register(self, trainer, name: str = "policy_transfer"):
+        trainer.register_op("post_steps", self)
+        trainer.register_module(name, self)
+
+    def state_dict(self):
+        return {"events": [asdict(e) for e in self.events]}
+
+    def load_state_dict(self, state_dict):
+        self.events = [TransferEvent(**e) for e in state_dict["events"]]
