@@ -46,6 +46,9 @@ class RunLog:
     def scalar(self, agent: str, key: str, value: float, step: int) -> None:
         self.logger.log_scalar(f"{agent}/{key}", float(value), step=int(step))
 
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
     def event(self, **fields) -> None:
         self._events.write(json.dumps(fields) + "\n")
         self._events.flush()

@@ -138,16 +138,44 @@ def apply_overrides(raw: dict, overrides: list[str]) -> dict:
     return raw
 
 
-def load_recipe(path: str | Path, overrides: list[str] | None = None) -> Recipe:
-    path = Path(path)
+REPLACED_WHOLE = ("agents",)  # a child recipe's agent list replaces its parent's (to drop or swap agents)
+
+
+def _deep_merge(base: dict, child: dict, top: bool = True) -> dict:
+    out = dict(base)
+    for key, value in child.items():
+        if top and key in REPLACED_WHOLE:
+            out[key] = value
+            continue
+        out[key] = _deep_merge(out[key], value, top=False) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> Any:
+    """Read a recipe; ``extends: other.yaml`` (relative to this file) deep-merges this one onto it."""
     if not path.is_file():
-        raise RecipeError(f"recipe file '{path}' not found; recipes live in recipes/*.yaml")
+        what = f"recipe file '{path}'" if not chain else f"'extends: {path}' in {chain[-1]}"
+        raise RecipeError(f"{what} not found; recipes live in recipes/*.yaml")
+    if path.resolve() in chain:
+        raise RecipeError(f"recipe file '{path}': 'extends' loops back to itself")
     try:
         raw = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as exc:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f" line {line + 1}" if line is not None else ""
         raise RecipeError(f"recipe file '{path}'{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    if isinstance(raw, dict) and "extends" in raw:
+        parent = raw.pop("extends")
+        if not isinstance(parent, str):
+            raise RecipeError(f"recipe file '{path}': 'extends' must be a file name, got {parent!r}")
+        base = _read_yaml(path.parent / parent, chain + (path.resolve(),))
+        raw = _deep_merge(base, raw)
+    return raw
+
+
+def load_recipe(path: str | Path, overrides: list[str] | None = None) -> Recipe:
+    path = Path(path)
+    raw = _read_yaml(path)
     if isinstance(raw, dict):
         raw = apply_overrides(raw, overrides or [])
     return validate_recipe(raw, source=str(path))

@@ -57,7 +57,7 @@ def build_trainer(recipe, run_log, progress: bool = True):
 
         def log_event(event):
             run_log.event(**asdict(event))
-            run_log.scalar("coop", "transfers", len(transfer.events) + 1, event.summed_step)
+            run_log.scalar("coop", "transfers", len(transfer.events), event.summed_step)
 
         transfer = PolicyTransferHook(pool, coop.transfers, coop.gap, scores_ready=scores, on_event=log_event)
         transfer.register(trainer, "policy_transfer")

@@ -69,9 +69,9 @@ class PolicyTransferHook(TrainerHookBase):
             event = TransferEvent(self.pool.summed_steps, self.pool.iteration, edge.src, edge.dst, edge.member,
                                   scores[edge.src], scores[edge.dst], scores[edge.src] - scores[edge.dst], copy_value)
             new.append(event)
+            self.events.append(event)
             if self.on_event is not None:
                 self.on_event(event)
-        self.events.extend(new)
         return new
 
     def __call__(self) -> None:

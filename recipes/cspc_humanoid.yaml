@@ -1,0 +1,4 @@
+# CSPC on Humanoid-v5: the paper's settings, as recipes/cspc_hopper.yaml.
+extends: cspc_hopper.yaml
+name: cspc_humanoid
+env: Humanoid-v5

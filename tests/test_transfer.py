@@ -1,0 +1,114 @@
+"""Cooperative exploration: what moves, when, and only when the scores call for it."""
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from chdrl.config import load_recipe
+from chdrl.loop.common import build_agents
+from chdrl.loop.pool import Pool
+from chdrl.transfer import PolicyTransferHook
+
+RECIPE = "recipes/cspc_hopper.yaml"
+
+
+@pytest.fixture
+def pool():
+    recipe = load_recipe(RECIPE, ["network.hidden=[32,24]", "agents.ppo.rollout_steps=64", "agents.ppo.epochs=2",
+                                  "agents.ppo.value_epochs=2"])
+    torch.manual_seed(0)
+    agents = build_agents(recipe)
+    yield Pool(agents, "sac", ["cem", "ppo", "sac"]), recipe
+    for a in agents.values():
+        a.close()
+
+
+class _Scores:
+    fresh = False
+
+
+def _hook(pool_recipe, gap=None):
+    pool, recipe = pool_recipe
+    return PolicyTransferHook(pool, recipe.coop.transfers, recipe.coop.gap if gap is None else gap, _Scores())
+
+
+def _vec(module):
+    return torch.nn.utils.parameters_to_vector(module.parameters()).detach().clone()
+
+
+def test_sac_to_ppo_moves_mu_phi_and_value_and_resets_ppo_optimizer(pool):
+    p, _ = pool
+    sac, ppo = p.agents["sac"], p.agents["ppo"]
+    for _ in ppo.explore(64):  # one rollout + update: PPO's Adam now has moments
+        pass
+    assert ppo.pi_optimizer.state and ppo.vf_optimizer.state
+    log_std_before = ppo.actor.module[0].module.log_std.detach().clone()
+    events = _hook(pool).step({"sac": 500.0, "ppo": 300.0, "cem": 100.0})
+    assert [(e.src, e.dst, e.member) for e in events] == [("sac", "ppo", None), ("sac", "cem", 0), ("ppo", "cem", 1)]
+    obs = torch.randn(64, 11)
+    with torch.no_grad():
+        torch.testing.assert_close(ppo.mean_policy(obs), sac.mean_policy(obs), rtol=0, atol=0)
+        td = TensorDict({"observation": obs}, [64])
+        torch.testing.assert_close(ppo.critic(td.clone())["state_value"], sac.value(td.clone())["state_value"],
+                                   rtol=0, atol=0)
+    assert not ppo.pi_optimizer.state and not ppo.vf_optimizer.state
+    torch.testing.assert_close(ppo.actor.module[0].module.log_std, log_std_before)  # log-std stays with PPO
+    assert ppo.accepted_transfer and p.agents["cem"].accepted_transfer
+    assert events[0].value_copied and not events[1].value_copied
+
+
+def test_cem_members_0_and_1_take_sac_and_ppo_policies(pool):
+    p, _ = pool
+    sac, ppo, cem = p.agents["sac"], p.agents["ppo"], p.agents["cem"]
+    ppo_scored = _vec(ppo.mean_policy)  # PPO's policy as it was scored, before SAC's reaches it
+    cem_mean = cem.mu.clone()
+    others = cem.population[2:].clone()
+    _hook(pool).step({"sac": 500.0, "ppo": 300.0, "cem": 100.0})
+    torch.testing.assert_close(cem.population[0], _vec(sac.mean_policy), rtol=0, atol=0)
+    torch.testing.assert_close(cem.population[1], ppo_scored, rtol=0, atol=0)
+    torch.testing.assert_close(cem.population[2:], others)  # other members and the mean untouched
+    torch.testing.assert_close(cem.mu, cem_mean)
+    assert cem.fitness[0] is None and cem.fitness[1] is None  # re-evaluated before the next CEM update
+
+
+def test_no_transfer_when_gap_not_above_f(pool):
+    p, _ = pool
+    before = _vec(p.agents["ppo"].mean_policy)
+    events = _hook(pool).step({"sac": 200.0, "ppo": 100.0, "cem": 150.0})  # gaps 100, 50, -50 with f = 100
+    assert events == []
+    torch.testing.assert_close(_vec(p.agents["ppo"].mean_policy), before, rtol=0, atol=0)
+    assert not p.agents["ppo"].accepted_transfer
+
+
+def test_ppo_to_cem_alone_does_not_open_local_memory(pool):
+    p, _ = pool
+    events = _hook(pool).step({"sac": 0.0, "ppo": 300.0, "cem": 100.0})
+    assert [(e.src, e.dst) for e in events] == [("ppo", "cem")]
+    assert not p.agents["cem"].accepted_transfer  # A_c is set only by the global agent's transfer
+
+
+def test_transfer_not_repeated_when_later_scores_do_not_call_for_it(pool):
+    p, _ = pool
+    ready = _Scores()
+    hook = PolicyTransferHook(p, pool[1].coop.transfers, 100.0, ready)
+    p.scores = {"sac": 500.0, "ppo": 100.0, "cem": 450.0}
+    hook()  # scores not fresh: nothing
+    assert hook.events == []
+    ready.fresh = True
+    hook()
+    assert [(e.src, e.dst) for e in hook.events] == [("sac", "ppo")] and not ready.fresh
+    hook()  # same iteration again: flag consumed, no repeat
+    p.scores = {"sac": 520.0, "ppo": 480.0, "cem": 470.0}  # next iteration: no gap > f
+    ready.fresh = True
+    marker = torch.full_like(p.agents["cem"].population[0], 0.123)
+    p.agents["cem"].population[0] = marker
+    hook()
+    assert len(hook.events) == 1
+    torch.testing.assert_close(p.agents["cem"].population[0], marker)  # no stale SAC push into CEM
+
+
+def test_minus_inf_gap_transfers_everything(pool):
+    events = _hook(pool, gap=-math.inf).step({"sac": 0.0, "ppo": 0.0, "cem": 0.0})
+    assert len(events) == 3
