@@ -108,6 +108,32 @@ class Agent(ABC):
                 env.close()
 
 
+class CollectorAgent(Agent):
+    """An agent whose experience comes from a TorchRL collector (any ``BaseCollector``: swappable)."""
+
+    collector = None
+
+    def __init__(self, name: str, config, ctx: AgentContext):
+        super().__init__(name, config, ctx)
+        self._iter = None
+        self._assembler = EpisodeAssembler()
+
+    def _batches(self, n_steps: int):
+        """Collector batches until >= n_steps env steps, each with the episodes it finished."""
+        if self._iter is None:
+            self._iter = iter(self.collector)
+        made = 0
+        while made < n_steps:
+            batch = next(self._iter)
+            made += batch.numel()
+            self.env_steps += batch.numel()
+            yield batch, self._assembler.push(batch)
+
+    def close(self) -> None:
+        self.collector.shutdown()
+        super().close()
+
+
 def episode_return(episode: TensorDictBase) -> float:
     return float(episode["next", "reward"].sum())
 

@@ -16,12 +16,12 @@ from torchrl.collectors import Collector
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from chdrl.agents.base import Agent, AgentContext, EpisodeAssembler, Experience
+from chdrl.agents.base import AgentContext, CollectorAgent, Experience
 from chdrl.config.schema import PPOConfig
 from chdrl.nets import PPOActorNet, state_value, tanh_gaussian_actor
 
 
-class PPOAgent(Agent):
+class PPOAgent(CollectorAgent):
     kind = "on_policy"
 
     def __init__(self, name: str, config: PPOConfig, ctx: AgentContext):
@@ -38,8 +38,6 @@ class PPOAgent(Agent):
         self.vf_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.vf_lr)
         self.collector = Collector(self.env, self.actor, frames_per_batch=config.rollout_steps, total_frames=-1,
                                    device=ctx.device, auto_register_policy_transforms=False)
-        self._iter = None
-        self._assembler = EpisodeAssembler()
         self.updates = 0
         self._last_info: dict[str, float] = {}
 
@@ -53,17 +51,9 @@ class PPOAgent(Agent):
 
     def explore(self, n_steps: int) -> Iterator[Experience]:
         """Whole rollouts until >= n_steps; each rollout is followed by a PPO update."""
-        if self._iter is None:
-            self._iter = iter(self.collector)
-        made = 0
-        while made < n_steps:
-            batch = next(self._iter)
-            steps = batch.numel()
-            made += steps
-            self.env_steps += steps
-            episodes = self._assembler.push(batch)
+        for batch, episodes in self._batches(n_steps):
             info = self.update(batch.reshape(-1))
-            yield Experience(steps, episodes, info)
+            yield Experience(batch.numel(), episodes, info)
 
     def update(self, rollout: TensorDictBase) -> dict[str, float]:
         cfg = self.config
@@ -130,7 +120,3 @@ class PPOAgent(Agent):
         self.vf_optimizer.load_state_dict(state["vf_optimizer"])
         self.updates = state["updates"]
         self.collector.load_state_dict(state["collector"])
-
-    def close(self):
-        self.collector.shutdown()
-        super().close()

@@ -15,12 +15,12 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.objectives import SACLoss, SoftUpdate
 
-from chdrl.agents.base import Agent, AgentContext, EpisodeAssembler, Experience
+from chdrl.agents.base import AgentContext, CollectorAgent, Experience
 from chdrl.config.schema import SACConfig
 from chdrl.nets import SACActorNet, action_value, state_value, tanh_gaussian_actor
 
 
-class SACAgent(Agent):
+class SACAgent(CollectorAgent):
     kind = "off_policy"
 
     def __init__(self, name: str, config: SACConfig, ctx: AgentContext):
@@ -41,8 +41,6 @@ class SACAgent(Agent):
         self.collector = Collector(
             self.env, self.actor, frames_per_batch=config.frames_per_batch, total_frames=-1,
             init_random_frames=config.random_steps, device=ctx.device, auto_register_policy_transforms=False)
-        self._iter = None
-        self._assembler = EpisodeAssembler()
         self.updates = 0
         self._update_credit = 0.0
         self._last_losses: TensorDictBase | None = None
@@ -56,15 +54,8 @@ class SACAgent(Agent):
         return self.value
 
     def explore(self, n_steps: int) -> Iterator[Experience]:
-        if self._iter is None:
-            self._iter = iter(self.collector)
-        made = 0
-        while made < n_steps:
-            batch = next(self._iter)
-            steps = batch.numel()
-            made += steps
-            self.env_steps += steps
-            yield Experience(steps, self._assembler.push(batch))
+        for batch, episodes in self._batches(n_steps):
+            yield Experience(batch.numel(), episodes)
 
     def updates_due(self, new_steps: int, summed_steps: int, memory_len: int) -> int:
         """Gradient steps owed for ``new_steps`` env steps ending at ``summed_steps`` (any agent's steps).
@@ -127,7 +118,3 @@ class SACAgent(Agent):
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates, self._update_credit = state["updates"], state["update_credit"]
         self.collector.load_state_dict(state["collector"])
-
-    def close(self):
-        self.collector.shutdown()
-        super().close()
