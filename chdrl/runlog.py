@@ -29,19 +29,34 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 class RunLog:
-    def __init__(self, recipe, root: str | Path | None = None, name: str | None = None):
-        root = Path(root if root is not None else recipe.run_dir)
-        name = name or f"{recipe.name}_seed{recipe.seed}_{time.strftime('%Y%m%d-%H%M%S')}"
-        self.dir = root / name
-        suffix = 1
-        while self.dir.exists():
-            self.dir = root / f"{name}-{suffix}"
-            suffix += 1
-        self.dir.mkdir(parents=True)
-        atomic_write_text(self.dir / "recipe.yaml", yaml.safe_dump(recipe.to_dict(), sort_keys=False))
-        self.logger = CSVLogger(exp_name=self.dir.name, log_dir=str(root))
+    def __init__(self, recipe, root: str | Path | None = None, name: str | None = None, existing: Path | None = None):
+        if existing is not None:  # resuming: append to the run's own files
+            self.dir = Path(existing)
+        else:
+            root = Path(root if root is not None else recipe.run_dir)
+            name = name or f"{recipe.name}_seed{recipe.seed}_{time.strftime('%Y%m%d-%H%M%S')}"
+            self.dir = root / name
+            suffix = 1
+            while self.dir.exists():
+                self.dir = root / f"{name}-{suffix}"
+                suffix += 1
+            self.dir.mkdir(parents=True)
+            atomic_write_text(self.dir / "recipe.yaml", yaml.safe_dump(recipe.to_dict(), sort_keys=False))
+        self.logger = CSVLogger(exp_name=self.dir.name, log_dir=str(self.dir.parent))
         self._events = open(self.dir / "events.jsonl", "a")
         self.start = time.perf_counter()
+
+    def resume_at(self, step: int, elapsed_s: float) -> None:
+        """Drop every row logged after the checkpoint at ``step`` (a killed run wrote them), keep the clock."""
+        for csv in (self.dir / "scalars").rglob("*.csv"):
+            rows = [r for r in csv.read_text().splitlines() if r and int(r.split(",")[0]) <= step]
+            atomic_write_text(csv, "".join(r + "\n" for r in rows))
+        events = self.dir / "events.jsonl"
+        kept = [e for e in events.read_text().splitlines() if e and json.loads(e)["summed_step"] <= step]
+        self._events.close()
+        atomic_write_text(events, "".join(e + "\n" for e in kept))
+        self._events = open(events, "a")
+        self.start = time.perf_counter() - elapsed_s
 
     def scalar(self, agent: str, key: str, value: float, step: int) -> None:
         self.logger.log_scalar(f"{agent}/{key}", float(value), step=int(step))

@@ -6,14 +6,14 @@ Runs made here (torch 2.13 CPU): SAC Pendulum 5000 steps -> -129 (4000 -> -147);
 """
 
 from chdrl.config import validate_recipe
-from chdrl.loop.single import train_single
+from chdrl.loop import train
 from chdrl.runlog import RunLog
 from conftest import tiny_recipe
 
 
 def _run(tmp_path, raw):
     recipe = validate_recipe(raw)
-    return train_single(recipe, RunLog(recipe, root=tmp_path), progress=False)
+    return train(recipe, RunLog(recipe, root=tmp_path), progress=False)
 
 
 def test_sac_learns_pendulum(tmp_path):
@@ -25,12 +25,12 @@ def test_sac_learns_pendulum(tmp_path):
 
 
 def test_ppo_learns_pendulum(tmp_path):
-    raw = tiny_recipe({"type": "ppo", "rollout_steps": 1000, "epochs": 10, "value_epochs": 10, "minibatch_size": 250,
-                       "target_kl": None, "log_std_init": 0.0, "pi_lr": 0.001},
-                      steps=30000, hidden=(64, 64), every=6000, episodes=5)
+    raw = tiny_recipe({"type": "ppo", "rollout_steps": 1000, "epochs": 10, "value_epochs": 10, "minibatch_size": 200,
+                       "target_kl": None, "log_std_init": 0.0, "pi_lr": 0.001, "gamma": 0.9, "lam": 0.95},
+                      steps=20000, hidden=(64, 64), every=5000, episodes=5)
     summary = _run(tmp_path, raw)
-    assert summary["summed_steps"] == 30000
-    assert summary["best_score"] > -1000, summary["curve"]
+    assert summary["summed_steps"] == 20000
+    assert summary["best_score"] > -600, summary["curve"]
 
 
 def test_cem_learns_inverted_pendulum(tmp_path):

@@ -28,8 +28,9 @@ from chdrl.nets import MeanPolicy, deterministic_actor
 @dataclass
 class Experience:
     steps: int
-    episodes: list[TensorDictBase] = field(default_factory=list)
+    episodes: list[TensorDictBase] = field(default_factory=list)  # finished episodes
     info: dict[str, float] = field(default_factory=dict)  # losses etc. from an own update, if any
+    partial: TensorDictBase | None = None  # the unfinished episode cut at the end of a turn (truncated)
 
 
 @dataclass
@@ -96,11 +97,14 @@ class Agent(ABC):
 
     # -- checkpoints --------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        return {"env_steps": self.env_steps, "accepted_transfer": self.accepted_transfer}
+        return {"env_steps": self.env_steps, "accepted_transfer": self.accepted_transfer,
+                "env_rng": env_rng_state(self.env), "eval_env_rng": env_rng_state(self.eval_env)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.env_steps = state["env_steps"]
         self.accepted_transfer = state["accepted_transfer"]
+        set_env_rng_state(self.env, state["env_rng"])
+        set_env_rng_state(self.eval_env, state["eval_env_rng"])
 
     def close(self) -> None:
         for env in (self.env, self.eval_env):
@@ -109,7 +113,12 @@ class Agent(ABC):
 
 
 class CollectorAgent(Agent):
-    """An agent whose experience comes from a TorchRL collector (any ``BaseCollector``: swappable)."""
+    """An agent whose experience comes from a TorchRL collector (any ``BaseCollector``: swappable).
+
+    Each ``explore(n)`` call is Algorithm 2's TRAIN(a, T): it starts fresh episodes (R = 0, M_e = [])
+    and hands back the unfinished one at its end as a truncated ``partial`` episode, so no transition
+    is lost and a run can be checkpointed and resumed exactly between two turns.
+    """
 
     collector = None
 
@@ -122,12 +131,15 @@ class CollectorAgent(Agent):
         """Collector batches until >= n_steps env steps, each with the episodes it finished."""
         if self._iter is None:
             self._iter = iter(self.collector)
+        self.collector.reset()
+        self._assembler.clear()
         made = 0
         while made < n_steps:
             batch = next(self._iter)
             made += batch.numel()
             self.env_steps += batch.numel()
-            yield batch, self._assembler.push(batch)
+            episodes = self._assembler.push(batch)
+            yield batch, episodes, (self._assembler.flush_truncated() if made >= n_steps else None)
 
     def close(self) -> None:
         self.collector.shutdown()
@@ -158,5 +170,29 @@ class EpisodeAssembler:
             self._pending.append(batch[start:])
         return episodes
 
+    def flush_truncated(self) -> TensorDictBase | None:
+        """The unfinished episode, its last step marked done (truncated, not terminated); or None."""
+        if not self._pending:
+            return None
+        episode = torch.cat(self._pending) if len(self._pending) > 1 else self._pending[0].clone()
+        self._pending = []
+        episode["next", "done"][-1] = True
+        if ("next", "truncated") in episode.keys(True):
+            episode["next", "truncated"][-1] = True
+        return episode
+
     def clear(self) -> None:
         self._pending = []
+
+
+def _gym_env(env):
+    """The gymnasium env inside a chdrl (TorchRL) env."""
+    return env.base_env._env.unwrapped
+
+
+def env_rng_state(env) -> dict:
+    return _gym_env(env).np_random.bit_generator.state
+
+
+def set_env_rng_state(env, state: dict) -> None:
+    _gym_env(env).np_random.bit_generator.state = state

@@ -51,9 +51,9 @@ class PPOAgent(CollectorAgent):
 
     def explore(self, n_steps: int) -> Iterator[Experience]:
         """Whole rollouts until >= n_steps; each rollout is followed by a PPO update."""
-        for batch, episodes in self._batches(n_steps):
+        for batch, episodes, partial in self._batches(n_steps):
             info = self.update(batch.reshape(-1))
-            yield Experience(batch.numel(), episodes, info)
+            yield Experience(batch.numel(), episodes, info, partial)
 
     def update(self, rollout: TensorDictBase) -> dict[str, float]:
         cfg = self.config

@@ -54,8 +54,8 @@ class SACAgent(CollectorAgent):
         return self.value
 
     def explore(self, n_steps: int) -> Iterator[Experience]:
-        for batch, episodes in self._batches(n_steps):
-            yield Experience(batch.numel(), episodes)
+        for batch, episodes, partial in self._batches(n_steps):
+            yield Experience(batch.numel(), episodes, partial=partial)
 
     def updates_due(self, new_steps: int, summed_steps: int, memory_len: int) -> int:
         """Gradient steps owed for ``new_steps`` env steps ending at ``summed_steps`` (any agent's steps).

@@ -41,6 +41,11 @@ class MemoryConfig(Section):
     share_global: bool = True
 
 
+class CheckpointConfig(Section):
+    every: PositiveInt | None = 50_000  # summed env steps between checkpoints (at the next turn end); None: off
+    keep: PositiveInt = 2  # the last K checkpoints are kept
+
+
 class AgentConfig(Section):
     type: str
     hidden: list[PositiveInt] | None = None  # None: network.hidden (agents that swap policies must agree)
@@ -134,5 +139,6 @@ class RecipeModel(Section):
     network: NetworkConfig = Field(default_factory=NetworkConfig)
     eval: EvalConfig = Field(default_factory=EvalConfig)
     memory: MemoryConfig = Field(default_factory=MemoryConfig)
+    checkpoint: CheckpointConfig = Field(default_factory=CheckpointConfig)
     agents: dict[str, dict[str, Any]]
     coop: CoopConfig | None = None

@@ -1,11 +1,10 @@
-"""The training loops: one agent alone, or a cooperative pool (Algorithm 1)."""
+"""The training loop: a pool of agents (one, or a cooperative hierarchy) on a TorchRL Trainer."""
 
 
-def train(recipe, run_log, progress: bool = True) -> dict:
-    if recipe.coop is None:
-        from chdrl.loop.single import train_single
+def train(recipe, run_log, progress: bool = True, resume_state: dict | None = None) -> dict:
+    from chdrl.loop.cooperative import Run
 
-        return train_single(recipe, run_log, progress)
-    from chdrl.loop.cooperative import train_cooperative
-
-    return train_cooperative(recipe, run_log, progress)
+    run = Run(recipe, run_log, progress)
+    if resume_state is not None:
+        run.load_state_dict(resume_state)
+    return run.train()

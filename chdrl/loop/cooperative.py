@@ -1,8 +1,10 @@
-"""The cooperative loop (Algorithm 1) on TorchRL's ``Trainer``: one global learner, several explorers.
+"""The loop (Algorithm 1) on TorchRL's ``Trainer``: one global learner, one or several explorers.
 
 The Trainer iterates the :class:`~chdrl.loop.schedule.CooperativeCollector` (who explores when),
 and its hooks carry the paper's mechanisms: the memory relay and the global agent's replay (LGM),
-each agent's own update (DU), the scores, and the policy transfer (CE).
+each agent's own update (DU), the scores, the policy transfer (CE) and the checkpoints. A recipe
+with a single agent and no ``coop`` section is a pool of one: it explores ``eval.every`` steps per
+iteration and is scored after each, so the paper's SAC / PPO / CEM columns run through the same loop.
 """
 
 from __future__ import annotations
@@ -11,12 +13,23 @@ from dataclasses import asdict
 
 from torchrl.trainers import Trainer
 
+from chdrl.checkpoint import rng_state, set_rng_state
+from chdrl.config.schema import CoopConfig
+from chdrl.errors import ChdrlError
 from chdrl.loop.common import build_agents, progress_bar, setup_torch
-from chdrl.loop.hooks import DistinctiveUpdateHook, GlobalLearnerStepper, GlobalReplayHook, MemoryRelayHook, ScoreHook
+from chdrl.loop.hooks import (CheckpointHook, DistinctiveUpdateHook, GlobalLearnerStepper, GlobalReplayHook,
+                              MemoryRelayHook, ScoreHook)
 from chdrl.loop.pool import Pool
 from chdrl.loop.schedule import CooperativeCollector
 from chdrl.memory import LocalGlobalMemory
 from chdrl.transfer import PolicyTransferHook
+
+
+def coop_config(recipe) -> CoopConfig:
+    if recipe.coop is not None:
+        return recipe.coop
+    (name,) = recipe.agents
+    return CoopConfig(global_agent=name, order=[name], warmup_steps=0, iteration_steps=recipe.eval.every)
 
 
 def _memory(recipe, pool: Pool):
@@ -24,80 +37,123 @@ def _memory(recipe, pool: Pool):
     if not off_policy:
         return None
     m = recipe.memory
-    batch = pool.global_agent.config.batch_size if pool.global_agent.kind == "off_policy" else off_policy[0].config.batch_size
+    learner = pool.global_agent if pool.global_agent.kind == "off_policy" else off_policy[0]
+    single = recipe.coop is None  # one agent alone: a plain FIFO replay (the global storage)
     return LocalGlobalMemory(global_capacity=m.global_capacity, local_capacity=m.local_capacity, p_local=m.p_local,
-                             min_local=m.min_local, batch_size=batch, use_local=m.use_local,
-                             share_global=m.share_global, seed=recipe.seed)
+                             min_local=min(m.min_local, m.local_capacity), batch_size=learner.config.batch_size,
+                             use_local=m.use_local and not single, share_global=m.share_global, seed=recipe.seed)
 
 
-def build_trainer(recipe, run_log, progress: bool = True):
-    """Everything of a cooperative run, wired on a TorchRL Trainer; returns (trainer, parts)."""
-    setup_torch(recipe)
-    coop = recipe.coop
-    agents = build_agents(recipe)
-    pool = Pool(agents, coop.global_agent, list(coop.order or agents))
-    memory = _memory(recipe, pool)
-    collector = CooperativeCollector(pool, coop.warmup_steps, coop.iteration_steps, recipe.total_steps)
-    glob = pool.global_agent
-    stepper = GlobalLearnerStepper(glob) if glob.kind == "off_policy" else None
-    trainer = Trainer(
-        collector=collector, total_frames=recipe.total_steps, frame_skip=1, optim_steps_per_batch=None,
-        loss_module=getattr(glob, "loss", None), optimization_stepper=stepper, optimizer=None, logger=None,
-        clip_grad_norm=False, progress_bar=False, save_trainer_file=None, auto_log_optim_steps=False)
-    bar = progress_bar(recipe.total_steps, progress, f"{recipe.name} seed {recipe.seed}")
-    relay = MemoryRelayHook(pool, collector, memory, run_log)
-    replay = GlobalReplayHook(pool, collector, memory, all_steps=coop.global_updates == "all_steps")
-    scores = ScoreHook(pool, collector, memory, run_log, recipe.eval.episodes, bar, replay)
-    relay.register(trainer, "memory_relay")  # order matters: episodes reach memory before it is sampled
-    DistinctiveUpdateHook(pool, collector, memory).register(trainer, "distinctive_update")
-    replay.register(trainer, "global_replay")
-    scores.register(trainer, "scores")
-    transfer = None
-    if coop.cooperative_exploration and coop.transfers:
+class Run:
+    """Everything of one run wired on a TorchRL Trainer; ``state_dict`` / ``load_state_dict`` for resume."""
 
-        def log_event(event):
-            run_log.event(**asdict(event))
-            run_log.scalar("coop", "transfers", len(transfer.events), event.summed_step)
+    def __init__(self, recipe, run_log, progress: bool = True):
+        setup_torch(recipe)
+        self.recipe, self.run_log = recipe, run_log
+        coop = coop_config(recipe)
+        self.pool = pool = Pool(build_agents(recipe), coop.global_agent, list(coop.order or recipe.agents))
+        self.memory = memory = _memory(recipe, pool)
+        self.collector = collector = CooperativeCollector(pool, coop.warmup_steps, coop.iteration_steps,
+                                                          recipe.total_steps)
+        glob = pool.global_agent
+        self.trainer = trainer = Trainer(
+            collector=collector, total_frames=recipe.total_steps, frame_skip=1, optim_steps_per_batch=None,
+            loss_module=getattr(glob, "loss", None),
+            optimization_stepper=GlobalLearnerStepper(glob) if glob.kind == "off_policy" else None,
+            optimizer=None, logger=None, clip_grad_norm=False, progress_bar=False, save_trainer_file=None,
+            auto_log_optim_steps=False)
+        self.bar = progress_bar(recipe.total_steps, progress, f"{recipe.name} seed {recipe.seed}")
+        self.relay = MemoryRelayHook(pool, collector, memory, run_log)
+        self.replay = GlobalReplayHook(pool, collector, memory, all_steps=coop.global_updates == "all_steps")
+        self.scores = ScoreHook(pool, collector, memory, run_log, recipe.eval.episodes, self.bar, self.replay)
+        self.relay.register(trainer, "memory_relay")  # order matters: episodes reach memory before it is sampled
+        DistinctiveUpdateHook(pool, collector, memory).register(trainer, "distinctive_update")
+        self.replay.register(trainer, "global_replay")
+        self.scores.register(trainer, "scores")
+        self.transfer = None
+        if coop.cooperative_exploration and coop.transfers:
+            self.transfer = PolicyTransferHook(pool, coop.transfers, coop.gap, scores_ready=self.scores,
+                                               on_event=self._log_event)
+            self.transfer.register(trainer, "policy_transfer")
+        ck = recipe.checkpoint
+        self.checkpoints = CheckpointHook(collector, run_log.dir, ck.every, ck.keep, self.state_dict)
+        self.checkpoints.register(trainer, "checkpoints")  # last: sees every row of this step logged
+        self.started = False
 
-        transfer = PolicyTransferHook(pool, coop.transfers, coop.gap, scores_ready=scores, on_event=log_event)
-        transfer.register(trainer, "policy_transfer")
-    parts = dict(pool=pool, memory=memory, collector=collector, relay=relay, replay=replay, scores=scores,
-                 transfer=transfer, bar=bar)
-    return trainer, parts
+    def _log_event(self, event) -> None:
+        self.run_log.event(**asdict(event))
+        self.run_log.scalar("coop", "transfers", len(self.transfer.events), event.summed_step)
+
+    def _hooks(self) -> dict:
+        hooks = {"relay": self.relay, "replay": self.replay, "scores": self.scores, "checkpoints": self.checkpoints}
+        if self.transfer is not None:
+            hooks["transfer"] = self.transfer
+        return hooks
+
+    def state_dict(self) -> dict:
+        pool = self.pool
+        return {"recipe": self.recipe.to_dict(), "summed_steps": pool.summed_steps, "iteration": pool.iteration,
+                "scores": dict(pool.scores), "schedule": self.collector.state_dict(),
+                "agents": {n: a.state_dict() for n, a in pool.agents.items()},
+                "memory": self.memory.state_dict() if self.memory is not None else None,
+                "hooks": {n: h.state_dict() for n, h in self._hooks().items()},
+                "rng": rng_state(), "elapsed_s": self.run_log.elapsed()}
+
+    def load_state_dict(self, state: dict) -> None:
+        if state["recipe"] != self.recipe.to_dict():
+            old, new = state["recipe"], self.recipe.to_dict()
+            keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            raise ChdrlError(f"--resume: the recipe differs from the checkpoint's in: {', '.join(keys)}; "
+                             f"restore the run's recipe.yaml or start a new run")
+        pool = self.pool
+        pool.summed_steps, pool.iteration, pool.scores = state["summed_steps"], state["iteration"], dict(state["scores"])
+        self.collector.load_state_dict(state["schedule"])
+        for name, agent in pool.agents.items():
+            agent.load_state_dict(state["agents"][name])
+        if self.memory is not None:
+            self.memory.load_state_dict(state["memory"])
+        for name, hook in self._hooks().items():
+            hook.load_state_dict(state["hooks"][name])
+        set_rng_state(state["rng"])
+        self.trainer.collected_frames = pool.summed_steps
+        self.run_log.resume_at(pool.summed_steps, state["elapsed_s"])
+        self.bar.update(pool.summed_steps)
+        self.started = True
+
+    def train(self) -> dict:
+        try:
+            if not self.started:
+                self.scores.score(list(self.pool.agents))  # initial test scores S_s, S_p, S_c
+            if self.pool.summed_steps < self.recipe.total_steps:
+                self.trainer.train()
+        finally:
+            self.bar.close()
+            self.pool.close()
+        return self.summary()
+
+    def summary(self) -> dict:
+        recipe, pool, curves = self.recipe, self.pool, self.scores.curves
+        final = {name: curve[-1][1] for name, curve in curves.items()}
+        best = {name: max(s for _, s in curve) for name, curve in curves.items()}
+        elite = max(final, key=final.get)
+        wall = self.run_log.elapsed()
+        return self.run_log.summary(
+            method=recipe.method, env=recipe.env, seed=recipe.seed, summed_steps=pool.summed_steps,
+            iterations=pool.iteration, final_score=final[elite], best_score=max(best.values()), elite_agent=elite,
+            final_scores=final, best_scores=best, curve=_pool_curve(curves), curves=curves,
+            transfers=len(self.transfer.events) if self.transfer else 0, global_updates=self.replay.updates,
+            local_fraction=self.memory.local_fraction if self.memory is not None else None,
+            episodes=self.relay.episodes, local_episodes=self.relay.local_episodes,
+            agent_steps={n: a.env_steps for n, a in pool.agents.items()},
+            wall_time_s=round(wall, 2), steps_per_s=round(pool.summed_steps / max(wall, 1e-9), 2))
 
 
-def train_cooperative(recipe, run_log, progress: bool = True) -> dict:
-    trainer, parts = build_trainer(recipe, run_log, progress)
-    pool, scores, memory, transfer = parts["pool"], parts["scores"], parts["memory"], parts["transfer"]
-    try:
-        scores.score(list(pool.agents))  # initial test scores S_s, S_p, S_c (Algorithm 1 inputs)
-        trainer.train()
-    finally:
-        parts["bar"].close()
-        pool.close()
-    final = {name: curve[-1][1] for name, curve in scores.curves.items()}
-    best = {name: max(s for _, s in curve) for name, curve in scores.curves.items()}
-    elite = max(final, key=final.get)
-    wall = run_log.summary()["wall_time_s"]
-    return run_log.summary(
-        method=recipe.method, env=recipe.env, seed=recipe.seed, summed_steps=pool.summed_steps,
-        iterations=pool.iteration, final_score=final[elite], best_score=max(best.values()), elite_agent=elite,
-        final_scores=final, best_scores=best, curves=scores.curves,
-        curve=[(s, max(v)) for s, v in _pool_curve(scores.curves)],
-        transfers=len(transfer.events) if transfer else 0,
-        global_updates=parts["replay"].updates,
-        local_fraction=memory.local_fraction if memory is not None else None,
-        episodes=parts["relay"].episodes, local_episodes=parts["relay"].local_episodes,
-        agent_steps={n: a.env_steps for n, a in pool.agents.items()},
-        wall_time_s=wall, steps_per_s=round(pool.summed_steps / max(wall, 1e-9), 2))
-
-
-def _pool_curve(curves):
-    """Pool score at each scoring step: the best agent's latest score (the paper's CSPC curve)."""
+def _pool_curve(curves) -> list[tuple[int, float]]:
+    """The pool's score at each scoring step: the best agent's latest score (the paper's CSPC curve)."""
     latest, out = {}, []
     events = sorted((s, n, v) for n, c in curves.items() for s, v in c)
     for i, (step, name, value) in enumerate(events):
         latest[name] = value
         if i + 1 == len(events) or events[i + 1][0] != step:
-            out.append((step, list(latest.values())))
+            out.append((step, max(latest.values())))
     return out

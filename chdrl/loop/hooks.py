@@ -11,6 +11,8 @@ The policy transfer hook (CE) lives in :mod:`chdrl.transfer`.
 
 from __future__ import annotations
 
+import math
+
 from tensordict import TensorDictBase
 from torchrl.trainers import OptimizationStepper, TrainerHookBase
 
@@ -56,6 +58,9 @@ class MemoryRelayHook(_Hook):
                     episode, from_global_agent=pool.is_global(chunk.agent),
                     accepted_transfer=agent.accepted_transfer, episode_return=ret, min_score=pool.min_score):
                 self.local_episodes[chunk.agent] += 1
+        partial = chunk.experience.partial  # cut at the end of the turn: global memory only (no full return)
+        if self.memory is not None and partial is not None:
+            self.memory.add_episode(partial, from_global_agent=pool.is_global(chunk.agent), min_score=math.inf)
         for key, value in chunk.experience.info.items():
             self.run_log.scalar(chunk.agent, key, value, step)
         return batch
@@ -201,3 +206,31 @@ class ScoreHook(_Hook):
 
     def load_state_dict(self, state_dict):
         self.curves = state_dict["curves"]
+
+
+class CheckpointHook(_Hook):
+    """Every ``every`` summed steps, at the end of the turn that crosses it, and at the end of the run."""
+
+    stage = "post_steps"
+
+    def __init__(self, collector: CooperativeCollector, run_dir, every: int | None, keep: int, capture):
+        self.collector, self.run_dir, self.every, self.keep, self.capture = collector, run_dir, every, keep, capture
+        self.next_at = every
+
+    def __call__(self) -> None:
+        from chdrl.checkpoint import save_checkpoint
+
+        chunk, steps = self.collector.current, self.collector.pool.summed_steps
+        if not chunk.last_of_turn:
+            return
+        due = self.every is not None and steps >= self.next_at
+        if due or steps >= self.collector.total_steps:
+            while self.every is not None and self.next_at <= steps:
+                self.next_at += self.every
+            save_checkpoint(self.run_dir, steps, self.capture(), self.keep)
+
+    def state_dict(self):
+        return {"next_at": self.next_at}
+
+    def load_state_dict(self, state_dict):
+        self.next_at = state_dict["next_at"]

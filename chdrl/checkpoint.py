@@ -1,0 +1,88 @@
+"""Checkpoints of a whole run, written atomically (temporary file, fsync, rename); the last K kept.
+
+A checkpoint is taken between two exploration turns, where every agent's next turn starts fresh
+episodes, so a resumed run continues exactly as the uninterrupted one would (CPU, same seed).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from chdrl.errors import ChdrlError
+
+FORMAT_VERSION = 1
+_NAME = re.compile(r"^checkpoint_(\d+)\.pt$")
+
+
+class CheckpointError(ChdrlError):
+    pass
+
+
+def checkpoint_dir(run_dir: Path) -> Path:
+    return Path(run_dir) / "checkpoints"
+
+
+def rng_state() -> dict[str, Any]:
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+
+
+def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int = 2) -> Path:
+    folder = checkpoint_dir(run_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"checkpoint_{step:012d}.pt"
+    tmp = folder / f".{path.name}.tmp"
+    with open(tmp, "wb") as fh:
+        torch.save({"format": FORMAT_VERSION, **state}, fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)  # atomic: a reader sees the old set of checkpoints or the new one, never half a file
+    dir_fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+    for old in list_checkpoints(run_dir)[:-keep]:
+        old.unlink()
+    return path
+
+
+def list_checkpoints(run_dir: Path) -> list[Path]:
+    folder = checkpoint_dir(run_dir)
+    if not folder.is_dir():
+        return []
+    found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _NAME.match(p.name))]
+    return [p for _, p in sorted(found)]
+
+
+def load_checkpoint(path: Path) -> dict[str, Any]:
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # truncated zip, bad pickle, ...: name the file, not torch's internals
+        raise CheckpointError(f"checkpoint '{path}' is corrupt or truncated ({type(exc).__name__}); "
+                              f"delete it to resume from an earlier one") from None
+    if not isinstance(state, dict) or state.get("format") != FORMAT_VERSION:
+        raise CheckpointError(f"checkpoint '{path}' is not a chdrl checkpoint of format {FORMAT_VERSION}")
+    return state
+
+
+def latest_checkpoint(run_dir: Path) -> Path:
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise CheckpointError(f"--resume: run directory '{run_dir}' not found")
+    found = list_checkpoints(run_dir)
+    if not found:
+        raise CheckpointError(f"--resume: no checkpoint in '{checkpoint_dir(run_dir)}'; nothing to resume")
+    return found[-1]

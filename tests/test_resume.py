@@ -1,0 +1,114 @@
+"""Checkpoints: a run killed with SIGKILL and resumed ends exactly like an uninterrupted one."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from chdrl.checkpoint import CheckpointError, latest_checkpoint, list_checkpoints, load_checkpoint, save_checkpoint
+from chdrl.config import load_recipe
+
+ROOT = Path(__file__).resolve().parents[1]
+OVERRIDES = ["env=Pendulum-v1", "total_steps=2000", "coop.warmup_steps=600", "coop.iteration_steps=400",
+             "coop.gap=-.inf", "network.hidden=[16,16]", "eval.episodes=1", "memory.global_capacity=5000",
+             "memory.min_local=200", "agents.sac.random_steps=200", "agents.sac.update_after=200",
+             "agents.sac.batch_size=32", "agents.ppo.rollout_steps=200", "agents.ppo.epochs=2",
+             "agents.ppo.value_epochs=2", "checkpoint.every=600", "checkpoint.keep=2"]
+
+
+def _cmd(*args):
+    return [sys.executable, "-m", "chdrl.cli", "train", *map(str, args), "--no-progress"]
+
+
+def _scalars(run: Path) -> dict[str, str]:
+    return {str(p.relative_to(run)): p.read_text() for p in sorted((run / "scalars").rglob("*.csv"))
+            if p.name != "wall_time_s.csv"}
+
+
+@pytest.fixture(scope="module")
+def recipe_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("recipe") / "cspc_tiny.yaml"
+    path.write_text(yaml.safe_dump(load_recipe(ROOT / "recipes/cspc_hopper.yaml", OVERRIDES).to_dict()))
+    return path
+
+
+def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file):
+    whole = subprocess.run(_cmd(recipe_file, "--run-dir", tmp_path / "a"), capture_output=True, text=True, timeout=600)
+    assert whole.returncode == 0, whole.stderr
+    (run_a,) = (tmp_path / "a").iterdir()
+
+    proc = subprocess.Popen(_cmd(recipe_file, "--run-dir", tmp_path / "b"), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        runs = list((tmp_path / "b").glob("*"))
+        if runs and list_checkpoints(runs[0]):
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    (run_b,) = (tmp_path / "b").iterdir()
+    killed_at = int(list_checkpoints(run_b)[-1].stem.split("_")[1])
+    assert 0 < killed_at < 2000
+
+    resumed = subprocess.run(_cmd("--resume", run_b), capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    sa, sb = (json.loads((r / "summary.json").read_text()) for r in (run_a, run_b))
+    assert sa["summed_steps"] == sb["summed_steps"] == 2000
+    assert sa["curves"] == sb["curves"]  # identical eval scores on CPU
+    assert _scalars(run_a) == _scalars(run_b)  # no missing or duplicated scalar rows
+    assert (run_a / "events.jsonl").read_text() == (run_b / "events.jsonl").read_text()
+    assert len(list_checkpoints(run_b)) == 2  # the last K kept
+
+
+def test_interrupted_write_leaves_previous_checkpoint_loadable(tmp_path, monkeypatch):
+    save_checkpoint(tmp_path, 100, {"x": torch.ones(3)})
+
+    def broken_save(obj, fh):
+        fh.write(b"PK\x03\x04 half a file")
+        raise KeyboardInterrupt  # the process dies mid-write
+
+    monkeypatch.setattr(torch, "save", broken_save)
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint(tmp_path, 200, {"x": torch.zeros(3)})
+    assert latest_checkpoint(tmp_path).name == "checkpoint_000000000100.pt"
+    torch.testing.assert_close(load_checkpoint(latest_checkpoint(tmp_path))["x"], torch.ones(3))
+
+
+def test_truncated_checkpoint_is_a_one_line_error(tmp_path):
+    path = save_checkpoint(tmp_path, 100, {"x": torch.ones(1000)})
+    path.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(CheckpointError, match="corrupt or truncated") as info:
+        load_checkpoint(path)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_resume_bad_input_exit_2(tmp_path, recipe_file):
+    out = subprocess.run(_cmd("--resume", tmp_path / "nope"), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "not found" in out.stderr and "Traceback" not in out.stderr
+    (tmp_path / "empty").mkdir()
+    out = subprocess.run(_cmd("--resume", tmp_path / "empty"), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "no checkpoint" in out.stderr
+
+
+def test_resume_refuses_a_changed_recipe(tmp_path, recipe_file):
+    raw = yaml.safe_load(recipe_file.read_text())
+    raw["total_steps"] = 600
+    raw["checkpoint"]["every"] = 300
+    short = tmp_path / "short.yaml"
+    short.write_text(yaml.safe_dump(raw))
+    done = subprocess.run(_cmd(short, "--run-dir", tmp_path / "r"), capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    (run,) = (tmp_path / "r").iterdir()
+    raw["agents"]["sac"]["lr"] = 0.5
+    (run / "recipe.yaml").write_text(yaml.safe_dump(raw))
+    out = subprocess.run(_cmd("--resume", run), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "differs" in out.stderr and "agents" in out.stderr
