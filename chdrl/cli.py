@@ -16,8 +16,14 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("overrides", nargs="*", help="dotted overrides, e.g. total_steps=100000 agents.sac.lr=3e-4")
     train.add_argument("--run-dir", default=None, help="parent folder of the run directory (default: recipe run_dir)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
+                       help="run these seeds, each in its own run directory (overrides the recipe's seed)")
+    train.add_argument("--jobs", type=int, default=1, help="with --seeds: how many seeds run at once (processes)")
     train.add_argument("--resume", metavar="RUN_DIR", default=None,
                        help="continue a run from its latest checkpoint (its own recipe.yaml; no overrides)")
+    report = sub.add_parser("report", help="tables and learning curves from run directories")
+    report.add_argument("runs", nargs="+", help="run directories, or folders holding them")
+    report.add_argument("--out", default="report", help="output folder (default: report/)")
     return parser
 
 
@@ -50,13 +56,44 @@ def _train(args):
         run_log.close()
 
 
+def _train_seeds(args) -> None:
+    from pathlib import Path
+
+    from chdrl.config import load_recipe
+    from chdrl.seeds import run_seeds_parallel
+
+    if args.resume is not None or args.recipe is None:
+        raise ChdrlError("--seeds needs a RECIPE and cannot be combined with --resume (resume each run directory)")
+    if args.jobs < 1:
+        raise ChdrlError(f"--jobs must be >= 1, got {args.jobs}")
+    recipe = load_recipe(args.recipe, args.overrides)  # validate once, before any seed starts
+    overrides = [o for o in args.overrides if not o.startswith("seed=")]
+    if args.jobs == 1:
+        for seed in args.seeds:
+            args.overrides = overrides + [f"seed={seed}"]
+            summary, run_dir = _train(args)
+            print(f"seed {seed}: best eval score {summary['best_score']:.1f} -> {run_dir}")
+        return
+    root = Path(args.run_dir or recipe.run_dir)
+    dirs = run_seeds_parallel(args.recipe, overrides, args.seeds, root, recipe.total_steps, args.jobs,
+                              progress=not args.no_progress)
+    print("done: " + ", ".join(str(d) for d in dirs))
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        if args.command == "train":
+        if args.command == "train" and args.seeds:
+            _train_seeds(args)
+        elif args.command == "train":
             summary, run_dir = _train(args)
             print(f"done: {summary['summed_steps']} summed steps, best eval score {summary['best_score']:.1f}, "
                   f"{summary['steps_per_s']} steps/s -> {run_dir}")
+        elif args.command == "report":
+            from chdrl.report import make_report
+
+            written = make_report(args.runs, args.out, command="chdrl " + " ".join(sys.argv[1:]) if argv is None else None)
+            print(f"wrote {len(written)} files to {args.out}: {', '.join(sorted(written))}")
     except ChdrlError as exc:
         print(f"chdrl: error: {exc}", file=sys.stderr)
         return 2

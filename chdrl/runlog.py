@@ -28,8 +28,34 @@ def atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+_LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb"}
+
+
+def check_loggers(kinds) -> None:
+    import importlib.util
+
+    from chdrl.errors import RecipeError
+
+    for kind in kinds:
+        if importlib.util.find_spec(_LOGGER_PACKAGES[kind]) is None:
+            raise RecipeError(f"recipe key 'loggers': '{kind}' needs the {_LOGGER_PACKAGES[kind]} package; "
+                              f"pip install 'chdrl[{kind}]'")
+
+
+def _extra_logger(kind: str, run_dir: Path):
+    """TorchRL's TensorBoard / W&B loggers, beside the CSV files."""
+    if kind == "tensorboard":
+        from torchrl.record.loggers import TensorboardLogger
+
+        return TensorboardLogger(exp_name="tensorboard", log_dir=str(run_dir))
+    from torchrl.record.loggers import WandbLogger
+
+    return WandbLogger(exp_name=run_dir.name, save_dir=str(run_dir), project="chdrl")
+
+
 class RunLog:
     def __init__(self, recipe, root: str | Path | None = None, name: str | None = None, existing: Path | None = None):
+        check_loggers(getattr(recipe, "loggers", []))
         if existing is not None:  # resuming: append to the run's own files
             self.dir = Path(existing)
         else:
@@ -43,6 +69,7 @@ class RunLog:
             self.dir.mkdir(parents=True)
             atomic_write_text(self.dir / "recipe.yaml", yaml.safe_dump(recipe.to_dict(), sort_keys=False))
         self.logger = CSVLogger(exp_name=self.dir.name, log_dir=str(self.dir.parent))
+        self.extra_loggers = [_extra_logger(kind, self.dir) for kind in getattr(recipe, "loggers", [])]
         self._events = open(self.dir / "events.jsonl", "a")
         self.start = time.perf_counter()
 
@@ -59,7 +86,8 @@ class RunLog:
         self.start = time.perf_counter() - elapsed_s
 
     def scalar(self, agent: str, key: str, value: float, step: int) -> None:
-        self.logger.log_scalar(f"{agent}/{key}", float(value), step=int(step))
+        for logger in (self.logger, *self.extra_loggers):
+            logger.log_scalar(f"{agent}/{key}", float(value), step=int(step))
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.start

@@ -41,3 +41,30 @@ def test_bad_input_is_one_line_exit_2(tmp_path):
     recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "sac"})))
     out = _chdrl("train", recipe, "agents.sac.gamma=abc")
     assert out.returncode == 2 and "agents.sac.gamma" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_seeds_in_parallel_processes(tmp_path):
+    recipe = tmp_path / "r.yaml"
+    recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "cem", "sigma_init": 0.1}, steps=400, every=200)))
+    out = _chdrl("train", recipe, "--seeds", 0, 1, "--jobs", 2, "--run-dir", tmp_path / "runs", "--no-progress")
+    assert out.returncode == 0, out.stderr + out.stdout
+    runs = sorted(p for p in (tmp_path / "runs").iterdir() if p.is_dir())
+    assert [yaml.safe_load((r / "recipe.yaml").read_text())["seed"] for r in runs] == [0, 1]
+    curves = [json.loads((r / "summary.json").read_text())["curve"] for r in runs]
+    assert curves[0] != curves[1]  # different seeds really differ
+
+
+def test_optional_logger_missing_package_is_one_line(tmp_path):
+    import importlib.util
+
+    recipe = tmp_path / "r.yaml"
+    raw = tiny_recipe({"type": "cem"}, steps=200, every=200)
+    raw["loggers"] = ["tensorboard"]
+    recipe.write_text(yaml.safe_dump(raw))
+    out = _chdrl("train", recipe, "--run-dir", tmp_path / "runs", "--no-progress")
+    if importlib.util.find_spec("tensorboard") is None:
+        assert out.returncode == 2 and "pip install 'chdrl[tensorboard]'" in out.stderr
+        assert not (tmp_path / "runs").exists()  # nothing half-made
+    else:
+        assert out.returncode == 0, out.stderr
+        assert list((tmp_path / "runs").rglob("events.out.tfevents*"))

@@ -140,5 +140,6 @@ class RecipeModel(Section):
     eval: EvalConfig = Field(default_factory=EvalConfig)
     memory: MemoryConfig = Field(default_factory=MemoryConfig)
     checkpoint: CheckpointConfig = Field(default_factory=CheckpointConfig)
+    loggers: list[Literal["tensorboard", "wandb"]] = Field(default_factory=list)  # besides CSV, always written
     agents: dict[str, dict[str, Any]]
     coop: CoopConfig | None = None

@@ -1,0 +1,99 @@
+"""Reading run directories: the recipe's method and env, each agent's eval curve, the transfer events."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from chdrl.errors import ChdrlError
+
+
+class ReportError(ChdrlError):
+    pass
+
+
+@dataclass
+class RunRecord:
+    path: Path
+    method: str
+    env: str
+    seed: int
+    curves: dict[str, list[tuple[int, float]]]  # agent -> [(summed_step, eval score)]
+    events: list[dict] = field(default_factory=list)
+
+    @property
+    def pool_curve(self) -> list[tuple[int, float]]:
+        """The best agent's latest score at each scoring step (a single agent: its own curve)."""
+        latest, out = {}, []
+        rows = sorted((s, a, v) for a, c in self.curves.items() for s, v in c)
+        for i, (step, agent, value) in enumerate(rows):
+            latest[agent] = value
+            if i + 1 == len(rows) or rows[i + 1][0] != step:
+                out.append((step, max(latest.values())))
+        return out
+
+    @property
+    def max_average_return(self) -> float:
+        """Table 1's figure: the highest evaluation score the run reached."""
+        return max(v for _, v in self.pool_curve)
+
+    @property
+    def elite_agent(self) -> str:
+        """Table 2's figure: the agent with the best final score."""
+        return max(self.curves, key=lambda a: self.curves[a][-1][1])
+
+    @property
+    def cooperative(self) -> bool:
+        return len(self.curves) > 1
+
+
+def _read_curve(path: Path) -> list[tuple[int, float]]:
+    rows = []
+    for i, line in enumerate(path.read_text().splitlines()):
+        if not line.strip():
+            continue
+        try:
+            step, value = line.split(",")
+            rows.append((int(step), float(value)))
+        except ValueError:
+            raise ReportError(f"'{path}' line {i + 1}: expected 'summed_step,value', got {line!r}") from None
+    return rows
+
+
+def load_run(path: str | Path) -> RunRecord:
+    path = Path(path)
+    recipe_file = path / "recipe.yaml"
+    if not recipe_file.is_file():
+        raise ReportError(f"'{recipe_file}' not found: '{path}' is not a chdrl run directory")
+    recipe = yaml.safe_load(recipe_file.read_text()) or {}
+    curves = {}
+    scalars = path / "scalars"
+    for csv in sorted(scalars.glob("*/eval_score.csv")) if scalars.is_dir() else []:
+        rows = _read_curve(csv)
+        if rows:
+            curves[csv.parent.name] = rows
+    if not curves:
+        raise ReportError(f"'{scalars}/<agent>/eval_score.csv': no evaluation scalars in run '{path}'")
+    events_file = path / "events.jsonl"
+    events = [json.loads(l) for l in events_file.read_text().splitlines() if l.strip()] if events_file.is_file() else []
+    return RunRecord(path=path, method=recipe.get("method") or recipe.get("name", path.name),
+                     env=recipe.get("env", "?"), seed=int(recipe.get("seed", 0)), curves=curves, events=events)
+
+
+def find_runs(paths) -> list[RunRecord]:
+    """Run directories given directly, or found one level below a given folder."""
+    runs = []
+    for p in map(Path, paths):
+        if not p.exists():
+            raise ReportError(f"'{p}' not found")
+        if (p / "recipe.yaml").is_file():
+            runs.append(load_run(p))
+        else:
+            found = sorted(d for d in p.iterdir() if (d / "recipe.yaml").is_file())
+            if not found:
+                raise ReportError(f"'{p}' holds no run directory (no recipe.yaml in it or below it)")
+            runs.extend(load_run(d) for d in found)
+    return runs
