@@ -1,5 +1,5 @@
 # One command sets up and runs the main job, one sets up and runs the tests.
-#   make run    - set up .venv, then a CSPC run on Hopper-v5 (progress bar with each agent's score)
+#   make run    - set up .venv, then a short CSPC run on Hopper-v5 (progress bar with each agent's score)
 #   make test   - set up .venv, then the whole test suite
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -17,7 +17,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 run: setup
-	$(VENV)/bin/chdrl train recipes/cspc_hopper.yaml total_steps=200000
+	$(VENV)/bin/chdrl train recipes/cspc_hopper.yaml total_steps=60000 coop.warmup_steps=20000 coop.iteration_steps=5000
 
 test: setup
 	$(PY) -m pytest -q
