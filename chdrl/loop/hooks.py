@@ -176,6 +176,7 @@ class ScoreHook(_Hook):
 
     def score(self, names) -> None:
         step = self.pool.summed_steps
+        self.run_log.scalar("coop", "wall_time_s", self.run_log.elapsed(), step)  # reached step, before scoring
         for name in names:
             agent = self.pool.agents[name]
             score = agent.evaluate(self.episodes)
@@ -189,7 +190,6 @@ class ScoreHook(_Hook):
             self.run_log.scalar("memory", "len_local", self.memory.len_local, step)
             self.run_log.scalar("memory", "len_global", self.memory.len_global, step)
         self.run_log.scalar("coop", "global_updates", self.replay.updates, step)
-        self.run_log.scalar("coop", "wall_time_s", self.run_log.elapsed(), step)
         self.bar.set_postfix({n: f"{s:.0f}" for n, s in self.pool.scores.items()}, refresh=False)
 
     def __call__(self) -> None:

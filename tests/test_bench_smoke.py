@@ -1,0 +1,30 @@
+"""Each benchmark runs on a tiny budget (a smoke test: benchmarks time nothing in CI)."""
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+
+
+def _run(script, *args):
+    out = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout
+
+
+def test_memory_benchmark_smoke():
+    assert "ratio" in _run("bench_memory.py", "--quick").lower()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
+                    reason="the SB3 comparison needs the 'bench' extra")
+def test_sac_benchmark_smoke():
+    assert "ratio chdrl/sb3" in _run("bench_sac.py", "--quick")
+
+
+def test_cspc_benchmark_smoke():
+    assert "ratio CSPC/SAC" in _run("bench_cspc.py", "--quick")
