@@ -86,3 +86,23 @@ def test_overrides_apply_and_are_validated(tmp_path):
         load_recipe(p, ["agents.sac.nope=1"])
     with pytest.raises(RecipeError, match="key.sub=value"):
         load_recipe(p, ["total_steps"])
+
+
+def test_extends_merges_sections_and_replaces_agents(tmp_path):
+    base = tiny_recipe({"type": "sac", "lr": 0.01})
+    base["agents"]["ppo"] = {"type": "ppo"}
+    base["coop"] = {"transfers": [{"src": "sac", "dst": "ppo"}]}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "child.yaml").write_text(
+        "extends: base.yaml\nname: child\neval: {episodes: 3}\ncoop: {transfers: []}\n"
+        "agents: {sac: {type: sac, batch_size: 64}}\n")
+    recipe = load_recipe(tmp_path / "child.yaml")
+    assert recipe.name == "child" and recipe.eval.episodes == 3 and recipe.eval.every == base["eval"]["every"]
+    assert list(recipe.agents) == ["sac"]  # the child's agents replace the parent's list
+    assert recipe.agents["sac"].batch_size == 64 and recipe.agents["sac"].lr == 1e-3  # not merged with base
+    (tmp_path / "loop.yaml").write_text("extends: loop.yaml\n")
+    with pytest.raises(RecipeError, match="loops back"):
+        load_recipe(tmp_path / "loop.yaml")
+    (tmp_path / "orphan.yaml").write_text("extends: missing.yaml\n")
+    with pytest.raises(RecipeError, match="missing.yaml"):
+        load_recipe(tmp_path / "orphan.yaml")
