@@ -24,6 +24,17 @@ def mean_std_curve(members: list[RunRecord], points: int = 100):
     return grid, values.mean(0), values.std(0)
 
 
+def _save(fig, ax, path: Path, xlabel: str = "summed env steps") -> Path:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("average return")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def plot_methods(runs: list[RunRecord], out: Path) -> list[Path]:
     written = []
     by_env: dict[str, list] = {}
@@ -35,14 +46,8 @@ def plot_methods(runs: list[RunRecord], out: Path) -> list[Path]:
             x, mean, std = mean_std_curve(members)
             ax.plot(x, mean, label=f"{method} (n={len(members)})")
             ax.fill_between(x, mean - std, mean + std, alpha=0.2)
-        ax.set(xlabel="summed env steps", ylabel="average return", title=env)
-        ax.legend()
-        ax.grid(alpha=0.3)
-        path = out / f"curves_{env}.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        written.append(path)
+        ax.set_title(env)
+        written.append(_save(fig, ax, out / f"curves_{env}.png"))
     return written
 
 
@@ -55,12 +60,5 @@ def plot_agents(run: RunRecord, out: Path) -> Path:
         colors[agent] = line.get_color()
     for event in run.events:  # a transfer: a mark on the receiver's colour at the summed step it happened
         ax.axvline(event["summed_step"], color=colors.get(event["dst"], "grey"), alpha=0.25, linewidth=1)
-    ax.set(xlabel="summed env steps", ylabel="average return",
-           title=f"{run.method} {run.env} seed {run.seed}: {len(run.events)} transfers")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    path = out / f"agents_{run.path.name}.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    ax.set_title(f"{run.method} {run.env} seed {run.seed}: {len(run.events)} transfers")
+    return _save(fig, ax, out / f"agents_{run.path.name}.png")
