@@ -97,6 +97,10 @@ def main(argv: list[str] | None = None) -> int:
     except ChdrlError as exc:
         print(f"chdrl: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("chdrl: interrupted; continue with: chdrl train --resume RUN_DIR (from its latest checkpoint)",
+              file=sys.stderr)
+        return 130
     return 0
 
 
