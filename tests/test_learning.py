@@ -1,8 +1,8 @@
 """Each agent learns a cheap task within a small budget (seeded; thresholds set from runs made here).
 
-Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6.
-Runs made here (torch 2.13 CPU): SAC Pendulum 5000 steps -> -129 (4000 -> -147); PPO Pendulum
-30000 steps -> best -741; CEM InvertedPendulum-v5 20000 steps -> best 174.
+Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. These tests' own runs
+(torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1311 -> -126 at
+5000 steps; PPO Pendulum (gamma 0.9) -1311 -> -234 at 20000; CEM InvertedPendulum-v5 6 -> 174 at 20014.
 """
 
 from chdrl.config import validate_recipe
@@ -13,7 +13,9 @@ from conftest import tiny_recipe
 
 def _run(tmp_path, raw):
     recipe = validate_recipe(raw)
-    return train(recipe, RunLog(recipe, root=tmp_path), progress=False)
+    summary = train(recipe, RunLog(recipe, root=tmp_path), progress=False)
+    print(recipe.agents, [(s, round(v, 1)) for s, v in summary["curve"]])  # pytest -s shows the curves
+    return summary
 
 
 def test_sac_learns_pendulum(tmp_path):
