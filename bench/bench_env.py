@@ -54,6 +54,7 @@ def main():
         "sota stack": lambda: TransformedEnv(GymEnv(args.env), Compose(InitTracker(), StepCounter(), DoubleToFloat(),
                                                                         RewardSum())),
         "chdrl make_env": lambda: make_env(args.env, 0),
+        "chdrl +stats": lambda: make_env(args.env, 0, episode_stats=True),
     }
     results = {k: [] for k in makers}
     for _ in range(args.rounds):

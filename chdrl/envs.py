@@ -1,8 +1,12 @@
 """Environments: any gymnasium env (MuJoCo ``-v5`` tasks in particular) as a TorchRL env.
 
-The stack is kept short because the env is on every agent's hot path: the float32 cast is done
-on the gymnasium side (cheaper than TorchRL's ``DoubleToFloat``), then TorchRL's ``RewardSum``
-(``episode_reward``) and ``StepCounter`` (``step_count``).
+The stack is kept short because the env is on every agent's hot path: by default only a float32
+cast, done on the gymnasium side (cheaper than TorchRL's ``DoubleToFloat``). Episode returns and
+lengths come from the finished episodes themselves (:class:`chdrl.agents.EpisodeAssembler`), so
+TorchRL's ``RewardSum`` (``episode_reward``) and ``StepCounter`` (``step_count``) are opt-in
+(``episode_stats=True``). Hopper-v5 here, one run of ``python bench/bench_env.py``: raw gymnasium
+4964 steps/s, TorchRL ``GymEnv`` 1811, the sota-implementations stack 1282, ``make_env`` 2366,
+``make_env(episode_stats=True)`` 1409.
 """
 
 from __future__ import annotations
@@ -20,16 +24,19 @@ def _float32_obs(env: gym.Env) -> gym.Env:
     return env
 
 
-def make_env(env_id: str, seed: int | None = None, *, max_episode_steps: int | None = None,
-             device: str = "cpu", **gym_kwargs) -> TransformedEnv:
-    """Build ``env_id`` as a seeded TorchRL env with float32 observations, episode return and step count."""
+def make_env(env_id: str, seed: int | None = None, *, max_episode_steps: int | None = None, device: str = "cpu",
+             episode_stats: bool = False, **gym_kwargs):
+    """Build ``env_id`` as a seeded TorchRL env with float32 observations (``episode_stats``: also
+    ``episode_reward`` and ``step_count``)."""
     kwargs = dict(gym_kwargs)
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = max_episode_steps
     genv = _float32_obs(gym.make(env_id, **kwargs))
     if not isinstance(genv.action_space, gym.spaces.Box):
         raise ValueError(f"env '{env_id}': chdrl agents need a continuous (Box) action space")
-    env = TransformedEnv(GymWrapper(genv, device=device), Compose(RewardSum(), StepCounter()))
+    env = GymWrapper(genv, device=device)
+    if episode_stats:  # an empty TransformedEnv alone costs ~25% of steps/s, so none unless asked for
+        env = TransformedEnv(env, Compose(RewardSum(), StepCounter()))
     if seed is not None:
         env.set_seed(seed)
     return env

@@ -187,7 +187,7 @@ class EpisodeAssembler:
 
 def _gym_env(env):
     """The gymnasium env inside a chdrl (TorchRL) env."""
-    return env.base_env._env.unwrapped
+    return getattr(env, "base_env", env)._env.unwrapped
 
 
 def env_rng_state(env) -> dict:
