@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.trainers import OptimizationStepper, TrainerHookBase
 
 from chdrl.agents import episode_return
@@ -114,6 +114,9 @@ class GlobalReplayHook(_Hook):
         self.updates = state_dict["updates"]
 
 
+_NO_METRICS = TensorDict()
+
+
 class GlobalLearnerStepper(OptimizationStepper):
     """The global agent's own gradient step (its loss, optimizer and target update), once per memory batch."""
 
@@ -121,7 +124,10 @@ class GlobalLearnerStepper(OptimizationStepper):
         self.agent = agent
 
     def step(self, trainer, sub_batch: TensorDictBase) -> TensorDictBase:
-        return self.agent.learn(sub_batch).detach()
+        # The agent keeps its last losses for logging; an empty result spares the Trainer a per-step
+        # detach and running average of every loss key on this hot path.
+        self.agent.learn(sub_batch)
+        return _NO_METRICS
 
     def register(self, trainer, name: str = "optimization_stepper"):
         trainer.register_module(name, self)
