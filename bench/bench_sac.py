@@ -2,11 +2,13 @@
 
 Same settings for both: batch 256, [256, 256] MLPs, one gradient step per env step, after a random
 warm-up of W steps (not timed). Rounds alternate A/B; each prints steps/s and the ratio chdrl / SB3.
-SB3 runs at its default torch thread count, chdrl at one intra-op thread (its recipe default).
-The chdrl SAC here is the recipe's (V-network) variant by default; ``--variant twin_q`` for SAC v2, SB3's.
+SB3 runs at its default torch thread count; each chdrl ``--config`` names its threads and SAC recipe keys
+(several configs are timed in the same rounds). The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by
+default; ``--variant value`` for the paper's reference SAC with a V network.
 
     pip install -e '.[bench]'
-    python bench/bench_sac.py --steps 3000 --rounds 3
+    python bench/bench_sac.py --steps 3000 --rounds 3 --config 'bf16:precision=bfloat16' \
+        --config 'bf16-t2:threads=2,precision=bfloat16'
     python bench/bench_sac.py --quick          # smoke run
 """
 
@@ -21,6 +23,7 @@ import time
 from pathlib import Path
 
 import torch
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from chdrl.config import validate_recipe  # noqa: E402
@@ -42,15 +45,16 @@ def sb3_steps_per_s(env_id: str, warmup: int, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def chdrl_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, variant: str) -> float:
+def chdrl_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, variant: str, threads: int,
+                      sac_keys: dict) -> float:
     recipe = validate_recipe({
-        "name": "bench_sac", "env": env_id, "seed": seed, "total_steps": warmup + steps, "threads": 1,
+        "name": "bench_sac", "env": env_id, "seed": seed, "total_steps": warmup + steps, "threads": threads,
         "network": {"hidden": [256, 256]}, "eval": {"episodes": 1},
         "memory": {"global_capacity": warmup + steps + 1, "use_local": False}, "checkpoint": {"every": None},
         # scored once after the random warm-up and once at the end: the timed span has no evaluation in it
         "coop": {"global_agent": "sac", "warmup_steps": warmup, "iteration_steps": steps},
         "agents": {"sac": {"type": "sac", "variant": variant, "batch_size": 256, "random_steps": warmup,
-                           "update_after": warmup}}})
+                           "update_after": warmup, **sac_keys}}})
     with tempfile.TemporaryDirectory() as tmp:
         log = RunLog(recipe, root=tmp)
         Run(recipe, log, progress=False).train()
@@ -62,30 +66,54 @@ def chdrl_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, variant: 
 DEFAULT_THREADS = torch.get_num_threads()
 
 
+def parse_config(text: str) -> tuple[str, int, dict]:
+    """``NAME:threads=2,precision=bfloat16,...`` -> (name, threads, SAC recipe keys)."""
+    name, _, body = text.partition(":")
+    keys = {}
+    for item in filter(None, body.split(",")):
+        key, sep, value = item.partition("=")
+        if not sep:
+            sys.exit(f"bench_sac: --config {text!r}: {item!r} is not KEY=VALUE")
+        keys[key] = yaml.safe_load(value)
+    threads = int(keys.pop("threads", 1))
+    return name or "chdrl", threads, keys
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--env", default="Hopper-v5")
     ap.add_argument("--warmup", type=int, default=1000)
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--variant", default="value", choices=["value", "twin_q"])
+    ap.add_argument("--variant", default="twin_q", choices=["value", "twin_q"],
+                    help="twin_q is SB3's algorithm (SAC v2); value is the paper's reference SAC")
+    ap.add_argument("--config", action="append", default=None, metavar="NAME:KEY=VALUE,...",
+                    help="a chdrl configuration to time (repeatable): threads=N and SAC recipe keys, e.g. "
+                         "'fast:threads=2,precision=bfloat16,frames_per_batch=10'; default: the recipe defaults")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     if args.quick:
         args.warmup, args.steps, args.rounds = 300, 100, 1
-    print(f"# {time.strftime('%Y-%m-%d')} {platform.processor() or platform.machine()}, torch {torch.__version__}, "
-          f"{args.env}, warm-up {args.warmup}, {args.steps} timed steps, chdrl variant {args.variant}")
-    ours, theirs = [], []
+    configs = [parse_config(c) for c in (args.config or ["chdrl:"])]
+    print(f"# {time.strftime('%Y-%m-%d')} {platform.machine()}, torch {torch.__version__}, {args.env}, "
+          f"warm-up {args.warmup}, {args.steps} timed steps, chdrl variant {args.variant}, SB3 threads {DEFAULT_THREADS}")
+    for name, threads, keys in configs:
+        print(f"#   {name}: threads {threads}, SAC keys {keys or 'defaults'}")
+    runs = [("sb3", None, None)] + configs
+    rates = {name: [] for name, _, _ in runs}
     for r in range(args.rounds):
-        first_sb3 = r % 2 == 0  # alternate who goes first
-        for who in (("sb3", "chdrl") if first_sb3 else ("chdrl", "sb3")):
-            if who == "sb3":
-                theirs.append(sb3_steps_per_s(args.env, args.warmup, args.steps, r))
+        for name, threads, keys in (runs if r % 2 == 0 else runs[::-1]):  # alternate who goes first
+            if name == "sb3":
+                rates[name].append(sb3_steps_per_s(args.env, args.warmup, args.steps, r))
             else:
-                ours.append(chdrl_steps_per_s(args.env, args.warmup, args.steps, r, args.variant))
-        print(f"round {r}: sb3 {theirs[-1]:.1f} steps/s, chdrl {ours[-1]:.1f} steps/s, ratio {ours[-1] / theirs[-1]:.2f}")
-    print(f"median: sb3 {statistics.median(theirs):.1f}, chdrl {statistics.median(ours):.1f}, "
-          f"ratio chdrl/sb3 {statistics.median(ours) / statistics.median(theirs):.2f}")
+                rates[name].append(chdrl_steps_per_s(args.env, args.warmup, args.steps, r, args.variant, threads, keys))
+        print(f"round {r}: " + ", ".join(f"{n} {v[-1]:.1f}" for n, v in rates.items())
+              + " steps/s; ratios " + ", ".join(f"{n} {v[-1] / rates['sb3'][-1]:.2f}" for n, v in rates.items()
+                                                 if n != "sb3"), flush=True)
+    sb3 = statistics.median(rates["sb3"])
+    for name, v in rates.items():
+        print(f"median {name:>12s}: {statistics.median(v):6.1f} steps/s" +
+              ("" if name == "sb3" else f", ratio chdrl/sb3 {statistics.median(v) / sb3:.2f}"))
 
 
 if __name__ == "__main__":

@@ -8,4 +8,6 @@ The three mechanisms of the paper live in:
   orchestrated by the loop in :mod:`chdrl.loop`.
 """
 
+from chdrl import compat as _compat  # noqa: F401  (upstream work-arounds, see chdrl/compat.py)
+
 __version__ = "0.1.0"

@@ -74,6 +74,29 @@ def tanh_gaussian_actor(net: nn.Module, action_spec) -> ProbabilisticActor:
         return_log_prob=True)
 
 
+class TanhGaussianSampler(nn.Module):
+    """An exploring action ``a ~ TanhNormal(net(s))``: the same draw as ``tanh_gaussian_actor`` makes in a
+    collector (``ExplorationType.RANDOM``: base-Normal ``sample``, then the tanh-affine map), without the
+    log-probability or the ProbabilisticActor's TensorDict bookkeeping (SAC's replay does not use them).
+    """
+
+    def __init__(self, net: nn.Module, action_spec):
+        super().__init__()
+        self.net = net
+        self.register_buffer("low", action_spec.space.low.clone())
+        self.register_buffer("high", action_spec.space.high.clone())
+
+    def forward(self, obs):
+        loc, scale = self.net(obs)
+        dist = TanhNormal(loc, scale, low=self.low, high=self.high, tanh_loc=False)
+        with torch.no_grad():
+            return dist.transforms[0](dist.base_dist.sample())
+
+
+def sampling_actor(net: nn.Module, action_spec) -> TensorDictModule:
+    return TensorDictModule(TanhGaussianSampler(net, action_spec), in_keys=["observation"], out_keys=["action"])
+
+
 class DeterministicPolicy(nn.Module):
     """``squash(mu_phi(s))`` as a TensorDict policy (a CEM member, or any agent's evaluation policy)."""
 

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import torch
 import yaml
 
 from conftest import tiny_recipe
@@ -41,6 +42,12 @@ def test_bad_input_is_one_line_exit_2(tmp_path):
     recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "sac"})))
     out = _chdrl("train", recipe, "agents.sac.gamma=abc")
     assert out.returncode == 2 and "agents.sac.gamma" in out.stderr and "Traceback" not in out.stderr
+    for bad, words in [("device=tpu9", "not a torch device"), ("agents.sac.precision=float8", "precision"),
+                       ("agents.sac.compile=reduce-overhead", "needs device: cuda")]
+                       + ([] if torch.cuda.is_available() else [("device=cuda", "set device: cpu")]):
+        out = _chdrl("train", recipe, bad, "--run-dir", tmp_path / "runs")
+        assert out.returncode == 2 and words in out.stderr, (bad, out.stderr)
+        assert out.stderr.strip().count("\n") == 0 and "Traceback" not in out.stderr, out.stderr
 
 
 def test_seeds_in_parallel_processes(tmp_path):

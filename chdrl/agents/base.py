@@ -50,6 +50,7 @@ class Agent(ABC):
 
     def __init__(self, name: str, config, ctx: AgentContext):
         self.name, self.config, self.ctx = name, config, ctx
+        self.device = torch.device(ctx.device)  # networks and env tensors; MuJoCo itself runs on the CPU
         self.hidden = list(config.hidden or ctx.hidden)
         self.env = make_env(ctx.env_id, ctx.seed, max_episode_steps=ctx.max_episode_steps, device=ctx.device)
         # evaluation uses its own env instance and seed stream; its steps are not counted
@@ -61,7 +62,7 @@ class Agent(ABC):
         self.env_steps = 0
 
     def new_mean_policy(self) -> MeanPolicy:
-        return MeanPolicy(self.obs_dim, self.act_dim, self.hidden, self.ctx.activation)
+        return MeanPolicy(self.obs_dim, self.act_dim, self.hidden, self.ctx.activation).to(self.device)
 
     # -- acting and learning ------------------------------------------------------------------
     @abstractmethod
@@ -157,10 +158,15 @@ class EpisodeAssembler:
         self._pending: list[TensorDictBase] = []
 
     def push(self, batch: TensorDictBase) -> list[TensorDictBase]:
-        batch = batch.reshape(-1)
-        if "collector" in batch.keys():
-            batch = batch.exclude("collector")
-        ends = batch["next", "done"].reshape(-1).nonzero().flatten().tolist()
+        # hot path (once per collector batch): no copy when no episode ends in this batch. Extra keys
+        # (the collector's traj_ids) ride along; the memory keeps only its TRANSITION_KEYS.
+        if batch.ndim != 1:
+            batch = batch.reshape(-1)
+        done = batch["next", "done"]
+        if not done.any():
+            self._pending.append(batch)
+            return []
+        ends = done.reshape(-1).nonzero().flatten().tolist()
         episodes, start = [], 0
         for end in ends:
             self._pending.append(batch[start:end + 1])

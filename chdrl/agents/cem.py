@@ -10,6 +10,7 @@ generation. The distribution update runs inside ``explore`` whenever a generatio
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Iterator
 
@@ -19,6 +20,7 @@ from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
 from chdrl.agents.base import Agent, AgentContext, Experience, episode_return
 from chdrl.config.schema import CEMConfig
+from chdrl.errors import ChdrlError
 from chdrl.evaluation import MAX_ROLLOUT
 from chdrl.nets import deterministic_actor
 
@@ -27,10 +29,12 @@ class CEMAgent(Agent):
     kind = "population"
 
     def __init__(self, name: str, config: CEMConfig, ctx: AgentContext):
-        super().__init__(name, config, ctx)
+        # A population of tiny deterministic MLPs rolled out one step at a time: always on the CPU, whatever
+        # the recipe's device (transfers copy mu_phi across devices; the memory moves its episodes).
+        super().__init__(name, config, dataclasses.replace(ctx, device="cpu"))
         self.parents = config.parents or config.pop_size // 2
         if self.parents > config.pop_size:
-            raise ValueError(f"agents.{name}.parents ({self.parents}) exceeds pop_size ({config.pop_size})")
+            raise ChdrlError(f"agents.{name}.parents ({self.parents}) exceeds pop_size ({config.pop_size})")
         self._gen = torch.Generator().manual_seed(ctx.seed + 7_919)
         self._worker = self.new_mean_policy()  # the module a member's parameters are loaded into to act
         self._best_module = self.new_mean_policy()  # the reported policy (best of the last generation)

@@ -29,7 +29,8 @@ class PPOAgent(CollectorAgent):
         self._mu_phi = self.new_mean_policy()
         self.actor = tanh_gaussian_actor(PPOActorNet(self._mu_phi, self.act_dim, config.log_std_init),
                                          self.action_spec)
-        self.critic = state_value(self.obs_dim, self.hidden, ctx.activation)
+        self.actor.to(self.device)
+        self.critic = state_value(self.obs_dim, self.hidden, ctx.activation).to(self.device)
         self.advantage = GAE(gamma=config.gamma, lmbda=config.lam, value_network=self.critic, average_gae=False)
         self.loss = ClipPPOLoss(
             self.actor, self.critic, clip_epsilon=config.clip, entropy_bonus=config.entropy_coeff > 0,

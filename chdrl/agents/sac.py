@@ -8,6 +8,7 @@ Q net on one half of the batch (its ``qvalue_v1_loss``), where SpinningUp feeds 
 
 from __future__ import annotations
 
+import contextlib
 from typing import Iterator
 
 import torch
@@ -16,8 +17,21 @@ from torchrl.collectors import Collector
 from torchrl.objectives import SACLoss, SoftUpdate
 
 from chdrl.agents.base import AgentContext, CollectorAgent, Experience
+from chdrl.agents.sac_loss import LeanSACLoss
 from chdrl.config.schema import SACConfig
-from chdrl.nets import SACActorNet, action_value, state_value, tanh_gaussian_actor
+from chdrl.errors import ChdrlError
+from chdrl.nets import SACActorNet, action_value, sampling_actor, state_value, tanh_gaussian_actor
+
+
+def adam(params, lr: float, fused: bool) -> torch.optim.Adam:
+    """Adam with the fused kernel when asked and supported by this torch / device, else foreach."""
+    params = list(params)
+    if fused:
+        try:
+            return torch.optim.Adam(params, lr=lr, fused=True)
+        except (RuntimeError, TypeError):  # torch builds or devices without fused Adam
+            pass
+    return torch.optim.Adam(params, lr=lr, foreach=True)
 
 
 class SACAgent(CollectorAgent):
@@ -29,17 +43,36 @@ class SACAgent(CollectorAgent):
         self._mu_phi = self.new_mean_policy()
         self.actor = tanh_gaussian_actor(
             SACActorNet(self._mu_phi, self.act_dim, config.log_std_min, config.log_std_max), self.action_spec)
-        self.value = state_value(self.obs_dim, self.hidden, act) if config.variant == "value" else None
-        qvalue = action_value(self.obs_dim, self.act_dim, self.hidden, act)
-        self.loss = SACLoss(
-            self.actor, qvalue, self.value, num_qvalue_nets=2, loss_function=config.loss_function,
-            alpha_init=config.alpha, fixed_alpha=not config.auto_alpha, action_spec=self.action_spec,
-            delay_actor=False, delay_qvalue=self.value is None, delay_value=self.value is not None)
-        self.loss.make_value_estimator(gamma=config.gamma)
-        self.target_updater = SoftUpdate(self.loss, eps=config.polyak)
-        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=config.lr)
+        self.actor.to(self.device)
+        self.value = state_value(self.obs_dim, self.hidden, act).to(self.device) if config.variant == "value" else None
+        if config.compile == "reduce-overhead" and self.device.type != "cuda":
+            raise ChdrlError(f"agents.{name}.compile: reduce-overhead (CUDA graphs) needs device: cuda; "
+                             f"use default or false on {self.device.type}")
+        if config.impl == "lean":
+            qnets = [action_value(self.obs_dim, self.act_dim, self.hidden, act).module.to(self.device)
+                     for _ in range(2)]
+            self.loss = LeanSACLoss(
+                self.actor.module[0].module, qnets, self.value.module if self.value is not None else None,
+                action_low=self.action_spec.space.low, action_high=self.action_spec.space.high,
+                gamma=config.gamma, alpha_init=config.alpha, fixed_alpha=not config.auto_alpha,
+                polyak=config.polyak, loss_function=config.loss_function)
+            self._update_targets = self.loss.update_targets
+        else:  # TorchRL's SACLoss + SoftUpdate (the reference the lean loss is tested against)
+            self.loss = SACLoss(
+                self.actor, action_value(self.obs_dim, self.act_dim, self.hidden, act).to(self.device), self.value,
+                num_qvalue_nets=2, loss_function=config.loss_function, alpha_init=config.alpha,
+                fixed_alpha=not config.auto_alpha, action_spec=self.action_spec, delay_actor=False,
+                delay_qvalue=self.value is None, delay_value=self.value is not None)
+            self.loss.make_value_estimator(gamma=config.gamma)
+            self._update_targets = SoftUpdate(self.loss, eps=config.polyak).step
+        self.loss.to(self.device)
+        self.optimizer = adam(self.loss.parameters(), config.lr, config.fused_adam)
+        self._forward = torch.compile(self.loss, mode=config.compile) if config.compile else self.loss
+        self._autocast = (lambda: torch.autocast(torch.device(ctx.device).type, dtype=torch.bfloat16)) \
+            if config.precision == "bfloat16" else contextlib.nullcontext
         self.collector = Collector(
-            self.env, self.actor, frames_per_batch=config.frames_per_batch, total_frames=-1,
+            self.env, sampling_actor(self.actor.module[0].module, self.action_spec),  # the same draws, leaner
+            frames_per_batch=config.frames_per_batch, total_frames=-1,
             init_random_frames=config.random_steps, device=ctx.device, auto_register_policy_transforms=False)
         self.updates = 0
         self._update_credit = 0.0
@@ -82,14 +115,15 @@ class SACAgent(CollectorAgent):
 
     def learn(self, batch: TensorDictBase) -> TensorDictBase:
         """One SAC gradient step on ``batch`` (policy, Q, V, alpha) and the target update."""
-        out = self.loss(batch)
-        loss = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-        if "loss_value" in out.keys():
-            loss = loss + out["loss_value"]
-        self.optimizer.zero_grad(set_to_none=True)
+        with self._autocast():
+            out = self._forward(batch)
+            loss = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+            if "loss_value" in out.keys():
+                loss = loss + out["loss_value"]
         loss.backward()
         self.optimizer.step()
-        self.target_updater.step()
+        self.optimizer.zero_grad(set_to_none=True)
+        self._update_targets()
         self.updates += 1
         self._last_losses = out
         return out

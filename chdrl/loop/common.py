@@ -9,6 +9,7 @@ import torch
 from tqdm.auto import tqdm
 
 from chdrl.agents import AgentContext, build_agent
+from chdrl.errors import ChdrlError
 
 
 def seed_everything(seed: int) -> None:
@@ -17,8 +18,23 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+def check_device(device: str) -> torch.device:
+    """The recipe's ``device`` as a torch.device, or a one-line error saying what to write instead."""
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, ValueError):
+        raise ChdrlError(f"device: {device!r} is not a torch device; use cpu, cuda or cuda:N") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ChdrlError(f"device: {device} asked for, but this torch has no CUDA device "
+                         f"(torch.cuda.is_available() is False); set device: cpu")
+    if dev.type not in ("cpu", "cuda"):
+        raise ChdrlError(f"device: {device} is not supported; use cpu or cuda")
+    return dev
+
+
 def setup_torch(recipe) -> None:
     # Small MLPs run far faster on one intra-op thread per process on this class of CPU.
+    check_device(recipe.device)
     torch.set_num_threads(recipe.threads)
     seed_everything(recipe.seed)
 

@@ -41,7 +41,8 @@ def _memory(recipe, pool: Pool):
     single = recipe.coop is None  # one agent alone: a plain FIFO replay (the global storage)
     return LocalGlobalMemory(global_capacity=m.global_capacity, local_capacity=m.local_capacity, p_local=m.p_local,
                              min_local=min(m.min_local, m.local_capacity), batch_size=learner.config.batch_size,
-                             use_local=m.use_local and not single, share_global=m.share_global, seed=recipe.seed)
+                             use_local=m.use_local and not single, share_global=m.share_global, seed=recipe.seed,
+                             device=recipe.device)
 
 
 class Run:

@@ -1,0 +1,161 @@
+"""The lean SAC loss computes what TorchRL's SACLoss computes: same losses, same gradients, same targets."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from chdrl.agents.sac import SACAgent
+from chdrl.agents.sac_loss import EnsembleMLP, LeanSACLoss
+from chdrl.config import validate_recipe
+from chdrl.loop.common import agent_context
+from chdrl.nets import action_value
+from tests.conftest import tiny_recipe
+
+
+def _torchrl_agent(variant: str, **extra) -> SACAgent:
+    recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": variant, "impl": "torchrl", **extra},
+                                         env="Hopper-v5", hidden=(64, 64)))
+    torch.manual_seed(0)
+    return SACAgent("sac", recipe.agents["sac"], agent_context(recipe))
+
+
+def _mlps(agent: SACAgent, stacked_params) -> list:
+    """Two plain Q MLPs holding TorchRL's stacked [2, ...] Q parameters."""
+    qnets = [action_value(agent.obs_dim, agent.act_dim, agent.hidden, "relu").module for _ in range(2)]
+    for i, q in enumerate(qnets):
+        stacked_params[i]["module"].data.clone().to_module(q)
+    return qnets
+
+
+def _as_torchrl(ensemble: EnsembleMLP, mlp, attr: str = "data") -> dict[str, torch.Tensor]:
+    """The ensemble's weights (or grads) in TorchRL's stacked layout: {"0.weight": [2, out, in], ...}."""
+    linear = [j for j, layer in enumerate(mlp) if isinstance(layer, torch.nn.Linear)]
+    out = {}
+    for i, j in enumerate(linear):
+        out[f"{j}.weight"] = getattr(ensemble.weights[i], attr).transpose(1, 2)
+        out[f"{j}.bias"] = getattr(ensemble.biases[i], attr).squeeze(1)
+    return out
+
+
+def _lean_twin(agent: SACAgent) -> LeanSACLoss:
+    """A LeanSACLoss on the TorchRL loss's own actor and V, with Q nets (and targets) holding its Q params."""
+    ref, cfg = agent.loss, agent.config
+    qnets = _mlps(agent, ref.qvalue_network_params)
+    value = agent.value.module if agent.value is not None else None
+    lean = LeanSACLoss(agent.actor.module[0].module, qnets, value, action_low=agent.action_spec.space.low,
+                       action_high=agent.action_spec.space.high, gamma=cfg.gamma, alpha_init=cfg.alpha,
+                       fixed_alpha=not cfg.auto_alpha, polyak=cfg.polyak)
+    if value is not None:
+        ref.target_value_network_params["module"].data.clone().to_module(lean.target_value_net)
+    else:
+        lean.target_qvalue.load_state_dict(EnsembleMLP(_mlps(agent, ref.target_qvalue_network_params)).state_dict())
+    return lean
+
+
+def _batch(agent: SACAgent, n: int = 64) -> TensorDict:
+    g = torch.Generator().manual_seed(1)
+    term = torch.rand(n, 1, generator=g) < 0.2
+    return TensorDict({"observation": torch.randn(n, agent.obs_dim, generator=g),
+                       "action": torch.rand(n, agent.act_dim, generator=g) * 2 - 1,
+                       "next": {"observation": torch.randn(n, agent.obs_dim, generator=g),
+                                "reward": torch.randn(n, 1, generator=g), "terminated": term, "done": term}}, [n])
+
+
+def _losses_and_grads(loss_module, batch, params: dict[str, torch.Tensor]):
+    for p in params.values():
+        p.grad = None
+    torch.manual_seed(7)
+    out = loss_module(batch.clone())
+    total = sum(out[k] for k in out.keys() if k.startswith("loss_"))
+    total.backward()
+    return ({k: out[k].detach().clone() for k in out.keys()},
+            {name: p.grad.clone() for name, p in params.items() if p.grad is not None})
+
+
+@pytest.mark.parametrize("variant", ["value", "twin_q"])
+@pytest.mark.parametrize("auto_alpha", [False, True])
+def test_lean_loss_matches_torchrl_sacloss(variant, auto_alpha):
+    agent = _torchrl_agent(variant, auto_alpha=auto_alpha)
+    lean, ref, batch = _lean_twin(agent), agent.loss, _batch(agent)
+    # the parameters both losses train: actor, V (shared modules), log_alpha, and Q (stacked in TorchRL)
+    shared = {f"actor.{n}": p for n, p in agent.actor.named_parameters()}
+    if agent.value is not None:
+        shared.update({f"value.{n}": p for n, p in agent.value.named_parameters()})
+    ref_params = {**shared, **{f"q.{k}": v for k, v in ref.qvalue_network_params["module"].flatten_keys(".").items()}}
+    if auto_alpha:
+        ref_params["log_alpha"] = ref.log_alpha
+    lean_params = {**shared, **{f"q.{n}": p for n, p in lean.qvalue.named_parameters()}}
+    if auto_alpha:
+        lean_params["log_alpha"] = lean.log_alpha
+
+    ref_out, ref_grads = _losses_and_grads(ref, batch, ref_params)
+    lean_out, lean_grads = _losses_and_grads(lean, batch, lean_params)
+    keys = ["loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy"] + (["loss_value"] if variant == "value" else [])
+    for k in keys:
+        torch.testing.assert_close(lean_out[k], ref_out[k], rtol=1e-5, atol=1e-5, msg=k)
+    lean_q_grads = _as_torchrl(lean.qvalue, _mlps(agent, ref.qvalue_network_params)[0], "grad")
+    for name, g in ref_grads.items():
+        got = lean_q_grads[name[2:]] if name.startswith("q.") else lean_grads[name]
+        torch.testing.assert_close(got, g, rtol=1e-4, atol=1e-6, msg=name)
+    assert any(g.abs().sum() > 0 for g in lean_grads.values())
+    assert ("log_alpha" in lean_grads) == auto_alpha
+
+
+@pytest.mark.parametrize("variant", ["value", "twin_q"])
+def test_lean_target_update_matches_soft_update(variant):
+    from torchrl.objectives import SoftUpdate
+
+    agent = _torchrl_agent(variant)
+    lean, ref = _lean_twin(agent), agent.loss
+    soft_update = SoftUpdate(ref, eps=agent.config.polyak)  # (its constructor copies online into target)
+    with torch.no_grad():  # move the online nets away from their targets
+        online = {id(p): p for p in list(ref.parameters()) + list(lean.parameters()) if p.requires_grad}
+        for p in online.values():
+            p.add_(0.1)
+    soft_update.step()
+    lean.update_targets()
+    if variant == "value":
+        got = TensorDict.from_module(lean.target_value_net)
+        torch.testing.assert_close(got.to_dict(), ref.target_value_network_params["module"].data.to_dict())
+    else:
+        want = ref.target_qvalue_network_params["module"].data.flatten_keys(".").to_dict()
+        got = _as_torchrl(lean.target_qvalue, _mlps(agent, ref.qvalue_network_params)[0])
+        torch.testing.assert_close(got, want)
+    target = next(iter(lean.target_value_net.parameters() if variant == "value"
+                       else lean.target_qvalue.parameters()))
+    assert not target.requires_grad
+
+
+def test_bfloat16_update_stays_close_to_float32():
+    """The bfloat16-autocast step changes the same parameters by nearly the same amount."""
+    deltas = {}
+    for precision in ("float32", "bfloat16"):
+        recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": "twin_q", "precision": precision},
+                                             env="Hopper-v5", hidden=(64, 64)))
+        torch.manual_seed(0)
+        agent = SACAgent("sac", recipe.agents["sac"], agent_context(recipe))
+        before = [p.detach().clone() for p in agent.loss.parameters()]
+        torch.manual_seed(7)
+        agent.learn(_batch(agent, 256))
+        deltas[precision] = torch.cat([(p.detach() - b).flatten() for p, b in zip(agent.loss.parameters(), before)])
+        assert all(p.dtype == torch.float32 for p in agent.loss.parameters())  # master weights stay float32
+    cos = torch.nn.functional.cosine_similarity(deltas["float32"], deltas["bfloat16"], dim=0)
+    assert cos > 0.95, float(cos)
+
+
+def test_sampling_actor_draws_what_the_probabilistic_actor_draws():
+    """SAC's collector policy (no log-prob, no ProbabilisticActor) makes the very same random actions."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from chdrl.nets import sampling_actor
+
+    agent = _torchrl_agent("twin_q")
+    obs = TensorDict({"observation": torch.randn(7, agent.obs_dim) * 3}, [7])
+    lean = sampling_actor(agent.actor.module[0].module, agent.action_spec)
+    with set_exploration_type(ExplorationType.RANDOM):
+        torch.manual_seed(3)
+        want = agent.actor(obs.clone())["action"]
+        torch.manual_seed(3)
+        got = lean(obs.clone())["action"]
+    torch.testing.assert_close(got, want, rtol=0, atol=0)
+    assert not got.requires_grad and (got.abs() <= 1).all()
