@@ -159,3 +159,22 @@ def test_sampling_actor_draws_what_the_probabilistic_actor_draws():
         got = lean(obs.clone())["action"]
     torch.testing.assert_close(got, want, rtol=0, atol=0)
     assert not got.requires_grad and (got.abs() <= 1).all()
+
+
+@pytest.mark.parametrize("variant", ["value", "twin_q"])
+def test_lean_agent_starts_from_the_torchrl_agents_weights(variant):
+    """Same seed, either impl: the same actor, V and Q ensemble weights (so the runs compute the same)."""
+    ref = _torchrl_agent(variant)
+    recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": variant}, env="Hopper-v5", hidden=(64, 64)))
+    torch.manual_seed(0)
+    lean = SACAgent("sac", recipe.agents["sac"], agent_context(recipe))
+    after_lean = torch.get_rng_state()
+    torch.testing.assert_close(TensorDict.from_module(lean.actor).to_dict(), TensorDict.from_module(ref.actor).to_dict())
+    if variant == "value":
+        torch.testing.assert_close(TensorDict.from_module(lean.value).to_dict(),
+                                   TensorDict.from_module(ref.value).to_dict())
+    want = ref.loss.qvalue_network_params["module"].data.flatten_keys(".").to_dict()
+    torch.testing.assert_close(_as_torchrl(lean.loss.qvalue, _mlps(ref, ref.loss.qvalue_network_params)[0]), want,
+                               rtol=0, atol=0)
+    _torchrl_agent(variant)
+    assert torch.equal(after_lean, torch.get_rng_state())  # and the random stream goes on from the same point

@@ -17,7 +17,7 @@ from torchrl.collectors import Collector
 from torchrl.objectives import SACLoss, SoftUpdate
 
 from chdrl.agents.base import AgentContext, CollectorAgent, Experience
-from chdrl.agents.sac_loss import LeanSACLoss
+from chdrl.agents.sac_loss import LeanSACLoss, torchrl_style_ensemble
 from chdrl.config.schema import SACConfig
 from chdrl.errors import ChdrlError
 from chdrl.nets import SACActorNet, action_value, sampling_actor, state_value, tanh_gaussian_actor
@@ -49,8 +49,7 @@ class SACAgent(CollectorAgent):
             raise ChdrlError(f"agents.{name}.compile: reduce-overhead (CUDA graphs) needs device: cuda; "
                              f"use default or false on {self.device.type}")
         if config.impl == "lean":
-            qnets = [action_value(self.obs_dim, self.act_dim, self.hidden, act).module.to(self.device)
-                     for _ in range(2)]
+            qnets = torchrl_style_ensemble(action_value(self.obs_dim, self.act_dim, self.hidden, act).module, 2)
             self.loss = LeanSACLoss(
                 self.actor.module[0].module, qnets, self.value.module if self.value is not None else None,
                 action_low=self.action_spec.space.low, action_high=self.action_spec.space.high,

@@ -38,6 +38,23 @@ def _frozen_copy(module: nn.Module) -> nn.Module:
     return target
 
 
+def torchrl_style_ensemble(mlp: nn.Sequential, n: int) -> list[nn.Sequential]:
+    """``n`` copies of ``mlp`` initialised as ``SACLoss`` initialises its Q ensemble from one network.
+
+    TorchRL's ``LossModule.convert_to_functional(..., expand_dim=n)`` expands each parameter to
+    ``[n, ...]`` and redraws it ``uniform_(min, max)`` of the original, parameter by parameter in
+    order. Doing the same here (same draws from the same RNG) makes a lean run start from the very
+    weights a ``impl: torchrl`` run starts from, so the two runs compute the same thing step by step.
+    """
+    copies = [copy.deepcopy(mlp) for _ in range(n)]
+    with torch.no_grad():
+        for name, param in mlp.named_parameters():
+            drawn = param.expand(n, *param.shape).clone().uniform_(param.min().item(), param.max().item())
+            for i, c in enumerate(copies):
+                c.get_parameter(name).copy_(drawn[i])
+    return copies
+
+
 class EnsembleMLP(nn.Module):
     """E MLPs of one shape as stacked weights, evaluated together: one ``baddbmm`` per layer (the Q ensemble).
 

@@ -131,6 +131,9 @@ class CoopConfig(Section):
     transfers: list[TransferEdge] = Field(default_factory=list)
     cooperative_exploration: bool = True  # False: CSPC-CE ablation, no transfer at all
     global_updates: Literal["all_steps", "own_steps"] = "all_steps"  # all_steps: Algorithm 1 line 6
+    # the second core: on-policy / population agents explore, update and are evaluated in a worker
+    # process, pipelined with the global agent's updates (chdrl/loop/worker.py)
+    worker: bool = False
 
 
 class RecipeModel(Section):

@@ -16,11 +16,12 @@ from torchrl.trainers import Trainer
 from chdrl.checkpoint import rng_state, set_rng_state
 from chdrl.config.schema import CoopConfig
 from chdrl.errors import ChdrlError
-from chdrl.loop.common import build_agents, progress_bar, setup_torch
+from chdrl.loop.common import agent_context, build_agents, progress_bar, setup_torch
 from chdrl.loop.hooks import (CheckpointHook, DistinctiveUpdateHook, GlobalLearnerStepper, GlobalReplayHook,
                               MemoryRelayHook, ScoreHook)
 from chdrl.loop.pool import Pool
 from chdrl.loop.schedule import CooperativeCollector
+from chdrl.loop.worker import start_worker
 from chdrl.memory import LocalGlobalMemory
 from chdrl.transfer import PolicyTransferHook
 
@@ -52,7 +53,11 @@ class Run:
         setup_torch(recipe)
         self.recipe, self.run_log = recipe, run_log
         coop = coop_config(recipe)
-        self.pool = pool = Pool(build_agents(recipe), coop.global_agent, list(coop.order or recipe.agents))
+        agents, self.worker = build_agents(recipe), None
+        if recipe.coop is not None and recipe.coop.worker:  # the second core (chdrl/loop/worker.py)
+            contexts = {name: agent_context(recipe, i) for i, name in enumerate(recipe.agents)}
+            self.worker, agents = start_worker(agents, contexts, recipe.threads)
+        self.pool = pool = Pool(agents, coop.global_agent, list(coop.order or recipe.agents))
         self.memory = memory = _memory(recipe, pool)
         self.collector = collector = CooperativeCollector(pool, coop.warmup_steps, coop.iteration_steps,
                                                           recipe.total_steps)
@@ -129,8 +134,14 @@ class Run:
                 self.trainer.train()
         finally:
             self.bar.close()
-            self.pool.close()
+            self.close()
         return self.summary()
+
+    def close(self) -> None:
+        self.pool.close()
+        if self.worker is not None:
+            self.worker.close()
+            self.worker = None
 
     def summary(self) -> dict:
         recipe, pool, curves = self.recipe, self.pool, self.scores.curves

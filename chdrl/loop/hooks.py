@@ -183,9 +183,13 @@ class ScoreHook(_Hook):
     def score(self, names) -> None:
         step = self.pool.summed_steps
         self.run_log.scalar("coop", "wall_time_s", self.run_log.elapsed(), step)  # reached step, before scoring
+        agents = self.pool.agents
+        for name in names:  # agents in a worker process evaluate while the others do
+            if hasattr(agents[name], "start_evaluate"):
+                agents[name].start_evaluate(self.episodes)
+        scores = {name: agents[name].evaluate(self.episodes) for name in names}
         for name in names:
-            agent = self.pool.agents[name]
-            score = agent.evaluate(self.episodes)
+            agent, score = agents[name], scores[name]
             self.pool.scores[name] = score
             self.curves[name].append((step, score))
             self.run_log.scalar(name, "eval_score", score, step)

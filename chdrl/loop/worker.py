@@ -1,0 +1,222 @@
+"""The second core: local agents that never replay the memory (on-policy, population) in a worker process.
+
+CHDRL's agents explore independently; only the global learner is tied to the replay memory. With
+``coop.worker: true`` the PPO and CEM agents of a pool live in one worker process. During their turn
+the worker explores (and makes their own updates, DU) and streams each chunk back while the main
+process relays it to the memories and makes the global agent's owed updates for it: chunk k+1 is
+explored while the updates for chunk k run. The chunks, their order, the memory rules and the
+schedule are those of the sequential loop; only the agents' random streams differ (the worker has
+its own). Their evaluation episodes run in the worker while the global agent is evaluated.
+
+The worker starts from the very agents the main process built (same initial weights, env seeds),
+and a checkpoint holds their full state and the worker's RNG, so a run resumes exactly.
+
+:class:`RemoteAgent` is the main process's stand-in: it implements the :class:`~chdrl.agents.Agent`
+interface by messages (``explore`` streams; everything else is a call).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+from typing import Any, Iterator
+
+from chdrl.agents import Experience
+
+_STOP = "__stop__"
+
+
+def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int) -> None:
+    """Worker main loop: build the agents, then answer requests in order until told to close."""
+    import torch
+
+    from chdrl.agents import build_agent
+    from chdrl.checkpoint import rng_state, set_rng_state
+
+    torch.set_num_threads(threads)
+    agents = {}
+    try:
+        for name, config, ctx in specs:
+            agents[name] = build_agent(name, config, ctx)
+        replies.put(("ready", {n: _public_methods(a) for n, a in agents.items()}))
+    except Exception:  # noqa: BLE001 - reported to the main process, which raises it
+        replies.put(("error", traceback.format_exc()))
+        return
+    while True:
+        op, name, args, kwargs = requests.get()
+        try:
+            if op == "close":
+                for agent in agents.values():
+                    agent.close()
+                replies.put(("ok", None))
+                return
+            if op == "explore":
+                for exp in agents[name].explore(*args):
+                    replies.put(("chunk", exp))
+                replies.put(("ok", _STOP))
+            elif op == "rng":
+                replies.put(("ok", rng_state()))
+            elif op == "set_rng":
+                set_rng_state(args[0])
+                replies.put(("ok", None))
+            elif op == "getattr":
+                replies.put(("ok", getattr(agents[name], args[0])))
+            elif op == "setattr":
+                setattr(agents[name], args[0], args[1])
+                replies.put(("ok", None))
+            else:  # a method call
+                replies.put(("ok", getattr(agents[name], op)(*args, **kwargs)))
+        except Exception:  # noqa: BLE001
+            replies.put(("error", traceback.format_exc()))
+
+
+def _public_methods(agent) -> list[str]:
+    return [m for m in dir(agent) if not m.startswith("_") and callable(getattr(type(agent), m, None))]
+
+
+class WorkerError(RuntimeError):
+    """An agent raised inside the worker process (the message carries its traceback)."""
+
+
+class AgentWorker:
+    """One process hosting several agents; requests are answered strictly in order."""
+
+    def __init__(self, specs: list[tuple[str, Any, Any]], threads: int):
+        ctx = mp.get_context("spawn")  # no fork of a process that holds torch / MuJoCo state
+        self.requests, self.replies = ctx.Queue(), ctx.Queue()
+        self.process = ctx.Process(target=_serve, args=(self.requests, self.replies, specs, threads),
+                                   daemon=True, name="chdrl-agent-worker")
+        self.process.start()
+        self.methods = self._reply()
+        self.pending = 0  # replies owed for requests sent with ``send`` (evaluations started early)
+
+    def _reply(self):
+        kind, value = self.replies.get()
+        if kind == "error":
+            raise WorkerError(f"agent worker failed:\n{value}")
+        return value
+
+    def send(self, op: str, name: str | None, *args, **kwargs) -> None:
+        self.requests.put((op, name, args, kwargs))
+        self.pending += 1
+
+    def receive(self):
+        self.pending -= 1
+        return self._reply()
+
+    def call(self, op: str, name: str | None, *args, **kwargs):
+        self.send(op, name, *args, **kwargs)
+        return self.receive()
+
+    def stream(self, op: str, name: str, *args) -> Iterator[Any]:
+        self.send(op, name, *args)
+        while True:
+            kind, value = self.replies.get()
+            if kind == "error":
+                self.pending -= 1
+                raise WorkerError(f"agent worker failed:\n{value}")
+            if kind == "ok" and value == _STOP:
+                self.pending -= 1
+                return
+            yield value
+
+    def close(self) -> None:
+        if self.process.is_alive():
+            try:
+                self.call("close", None)
+            except (WorkerError, EOFError, OSError):
+                pass
+            self.process.join(timeout=30)
+        if self.process.is_alive():
+            self.process.kill()
+
+
+class RemoteAgent:
+    """The main process's handle on an agent that lives in an :class:`AgentWorker`."""
+
+    def __init__(self, worker: AgentWorker, name: str, local_agent):
+        self._worker, self.name = worker, name
+        self.kind, self.config = local_agent.kind, local_agent.config
+        self._methods = set(worker.methods[name])
+        self._has_value = local_agent.value_network is not None
+        self.env_steps = local_agent.env_steps
+        self._accepted = local_agent.accepted_transfer
+        self._pending_eval = False
+
+    # -- the Agent interface ----------------------------------------------------------------------
+    def explore(self, n_steps: int) -> Iterator[Experience]:
+        for exp in self._worker.stream("explore", self.name, n_steps):
+            self.env_steps += exp.steps
+            yield exp
+
+    def start_evaluate(self, episodes: int) -> None:
+        """Begin the evaluation in the worker; :meth:`evaluate` then collects the score."""
+        self._worker.send("evaluate", self.name, episodes)
+        self._pending_eval = True
+
+    def evaluate(self, episodes: int) -> float:
+        if self._pending_eval:
+            self._pending_eval = False
+            return self._worker.receive()
+        return self._worker.call("evaluate", self.name, episodes)
+
+    @property
+    def accepted_transfer(self) -> bool:
+        return self._accepted
+
+    @accepted_transfer.setter
+    def accepted_transfer(self, value: bool) -> None:
+        self._worker.call("setattr", self.name, "accepted_transfer", value)
+        self._accepted = value
+
+    @property
+    def value_network(self):
+        return True if self._has_value else None  # a marker: the network itself lives in the worker
+
+    @property
+    def mean_policy(self):
+        raise AttributeError(f"agent '{self.name}' lives in the worker process; use get_mean_policy()")
+
+    def state_dict(self) -> dict:
+        return {"agent": self._worker.call("state_dict", self.name), "worker_rng": self._worker.call("rng", None)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self._worker.call("load_state_dict", self.name, state["agent"])
+        self._worker.call("set_rng", None, state["worker_rng"])
+        self.env_steps = state["agent"]["env_steps"]
+        self._accepted = state["agent"]["accepted_transfer"]
+
+    def close(self) -> None:
+        pass  # the worker closes all its agents (Pool.close -> close_workers)
+
+    def __getattr__(self, attr: str):
+        # other methods of the agent (get/set_mean_policy, set_value, reset_optimizers, losses, ...)
+        if attr.startswith("_") or attr not in self.__dict__.get("_methods", ()):
+            raise AttributeError(attr)
+        return lambda *args, **kwargs: self._worker.call(attr, self.name, *args, **kwargs)
+
+
+def in_worker(agent) -> bool:
+    """Agents the worker may host: they explore and update on their own, never replaying the memory."""
+    return agent.kind in ("on_policy", "population")
+
+
+def start_worker(agents: dict, contexts: dict, threads: int) -> tuple[AgentWorker | None, dict]:
+    """Move the agents that may run in a worker there, in the state built here (weights, env RNG, ...).
+
+    Returns the worker (None when no agent moves) and the pool's new name -> agent map.
+    """
+    from chdrl.checkpoint import rng_state
+
+    moving = [n for n, a in agents.items() if in_worker(a)]
+    if not moving:
+        return None, agents
+    worker = AgentWorker([(n, agents[n].config, contexts[n]) for n in moving], threads)
+    out = dict(agents)
+    for name in moving:
+        local = agents[name]
+        worker.call("load_state_dict", name, local.state_dict())
+        out[name] = RemoteAgent(worker, name, local)
+        local.close()
+    worker.call("set_rng", None, rng_state())  # the worker's random stream starts where this one is
+    return worker, out
