@@ -27,4 +27,11 @@ def test_sac_benchmark_smoke():
 
 
 def test_cspc_benchmark_smoke():
-    assert "ratio CSPC/SAC" in _run("bench_cspc.py", "--quick")
+    out = _run("bench_cspc.py", "--quick")
+    assert "ratio cspc_worker/sac" in out and "ratio cspc_one_process/sac" in out
+
+
+def test_update_benchmark_smoke():
+    sb3 = [] if importlib.util.find_spec("stable_baselines3") is not None else ["--no-sb3"]
+    out = _run("bench_update.py", "--quick", "--modes", "torchrl,lean,lean+bf16", *sb3)
+    assert "median              torchrl" in out and "median            lean+bf16" in out

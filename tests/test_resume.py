@@ -39,12 +39,16 @@ def recipe_file(tmp_path_factory):
     return path
 
 
-def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file):
-    whole = subprocess.run(_cmd(recipe_file, "--run-dir", tmp_path / "a"), capture_output=True, text=True, timeout=600)
+@pytest.mark.parametrize("worker", [False, True], ids=["one_process", "worker"])
+def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, worker):
+    """Also with PPO and CEM in the worker process: their state and its RNG are in the checkpoint."""
+    extra = ["coop.worker=true"] if worker else []
+    whole = subprocess.run(_cmd(recipe_file, *extra, "--run-dir", tmp_path / "a"), capture_output=True, text=True,
+                           timeout=600)
     assert whole.returncode == 0, whole.stderr
     (run_a,) = (tmp_path / "a").iterdir()
 
-    proc = subprocess.Popen(_cmd(recipe_file, "--run-dir", tmp_path / "b"), stdout=subprocess.DEVNULL,
+    proc = subprocess.Popen(_cmd(recipe_file, *extra, "--run-dir", tmp_path / "b"), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None:

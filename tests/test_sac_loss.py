@@ -9,12 +9,12 @@ from chdrl.agents.sac_loss import EnsembleMLP, LeanSACLoss
 from chdrl.config import validate_recipe
 from chdrl.loop.common import agent_context
 from chdrl.nets import action_value
-from tests.conftest import tiny_recipe
+from conftest import tiny_recipe
 
 
-def _torchrl_agent(variant: str, **extra) -> SACAgent:
+def _torchrl_agent(variant: str, hidden=(64, 64), **extra) -> SACAgent:
     recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": variant, "impl": "torchrl", **extra},
-                                         env="Hopper-v5", hidden=(64, 64)))
+                                         env="Hopper-v5", hidden=hidden))
     torch.manual_seed(0)
     return SACAgent("sac", recipe.agents["sac"], agent_context(recipe))
 
@@ -73,9 +73,9 @@ def _losses_and_grads(loss_module, batch, params: dict[str, torch.Tensor]):
 
 
 @pytest.mark.parametrize("variant", ["value", "twin_q"])
-@pytest.mark.parametrize("auto_alpha", [False, True])
-def test_lean_loss_matches_torchrl_sacloss(variant, auto_alpha):
-    agent = _torchrl_agent(variant, auto_alpha=auto_alpha)
+@pytest.mark.parametrize("auto_alpha, hidden", [(False, (64, 64)), (True, (64, 64)), (False, (400, 300))])
+def test_lean_loss_matches_torchrl_sacloss(variant, auto_alpha, hidden):
+    agent = _torchrl_agent(variant, hidden, auto_alpha=auto_alpha)
     lean, ref, batch = _lean_twin(agent), agent.loss, _batch(agent)
     # the parameters both losses train: actor, V (shared modules), log_alpha, and Q (stacked in TorchRL)
     shared = {f"actor.{n}": p for n, p in agent.actor.named_parameters()}
@@ -178,3 +178,22 @@ def test_lean_agent_starts_from_the_torchrl_agents_weights(variant):
                                rtol=0, atol=0)
     _torchrl_agent(variant)
     assert torch.equal(after_lean, torch.get_rng_state())  # and the random stream goes on from the same point
+
+
+@pytest.mark.parametrize("variant", ["value", "twin_q"])
+def test_lean_agent_trains_bitwise_like_the_torchrl_agent(variant):
+    """Same seed, same batches, same RNG: after 40 updates the two impls hold identical weights."""
+    ref = _torchrl_agent(variant)
+    recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": variant}, env="Hopper-v5", hidden=(64, 64)))
+    torch.manual_seed(0)
+    lean = SACAgent("sac", recipe.agents["sac"], agent_context(recipe))
+    g = torch.Generator().manual_seed(5)
+    for step in range(40):
+        batch = _batch(ref, 64)
+        batch["observation"] += torch.randn(batch["observation"].shape, generator=g)
+        for agent in (ref, lean):
+            torch.manual_seed(step)
+            agent.learn(batch.clone())
+    torch.testing.assert_close(TensorDict.from_module(lean.actor).to_dict(), TensorDict.from_module(ref.actor).to_dict(),
+                               rtol=0, atol=0)
+    assert lean.losses() == ref.losses()

@@ -8,7 +8,6 @@ Q net on one half of the batch (its ``qvalue_v1_loss``), where SpinningUp feeds 
 
 from __future__ import annotations
 
-import contextlib
 from typing import Iterator
 
 import torch
@@ -54,9 +53,13 @@ class SACAgent(CollectorAgent):
                 self.actor.module[0].module, qnets, self.value.module if self.value is not None else None,
                 action_low=self.action_spec.space.low, action_high=self.action_spec.space.high,
                 gamma=config.gamma, alpha_init=config.alpha, fixed_alpha=not config.auto_alpha,
-                polyak=config.polyak, loss_function=config.loss_function)
+                polyak=config.polyak, loss_function=config.loss_function,
+                autocast_dtype=torch.bfloat16 if config.precision == "bfloat16" else None)
             self._update_targets = self.loss.update_targets
         else:  # TorchRL's SACLoss + SoftUpdate (the reference the lean loss is tested against)
+            if config.precision != "float32":
+                raise ChdrlError(f"agents.{name}.precision: {config.precision} needs impl: lean (it keeps "
+                                 f"bfloat16 to the networks); use precision: float32 with impl: torchrl")
             self.loss = SACLoss(
                 self.actor, action_value(self.obs_dim, self.act_dim, self.hidden, act).to(self.device), self.value,
                 num_qvalue_nets=2, loss_function=config.loss_function, alpha_init=config.alpha,
@@ -67,8 +70,6 @@ class SACAgent(CollectorAgent):
         self.loss.to(self.device)
         self.optimizer = adam(self.loss.parameters(), config.lr, config.fused_adam)
         self._forward = torch.compile(self.loss, mode=config.compile) if config.compile else self.loss
-        self._autocast = (lambda: torch.autocast(torch.device(ctx.device).type, dtype=torch.bfloat16)) \
-            if config.precision == "bfloat16" else contextlib.nullcontext
         self.collector = Collector(
             self.env, sampling_actor(self.actor.module[0].module, self.action_spec),  # the same draws, leaner
             frames_per_batch=config.frames_per_batch, total_frames=-1,
@@ -114,11 +115,10 @@ class SACAgent(CollectorAgent):
 
     def learn(self, batch: TensorDictBase) -> TensorDictBase:
         """One SAC gradient step on ``batch`` (policy, Q, V, alpha) and the target update."""
-        with self._autocast():
-            out = self._forward(batch)
-            loss = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-            if "loss_value" in out.keys():
-                loss = loss + out["loss_value"]
+        out = self._forward(batch)
+        loss = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+        if "loss_value" in out.keys():
+            loss = loss + out["loss_value"]
         loss.backward()
         self.optimizer.step()
         self.optimizer.zero_grad(set_to_none=True)

@@ -104,8 +104,13 @@ class LeanSACLoss(LossModule):
 
     def __init__(self, actor_net: nn.Module, qvalue_nets: list[nn.Module], value_net: nn.Module | None, *,
                  action_low: torch.Tensor, action_high: torch.Tensor, gamma: float, alpha_init: float,
-                 fixed_alpha: bool, polyak: float, loss_function: str = "l2"):
+                 fixed_alpha: bool, polyak: float, loss_function: str = "l2",
+                 autocast_dtype: torch.dtype | None = None):
         super().__init__()
+        # bfloat16: the networks' forward and backward run in autocast, everything after them (the
+        # tanh-Gaussian log-probabilities, targets, losses) in float32; weights and Adam stay float32.
+        # (Autocast over the whole loss let log-probabilities in bfloat16 blow up on Hopper.)
+        self.autocast_dtype = autocast_dtype
         self.actor_net, self.value_net = actor_net, value_net
         self.qvalue = EnsembleMLP(qvalue_nets)
         self.variant = "value" if value_net is not None else "twin_q"
@@ -125,14 +130,21 @@ class LeanSACLoss(LossModule):
         self._online = self._target = None
 
     # -- pieces ---------------------------------------------------------------------------------
+    def _net(self, net, *args, **kwargs):
+        """A network's output, computed in ``autocast_dtype`` when set, returned in float32."""
+        if self.autocast_dtype is None:
+            return net(*args, **kwargs)
+        with torch.autocast(args[0].device.type, dtype=self.autocast_dtype):
+            out = net(*args, **kwargs)
+        return tuple(o.float() for o in out) if isinstance(out, tuple) else out.float()
+
     def _policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        loc, scale = self.actor_net(obs)
+        loc, scale = self._net(self.actor_net, obs)
         dist = TanhNormal(loc, scale, low=self.low, high=self.high, tanh_loc=False)
         return rsample_and_log_prob(dist)
 
-    @staticmethod
-    def _min_q(ensemble: EnsembleMLP, obs: torch.Tensor, act: torch.Tensor, detach_params: bool = False):
-        return ensemble(obs, act, detach_params=detach_params).min(0)[0].squeeze(-1)
+    def _min_q(self, ensemble: EnsembleMLP, obs: torch.Tensor, act: torch.Tensor, detach_params: bool = False):
+        return self._net(ensemble, obs, act, detach_params=detach_params).min(0)[0].squeeze(-1)
 
     @property
     def alpha(self) -> torch.Tensor:
@@ -147,22 +159,22 @@ class LeanSACLoss(LossModule):
         out = {}
         if self.variant == "value":
             with torch.no_grad():  # TD0 target from V'(s'); no random draw
-                target = reward + self.gamma * not_term * self.target_value_net(nxt["observation"]).squeeze(-1)
+                target = reward + self.gamma * not_term * self._net(self.target_value_net, nxt["observation"]).squeeze(-1)
             n = self.qvalue.size  # each Q_i on the i-th slice of the batch, as SACLoss.qvalue_v1_loss
             obs_k, act_k, target_k = (t.reshape(n, -1, *t.shape[1:]) for t in (obs, act, target))
-            pred = self.qvalue(obs_k, act_k).squeeze(-1)
+            pred = self._net(self.qvalue, obs_k, act_k).squeeze(-1)
             out["loss_qvalue"] = distance_loss(pred, target_k, loss_function=self.loss_function).mean()
             with torch.no_grad():  # V target: a fresh action (draw 1), Q held fixed
                 a_tilde, logp_tilde = self._policy(obs)
                 v_target = self._min_q(self.qvalue, obs, a_tilde) - alpha * logp_tilde
-            v = self.value_net(obs).squeeze(-1)
+            v = self._net(self.value_net, obs).squeeze(-1)
             out["loss_value"] = distance_loss(v, v_target, loss_function=self.loss_function).mean()
         else:
             with torch.no_grad():  # target from the next state's action (draw 1) and the target Qs
                 a_next, logp_next = self._policy(nxt["observation"])
                 next_v = self._min_q(self.target_qvalue, nxt["observation"], a_next) - alpha * logp_next
                 target = reward + self.gamma * not_term * next_v
-            pred = self.qvalue(obs, act).squeeze(-1)
+            pred = self._net(self.qvalue, obs, act).squeeze(-1)
             out["loss_qvalue"] = distance_loss(pred, target.expand_as(pred), loss_function=self.loss_function
                                                ).sum(0).mean()
         a_pi, logp = self._policy(obs)  # the actor's action (draw 2), gradients through the action only

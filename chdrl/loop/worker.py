@@ -18,6 +18,7 @@ interface by messages (``explore`` streams; everything else is a call).
 from __future__ import annotations
 
 import multiprocessing as mp
+import queue
 import traceback
 from typing import Any, Iterator
 
@@ -34,6 +35,7 @@ def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int) -
     from chdrl.checkpoint import rng_state, set_rng_state
 
     torch.set_num_threads(threads)
+    parent = mp.parent_process()
     agents = {}
     try:
         for name, config, ctx in specs:
@@ -43,7 +45,12 @@ def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int) -
         replies.put(("error", traceback.format_exc()))
         return
     while True:
-        op, name, args, kwargs = requests.get()
+        try:
+            op, name, args, kwargs = requests.get(timeout=1.0)
+        except queue.Empty:
+            if parent is not None and not parent.is_alive():  # the main process died (e.g. SIGKILL)
+                return
+            continue
         try:
             if op == "close":
                 for agent in agents.values():
@@ -108,15 +115,27 @@ class AgentWorker:
         self.send(op, name, *args, **kwargs)
         return self.receive()
 
-    def stream(self, op: str, name: str, *args) -> Iterator[Any]:
-        self.send(op, name, *args)
+    def explore(self, name: str, n_steps: int) -> Iterator[Experience]:
+        """The agent's chunks as the worker makes them (it runs ahead while the caller works on one).
+
+        The end marker is read together with the chunk that completes ``n_steps`` (explore's
+        contract), so the stream is finished, and the reply queue free for the next request, by the
+        time that chunk reaches the caller's hooks (which may evaluate this agent right away).
+        """
+        self.send("explore", name, n_steps)
+        made = 0
         while True:
             kind, value = self.replies.get()
             if kind == "error":
                 self.pending -= 1
                 raise WorkerError(f"agent worker failed:\n{value}")
-            if kind == "ok" and value == _STOP:
+            if kind == "ok":  # the end marker without a last chunk: explore(0)
                 self.pending -= 1
+                return
+            made += value.steps
+            if made >= n_steps:
+                self.receive()  # the end marker
+                yield value
                 return
             yield value
 
@@ -145,7 +164,7 @@ class RemoteAgent:
 
     # -- the Agent interface ----------------------------------------------------------------------
     def explore(self, n_steps: int) -> Iterator[Experience]:
-        for exp in self._worker.stream("explore", self.name, n_steps):
+        for exp in self._worker.explore(self.name, n_steps):
             self.env_steps += exp.steps
             yield exp
 
