@@ -23,7 +23,7 @@ test: setup
 	$(PY) -m pytest -q
 
 bench: setup
-	$(PY) bench/bench_memory.py
+	PY=$(PY) bench/run_all.sh   # ~40 min; writes bench/results/*.txt (see bench/RESULTS.md)
 
 clean:
 	rm -rf $(VENV) runs

@@ -54,7 +54,8 @@ def chdrl_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, variant: 
         # scored once after the random warm-up and once at the end: the timed span has no evaluation in it
         "coop": {"global_agent": "sac", "warmup_steps": warmup, "iteration_steps": steps},
         "agents": {"sac": {"type": "sac", "variant": variant, "batch_size": 256, "random_steps": warmup,
-                           "update_after": warmup, **sac_keys}}})
+                           # updates start halfway through the untimed warm-up: a torch.compile happens there
+                           "update_after": warmup // 2, **sac_keys}}})
     with tempfile.TemporaryDirectory() as tmp:
         log = RunLog(recipe, root=tmp)
         Run(recipe, log, progress=False).train()

@@ -18,7 +18,8 @@ def _tiny(recipe_path, extra=(), steps=3000, warmup=1000, T=600):
     """Pendulum episodes are 200 steps: PPO rollouts of 200 and CEM episodes divide T exactly."""
     base = load_recipe(recipe_path)
     over = ["env=Pendulum-v1", f"total_steps={steps}", f"coop.warmup_steps={warmup}", f"coop.iteration_steps={T}",
-            "network.hidden=[16,16]", "eval.episodes=1", "memory.global_capacity=20000", "memory.min_local=200"]
+            "network.hidden=[16,16]", "eval.episodes=1", "memory.global_capacity=20000", "memory.min_local=200",
+            "coop.worker=false"]  # one process here; tests/test_worker.py covers the worker
     for name, cfg in base.agents.items():
         if cfg.type == "sac":
             over += [f"agents.{name}.random_steps=200", f"agents.{name}.update_after=200",

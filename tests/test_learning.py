@@ -5,6 +5,8 @@ Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. The
 5000 steps; PPO Pendulum (gamma 0.9) -1311 -> -234 at 20000; CEM InvertedPendulum-v5 6 -> 174 at 20014.
 """
 
+import pytest
+
 from chdrl.config import validate_recipe
 from chdrl.loop import train
 from chdrl.runlog import RunLog
@@ -18,9 +20,10 @@ def _run(tmp_path, raw):
     return summary
 
 
-def test_sac_learns_pendulum(tmp_path):
-    raw = tiny_recipe({"type": "sac", "random_steps": 1000, "update_after": 500, "batch_size": 128, "polyak": 0.99},
-                      steps=5000, hidden=(64, 64), every=1000, episodes=5)
+@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+def test_sac_learns_pendulum(tmp_path, precision):
+    raw = tiny_recipe({"type": "sac", "random_steps": 1000, "update_after": 500, "batch_size": 128, "polyak": 0.99,
+                       "precision": precision}, steps=5000, hidden=(64, 64), every=1000, episodes=5)
     summary = _run(tmp_path, raw)
     assert summary["curve"][0][1] < -1000  # untrained
     assert summary["final_score"] > -400, summary["curve"]

@@ -42,7 +42,7 @@ def recipe_file(tmp_path_factory):
 @pytest.mark.parametrize("worker", [False, True], ids=["one_process", "worker"])
 def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, worker):
     """Also with PPO and CEM in the worker process: their state and its RNG are in the checkpoint."""
-    extra = ["coop.worker=true"] if worker else []
+    extra = [f"coop.worker={str(worker).lower()}"]
     whole = subprocess.run(_cmd(recipe_file, *extra, "--run-dir", tmp_path / "a"), capture_output=True, text=True,
                            timeout=600)
     assert whole.returncode == 0, whole.stderr
