@@ -22,6 +22,7 @@ coop:
     - {src: sac, dst: ppo}             # mu_phi and V(s)
     - {src: sac, dst: cem, member: 0}
     - {src: ppo, dst: cem, member: 1}
+  worker: true              # PPO and CEM on the second core, pipelined with SAC's updates (same schedule)
 agents:
   sac: {type: sac, variant: value, lr: 0.001, batch_size: 100, polyak: 0.995, alpha: 0.2, random_steps: 10000}
   ppo: {type: ppo, rollout_steps: 1000, epochs: 80, value_epochs: 80, target_kl: 0.01, pi_lr: 0.0003, vf_lr: 0.001}
