@@ -33,6 +33,7 @@ def _train(args):
     from chdrl.checkpoint import latest_checkpoint, load_checkpoint
     from chdrl.config import load_recipe
     from chdrl.loop import train
+    from chdrl.loop.common import check_device
     from chdrl.runlog import RunLog
 
     state = None
@@ -48,6 +49,7 @@ def _train(args):
         if args.recipe is None:
             raise ChdrlError("train needs a RECIPE (e.g. recipes/cspc_hopper.yaml) or --resume RUN_DIR")
         recipe = load_recipe(args.recipe, args.overrides)
+        check_device(recipe.device)  # before the run directory exists
         run_log = RunLog(recipe, root=args.run_dir)
         print(f"run directory: {run_log.dir}", file=sys.stderr)
     try:

@@ -42,10 +42,13 @@ def test_bad_input_is_one_line_exit_2(tmp_path):
     recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "sac"})))
     out = _chdrl("train", recipe, "agents.sac.gamma=abc")
     assert out.returncode == 2 and "agents.sac.gamma" in out.stderr and "Traceback" not in out.stderr
-    for bad, words in [("device=tpu9", "not a torch device"), ("agents.sac.precision=float8", "precision"),
-                       ("agents.sac.compile=reduce-overhead", "needs device: cuda")]
-                       + ([] if torch.cuda.is_available() else [("device=cuda", "set device: cpu")]):
-        out = _chdrl("train", recipe, bad, "--run-dir", tmp_path / "runs")
+    cases = [("device=tpu9", "not a torch device"), ("agents.sac.precision=float8", "precision"),
+             ("agents.sac.compile=reduce-overhead", "needs device: cuda"),
+             ("agents.sac.impl=torchrl agents.sac.precision=bfloat16", "needs impl: lean")]
+    if not torch.cuda.is_available():
+        cases.append(("device=cuda", "set device: cpu"))
+    for bad, words in cases:
+        out = _chdrl("train", recipe, *bad.split(), "--run-dir", tmp_path / "runs")
         assert out.returncode == 2 and words in out.stderr, (bad, out.stderr)
         assert out.stderr.strip().count("\n") == 0 and "Traceback" not in out.stderr, out.stderr
 

@@ -12,11 +12,15 @@ from chdrl.nets import action_value
 from conftest import tiny_recipe
 
 
-def _torchrl_agent(variant: str, hidden=(64, 64), **extra) -> SACAgent:
-    recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": variant, "impl": "torchrl", **extra},
-                                         env="Hopper-v5", hidden=hidden))
+def _agent(variant: str, hidden=(64, 64), **extra) -> SACAgent:
+    """A Hopper-v5 SAC agent built from seed 0 (the lean impl unless ``impl`` says otherwise)."""
+    recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": variant, **extra}, env="Hopper-v5", hidden=hidden))
     torch.manual_seed(0)
     return SACAgent("sac", recipe.agents["sac"], agent_context(recipe))
+
+
+def _torchrl_agent(variant: str, hidden=(64, 64), **extra) -> SACAgent:
+    return _agent(variant, hidden, impl="torchrl", **extra)
 
 
 def _mlps(agent: SACAgent, stacked_params) -> list:
@@ -130,10 +134,7 @@ def test_bfloat16_update_stays_close_to_float32():
     """The bfloat16-autocast step changes the same parameters by nearly the same amount."""
     deltas = {}
     for precision in ("float32", "bfloat16"):
-        recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": "twin_q", "precision": precision},
-                                             env="Hopper-v5", hidden=(64, 64)))
-        torch.manual_seed(0)
-        agent = SACAgent("sac", recipe.agents["sac"], agent_context(recipe))
+        agent = _agent("twin_q", precision=precision)
         before = [p.detach().clone() for p in agent.loss.parameters()]
         torch.manual_seed(7)
         agent.learn(_batch(agent, 256))
@@ -165,9 +166,7 @@ def test_sampling_actor_draws_what_the_probabilistic_actor_draws():
 def test_lean_agent_starts_from_the_torchrl_agents_weights(variant):
     """Same seed, either impl: the same actor, V and Q ensemble weights (so the runs compute the same)."""
     ref = _torchrl_agent(variant)
-    recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": variant}, env="Hopper-v5", hidden=(64, 64)))
-    torch.manual_seed(0)
-    lean = SACAgent("sac", recipe.agents["sac"], agent_context(recipe))
+    lean = _agent(variant)
     after_lean = torch.get_rng_state()
     torch.testing.assert_close(TensorDict.from_module(lean.actor).to_dict(), TensorDict.from_module(ref.actor).to_dict())
     if variant == "value":
@@ -184,9 +183,7 @@ def test_lean_agent_starts_from_the_torchrl_agents_weights(variant):
 def test_lean_agent_trains_bitwise_like_the_torchrl_agent(variant):
     """Same seed, same batches, same RNG: after 40 updates the two impls hold identical weights."""
     ref = _torchrl_agent(variant)
-    recipe = validate_recipe(tiny_recipe({"type": "sac", "variant": variant}, env="Hopper-v5", hidden=(64, 64)))
-    torch.manual_seed(0)
-    lean = SACAgent("sac", recipe.agents["sac"], agent_context(recipe))
+    lean = _agent(variant)
     g = torch.Generator().manual_seed(5)
     for step in range(40):
         batch = _batch(ref, 64)

@@ -18,7 +18,6 @@ from torchrl.objectives import SACLoss, SoftUpdate
 from chdrl.agents.base import AgentContext, CollectorAgent, Experience
 from chdrl.agents.sac_loss import LeanSACLoss, torchrl_style_ensemble
 from chdrl.config.schema import SACConfig
-from chdrl.errors import ChdrlError
 from chdrl.nets import SACActorNet, action_value, sampling_actor, state_value, tanh_gaussian_actor
 
 
@@ -44,9 +43,6 @@ class SACAgent(CollectorAgent):
             SACActorNet(self._mu_phi, self.act_dim, config.log_std_min, config.log_std_max), self.action_spec)
         self.actor.to(self.device)
         self.value = state_value(self.obs_dim, self.hidden, act).to(self.device) if config.variant == "value" else None
-        if config.compile == "reduce-overhead" and self.device.type != "cuda":
-            raise ChdrlError(f"agents.{name}.compile: reduce-overhead (CUDA graphs) needs device: cuda; "
-                             f"use default or false on {self.device.type}")
         if config.impl == "lean":
             qnets = torchrl_style_ensemble(action_value(self.obs_dim, self.act_dim, self.hidden, act).module, 2)
             self.loss = LeanSACLoss(
@@ -57,9 +53,6 @@ class SACAgent(CollectorAgent):
                 autocast_dtype=torch.bfloat16 if config.precision == "bfloat16" else None)
             self._update_targets = self.loss.update_targets
         else:  # TorchRL's SACLoss + SoftUpdate (the reference the lean loss is tested against)
-            if config.precision != "float32":
-                raise ChdrlError(f"agents.{name}.precision: {config.precision} needs impl: lean (it keeps "
-                                 f"bfloat16 to the networks); use precision: float32 with impl: torchrl")
             self.loss = SACLoss(
                 self.actor, action_value(self.obs_dim, self.act_dim, self.hidden, act).to(self.device), self.value,
                 num_qvalue_nets=2, loss_function=config.loss_function, alpha_init=config.alpha,

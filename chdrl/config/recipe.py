@@ -85,6 +85,25 @@ def _check_env(env_id: str) -> None:
         raise RecipeError(f"recipe key 'env': unknown gymnasium env id '{env_id}'{hint}")
 
 
+def _check_device_options(device: str, agents: dict[str, AgentConfig]) -> None:
+    """``device`` names a torch device type chdrl runs on; agent options that need a device agree with it."""
+    import torch
+
+    try:
+        kind = torch.device(device).type
+    except (RuntimeError, ValueError):
+        raise RecipeError(f"recipe key 'device': {device!r} is not a torch device; use cpu, cuda or cuda:N") from None
+    if kind not in ("cpu", "cuda"):
+        raise RecipeError(f"recipe key 'device': {device} is not supported; use cpu or cuda")
+    for name, cfg in agents.items():
+        if getattr(cfg, "compile", None) == "reduce-overhead" and kind != "cuda":
+            raise RecipeError(f"recipe key 'agents.{name}.compile': reduce-overhead (CUDA graphs) needs device: cuda; "
+                              f"use default or false on {kind}")
+        if getattr(cfg, "precision", "float32") != "float32" and getattr(cfg, "impl", "lean") != "lean":
+            raise RecipeError(f"recipe key 'agents.{name}.precision': {cfg.precision} needs impl: lean (it keeps "
+                              f"bfloat16 to the networks); use precision: float32 with impl: torchrl")
+
+
 def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
     if not isinstance(raw, dict):
         raise RecipeError(f"{source}: a recipe must be a YAML mapping, got {type(raw).__name__}")
@@ -101,6 +120,7 @@ def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
             raise RecipeError(f"recipe key '{where}.type': unknown agent '{kind}'; choose one of: {', '.join(AGENT_CONFIGS)}")
         agents[name] = _validate(AGENT_CONFIGS[kind], section, where)
     _check_env(model.env)
+    _check_device_options(model.device, agents)
     if model.coop is None and len(agents) != 1:
         raise RecipeError("a recipe with several agents needs a 'coop' section (the hierarchy); see recipes/cspc_hopper.yaml")
     if model.coop is not None:

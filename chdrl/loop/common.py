@@ -18,18 +18,11 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def check_device(device: str) -> torch.device:
-    """The recipe's ``device`` as a torch.device, or a one-line error saying what to write instead."""
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, ValueError):
-        raise ChdrlError(f"device: {device!r} is not a torch device; use cpu, cuda or cuda:N") from None
-    if dev.type == "cuda" and not torch.cuda.is_available():
+def check_device(device: str) -> None:
+    """This machine can run on the recipe's (validated) ``device``; else a one-line error saying what to do."""
+    if torch.device(device).type == "cuda" and not torch.cuda.is_available():
         raise ChdrlError(f"device: {device} asked for, but this torch has no CUDA device "
                          f"(torch.cuda.is_available() is False); set device: cpu")
-    if dev.type not in ("cpu", "cuda"):
-        raise ChdrlError(f"device: {device} is not supported; use cpu or cuda")
-    return dev
 
 
 def setup_torch(recipe) -> None:
