@@ -1,4 +1,7 @@
-"""SAC, the global off-policy agent of CSPC, over TorchRL's ``SACLoss``, ``SoftUpdate`` and ``Collector``.
+"""SAC, the global off-policy agent of CSPC: a TorchRL loss module, target updates and a ``Collector``.
+
+The loss is ``LeanSACLoss`` (``impl: lean``, default; ``chdrl/agents/sac_loss.py``), which computes what
+TorchRL's ``SACLoss`` computes with less overhead, or ``SACLoss`` + ``SoftUpdate`` itself (``impl: torchrl``).
 
 Reference variant (``variant: value``): policy, V, Q1, Q2; target network on V only (polyak 0.995);
 fixed alpha 0.2; tanh-squashed Gaussian with log-std clipped to [-20, 2] (REFERENCE_NOTES.md).
@@ -50,17 +53,16 @@ class SACAgent(CollectorAgent):
                 action_low=self.action_spec.space.low, action_high=self.action_spec.space.high,
                 gamma=config.gamma, alpha_init=config.alpha, fixed_alpha=not config.auto_alpha,
                 polyak=config.polyak, loss_function=config.loss_function,
-                autocast_dtype=torch.bfloat16 if config.precision == "bfloat16" else None)
+                autocast_dtype=torch.bfloat16 if config.precision == "bfloat16" else None).to(self.device)
             self._update_targets = self.loss.update_targets
         else:  # TorchRL's SACLoss + SoftUpdate (the reference the lean loss is tested against)
             self.loss = SACLoss(
                 self.actor, action_value(self.obs_dim, self.act_dim, self.hidden, act).to(self.device), self.value,
                 num_qvalue_nets=2, loss_function=config.loss_function, alpha_init=config.alpha,
                 fixed_alpha=not config.auto_alpha, action_spec=self.action_spec, delay_actor=False,
-                delay_qvalue=self.value is None, delay_value=self.value is not None)
+                delay_qvalue=self.value is None, delay_value=self.value is not None).to(self.device)
             self.loss.make_value_estimator(gamma=config.gamma)
             self._update_targets = SoftUpdate(self.loss, eps=config.polyak).step
-        self.loss.to(self.device)
         self.optimizer = adam(self.loss.parameters(), config.lr, config.fused_adam)
         self._forward = torch.compile(self.loss, mode=config.compile) if config.compile else self.loss
         self.collector = Collector(

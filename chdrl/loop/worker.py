@@ -66,8 +66,6 @@ def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int) -
             elif op == "set_rng":
                 set_rng_state(args[0])
                 replies.put(("ok", None))
-            elif op == "getattr":
-                replies.put(("ok", getattr(agents[name], args[0])))
             elif op == "setattr":
                 setattr(agents[name], args[0], args[1])
                 replies.put(("ok", None))
