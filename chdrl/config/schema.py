@@ -69,7 +69,7 @@ class SACConfig(AgentConfig):
     loss_function: Literal["l2", "smooth_l1"] = "l2"
     # hot path (bench/RESULTS.md): "lean" computes what TorchRL's SACLoss computes, with less overhead
     impl: Literal["lean", "torchrl"] = "lean"
-    precision: Literal["float32", "bfloat16"] = "float32"  # bfloat16: autocast of the update's forward
+    precision: Literal["float32", "bfloat16"] = "float32"  # bfloat16: the networks in autocast, the rest float32
     # torch.compile of the loss; reduce-overhead = CUDA graphs (device: cuda only)
     compile: Literal[False, "default", "max-autotune-no-cudagraphs", "reduce-overhead"] = False
     fused_adam: bool = True  # one fused Adam kernel where the device supports it (else foreach)
