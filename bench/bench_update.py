@@ -36,6 +36,10 @@ MODES = {
     "lean+bf16": {"precision": "bfloat16"},
     "lean+compile": {"compile": "default"},
     "lean+compile+bf16": {"compile": "default", "precision": "bfloat16"},
+    # the same, compiled without chdrl's inductor CPU bool-mask fix (chdrl/compat.py): built and warmed
+    # first, before any other mode installs the fix, with inductor's caches off so nothing is shared
+    "lean+compile-nofix": {"compile": "default"},
+    "lean+compile+bf16-nofix": {"compile": "default", "precision": "bfloat16"},
 }
 OBS, ACT = 11, 3  # Hopper-v5
 
@@ -51,16 +55,29 @@ def _fill(memory, n: int, seed: int) -> None:
 
 
 class Chdrl:
-    def __init__(self, mode: str, variant: str, hidden: list[int], batch: int, threads: int, fill: int):
+    def __init__(self, mode: str, variant: str, hidden: list[int], batch: int, threads: int, fill: int,
+                 warmup: int):
         recipe = validate_recipe({
             "name": "bench_update", "env": "Hopper-v5", "seed": 0, "total_steps": 1, "threads": threads,
             "network": {"hidden": hidden},
             "agents": {"sac": {"type": "sac", "variant": variant, "batch_size": batch, **MODES[mode]}}})
         torch.manual_seed(0)
-        self.agent = build_agents(recipe)["sac"]
+        nofix = mode.endswith("-nofix")
+        if nofix:
+            import chdrl.agents.sac as sac_module
+            install, sac_module.fast_inductor_bool_masks = sac_module.fast_inductor_bool_masks, lambda: False
+        try:
+            self.agent = build_agents(recipe)["sac"]
+        finally:
+            if nofix:
+                sac_module.fast_inductor_bool_masks = install
+        if nofix:  # a backend of its own, so dynamo does not hand this graph to the fixed mode (or back)
+            self.agent._forward = torch.compile(self.agent.loss, options={"cpp.enable_kernel_profile": False})
         self.memory = LocalGlobalMemory(global_capacity=fill + 1, local_capacity=1, p_local=0.0, min_local=1,
                                         batch_size=batch, use_local=False, seed=0)
         _fill(self.memory, fill, 0)
+        torch.set_num_threads(threads)
+        self.updates(warmup)  # warm-up (and compilation) outside the timed rounds
 
     def updates(self, n: int) -> None:
         for _ in range(n):
@@ -104,19 +121,27 @@ def main() -> None:
     if args.quick:
         args.updates, args.rounds, hidden, batch, fill = 5, 1, [16, 16], 32, 500
     modes = [m for m in args.modes.split(",") if m]
+    if any(m.endswith("-nofix") for m in modes):  # no inductor / AOT-autograd cache shared across modes
+        import torch._functorch.config as functorch_config
+        import torch._inductor.config as inductor_config
+        inductor_config.fx_graph_cache = False
+        functorch_config.enable_autograd_cache = False
     unknown = [m for m in modes if m not in MODES]
     if unknown:
         sys.exit(f"bench_update: unknown mode(s) {unknown}; choose from {sorted(MODES)}")
     print(f"# {time.strftime('%Y-%m-%d')} {platform.machine()} {platform.processor() or ''}, torch {torch.__version__}, "
           f"SAC {args.variant}, batch {batch}, hidden {hidden}, {args.updates} updates per round, "
           f"chdrl threads {args.threads}, SB3 threads {args.sb3_threads}")
-    benches = {m: Chdrl(m, args.variant, hidden, batch, args.threads, fill) for m in modes}
+    warmup = max(3, args.updates // 10)
+    # "-nofix" modes compile (in their warm-up) before any other mode installs the fix
+    benches = {m: Chdrl(m, args.variant, hidden, batch, args.threads, fill, warmup)
+               for m in sorted(modes, key=lambda m: not m.endswith("-nofix"))}
+    benches = {m: benches[m] for m in modes}
     threads = {m: args.threads for m in modes}
     if not args.no_sb3:
         benches["sb3"], threads["sb3"] = SB3(hidden, batch, fill), args.sb3_threads
-    for name, b in benches.items():  # warm-up (and compilation) outside the timed rounds
-        torch.set_num_threads(threads[name])
-        b.updates(max(3, args.updates // 10))
+        torch.set_num_threads(threads["sb3"])
+        benches["sb3"].updates(warmup)
     results = {name: [] for name in benches}
     for r in range(args.rounds):
         order = list(benches) if r % 2 == 0 else list(reversed(benches))

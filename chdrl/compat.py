@@ -22,3 +22,62 @@ if not getattr(_from_any, "_chdrl_fast_tensor_path", False):
 
     _fast_from_any._chdrl_fast_tensor_path = True
     TensorDictBase.from_any = classmethod(_fast_from_any)
+
+
+# torch 2.13 inductor, CPU: vectorised kernels load and store ``bool`` tensors through ``VecMask::from(bool*, n)``
+# and ``VecMask::store(bool*, n)``, whose generic (not ISA-specialised) paths run ~20x slower than a scalar
+# loop (the store came with pytorch/pytorch#123710). A compiled backward saves each ReLU's mask and each
+# ``min``'s selection as bool tensors, so in a compiled SAC update these few kernels took ~30% of the
+# step and made ``compile`` in float32 slower than eager (bench/RESULTS.md section 1). The replacement
+# goes through a small aligned buffer the C++ compiler vectorises; the values are the same bits.
+# Installed by :func:`fast_inductor_bool_masks` when a recipe turns ``compile`` on.
+def fast_inductor_bool_masks() -> bool:
+    """Install the inductor CPU bool load/store replacement once; ``False`` if this torch lacks the hooks."""
+    try:
+        from torch._inductor.codegen import cpp
+        from torch._inductor.codegen.cpp import cexpr_index
+        from torch._inductor.utils import IndentedBuffer
+    except ImportError:
+        return False
+    kernel = getattr(cpp, "CppVecKernel", None)
+    if kernel is None or not all(hasattr(kernel, f) for f in (
+            "_get_store_line", "_get_vec_load_line", "_get_num_vectors", "_get_mask_type", "_get_mask_cast",
+            "_try_get_const_stride")):
+        return False
+    if getattr(kernel._get_store_line, "_chdrl", False):
+        return True
+    store_line, load_line = kernel._get_store_line, kernel._get_vec_load_line
+
+    def lanes(self, n_vectors: int) -> int:
+        return n_vectors * (self.vec_isa.bit_width() // 32)
+
+    def _get_store_line(self, value, var, index, dtype, accu_store=False):
+        if (dtype != torch.bool or accu_store or isinstance(value, str)
+                or self._try_get_const_stride(index, self.itervars[self.tiling_idx]) != 1):
+            return store_line(self, value, var, index, dtype, accu_store=accu_store)
+        n = self._get_num_vectors(torch.int32)
+        code = IndentedBuffer()
+        code.writeline("{")
+        with code.indent():
+            code.writeline(f"__at_align__ int32_t chdrl_mask[{lanes(self, n)}];")
+            code.writeline(f"at::vec::VectorizedN<int32_t,{n}>({self._get_mask_cast(value, torch.int32)})"
+                           ".store(chdrl_mask);")
+            code.writeline(f"for (int chdrl_i = 0; chdrl_i < {cexpr_index(self.num_elems)}; chdrl_i++) "
+                           f"({var} + {cexpr_index(index)})[chdrl_i] = chdrl_mask[chdrl_i] != 0;")
+        code.writeline("}")
+        return code
+
+    def _get_vec_load_line(self, var, index, dtype, load_mask=None):
+        if dtype != torch.bool:  # (inductor ignores load_mask for bool loads too)
+            return load_line(self, var, index, dtype, load_mask)
+        n = self._get_num_vectors(torch.float)
+        ptr = f"{var} + {cexpr_index(index)}" if index != 0 else var
+        vec = f"at::vec::VectorizedN<float,{n}>"
+        return (f"[&]() {{ __at_align__ float chdrl_mask[{lanes(self, n)}] = {{}}; "
+                f"for (int chdrl_i = 0; chdrl_i < {cexpr_index(self.num_elems)}; chdrl_i++) "
+                f"chdrl_mask[chdrl_i] = static_cast<float>(({ptr})[chdrl_i]); "
+                f"return {self._get_mask_type()}({vec}::loadu(chdrl_mask) != {vec}(0.0f)); }}()")
+
+    _get_store_line._chdrl = True
+    kernel._get_store_line, kernel._get_vec_load_line = _get_store_line, _get_vec_load_line
+    return True

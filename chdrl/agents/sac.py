@@ -20,6 +20,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 
 from chdrl.agents.base import AgentContext, CollectorAgent, Experience
 from chdrl.agents.sac_loss import LeanSACLoss, torchrl_style_ensemble
+from chdrl.compat import fast_inductor_bool_masks
 from chdrl.config.schema import SACConfig
 from chdrl.nets import SACActorNet, action_value, sampling_actor, state_value, tanh_gaussian_actor
 
@@ -64,7 +65,10 @@ class SACAgent(CollectorAgent):
             self.loss.make_value_estimator(gamma=config.gamma)
             self._update_targets = SoftUpdate(self.loss, eps=config.polyak).step
         self.optimizer = adam(self.loss.parameters(), config.lr, config.fused_adam)
-        self._forward = torch.compile(self.loss, mode=config.compile) if config.compile else self.loss
+        self._forward = self.loss
+        if config.compile:
+            fast_inductor_bool_masks()  # a torch inductor CPU gap, see chdrl/compat.py
+            self._forward = torch.compile(self.loss, mode=config.compile)
         self.collector = Collector(
             self.env, sampling_actor(self.actor.module[0].module, self.action_spec),  # the same draws, leaner
             frames_per_batch=config.frames_per_batch, total_frames=-1,
