@@ -2,8 +2,10 @@
 
 Same settings for both: batch 256, [256, 256] MLPs, one gradient step per env step, after a random
 warm-up of W steps (not timed). Rounds alternate A/B; each prints steps/s and the ratio chdrl / SB3.
-SB3 runs at its default torch thread count; each chdrl ``--config`` names its threads and SAC recipe keys
-(several configs are timed in the same rounds). The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by
+SB3 runs at its default torch thread count; each chdrl ``--config`` names its threads (and other top-level
+recipe keys: ``flush_denormal``) and SAC recipe keys
+(several configs are timed in the same rounds). Each measurement runs in a fresh Python process, so none
+inherits another's thread pool, denormal flags or compiled graphs. The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by
 default; ``--variant value`` for the paper's reference SAC with a V network.
 
     pip install -e '.[bench]'
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -31,10 +34,11 @@ from chdrl.loop.cooperative import Run  # noqa: E402
 from chdrl.runlog import RunLog  # noqa: E402
 
 
-def sb3_steps_per_s(env_id: str, warmup: int, steps: int, seed: int) -> float:
+def sb3_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, flush_denormal: bool = False) -> float:
     import gymnasium as gym
     from stable_baselines3 import SAC
 
+    torch.set_flush_denormal(flush_denormal)
     torch.set_num_threads(DEFAULT_THREADS)
     model = SAC("MlpPolicy", gym.make(env_id), batch_size=256, learning_starts=warmup, train_freq=1,
                 gradient_steps=1, buffer_size=warmup + steps + 1, policy_kwargs={"net_arch": [256, 256]},
@@ -45,10 +49,10 @@ def sb3_steps_per_s(env_id: str, warmup: int, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def chdrl_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, variant: str, threads: int,
+def chdrl_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, variant: str, top_keys: dict,
                       sac_keys: dict) -> float:
     recipe = validate_recipe({
-        "name": "bench_sac", "env": env_id, "seed": seed, "total_steps": warmup + steps, "threads": threads,
+        "name": "bench_sac", "env": env_id, "seed": seed, "total_steps": warmup + steps, **top_keys,
         "network": {"hidden": [256, 256]}, "eval": {"episodes": 1},
         "memory": {"global_capacity": warmup + steps + 1, "use_local": False}, "checkpoint": {"every": None},
         # scored once after the random warm-up and once at the end: the timed span has no evaluation in it
@@ -65,10 +69,11 @@ def chdrl_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, variant: 
 
 
 DEFAULT_THREADS = torch.get_num_threads()
+TOP_LEVEL_KEYS = ("threads", "flush_denormal")
 
 
 def parse_config(text: str) -> tuple[str, int, dict]:
-    """``NAME:threads=2,precision=bfloat16,...`` -> (name, threads, SAC recipe keys)."""
+    """``NAME:threads=2,precision=bfloat16,...`` -> (name, top-level recipe keys, SAC recipe keys)."""
     name, _, body = text.partition(":")
     keys = {}
     for item in filter(None, body.split(",")):
@@ -76,8 +81,9 @@ def parse_config(text: str) -> tuple[str, int, dict]:
         if not sep:
             sys.exit(f"bench_sac: --config {text!r}: {item!r} is not KEY=VALUE")
         keys[key] = yaml.safe_load(value)
-    threads = int(keys.pop("threads", 1))
-    return name or "chdrl", threads, keys
+    top = {k: keys.pop(k) for k in TOP_LEVEL_KEYS if k in keys}
+    top.setdefault("threads", 1)
+    return name or "chdrl", top, keys
 
 
 def main() -> None:
@@ -91,23 +97,43 @@ def main() -> None:
     ap.add_argument("--config", action="append", default=None, metavar="NAME:KEY=VALUE,...",
                     help="a chdrl configuration to time (repeatable): threads=N and SAC recipe keys, e.g. "
                          "'fast:threads=2,precision=bfloat16,frames_per_batch=10'; default: the recipe defaults")
+    ap.add_argument("--sb3-ftz", action="store_true",
+                    help="also time SB3 with denormals flushed (torch.set_flush_denormal), a reference for flush_denormal")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--measure", nargs=2, metavar=("RUN", "SEED"), help=argparse.SUPPRESS)  # one child run
     args = ap.parse_args()
     if args.quick:
         args.warmup, args.steps, args.rounds = 300, 100, 1
     configs = [parse_config(c) for c in (args.config or ["chdrl:"])]
+    if args.measure:
+        run, seed = args.measure[0], int(args.measure[1])
+        if run in ("sb3", "sb3-ftz"):
+            rate = sb3_steps_per_s(args.env, args.warmup, args.steps, seed, flush_denormal=run == "sb3-ftz")
+        else:
+            _, top, keys = next(c for c in configs if c[0] == run)
+            rate = chdrl_steps_per_s(args.env, args.warmup, args.steps, seed, args.variant, top, keys)
+        print(f"RATE {rate}")
+        return
     print(f"# {time.strftime('%Y-%m-%d')} {platform.machine()}, torch {torch.__version__}, {args.env}, "
           f"warm-up {args.warmup}, {args.steps} timed steps, chdrl variant {args.variant}, SB3 threads {DEFAULT_THREADS}")
-    for name, threads, keys in configs:
-        print(f"#   {name}: threads {threads}, SAC keys {keys or 'defaults'}")
-    runs = [("sb3", None, None)] + configs
+    for name, top, keys in configs:
+        print(f"#   {name}: {', '.join(f'{k} {v}' for k, v in top.items())}, SAC keys {keys or 'defaults'}")
+    runs = [("sb3", None, None)] + ([("sb3-ftz", None, None)] if args.sb3_ftz else []) + configs
+    forwarded = [a for a in sys.argv[1:] if a != "--quick"] + (
+        ["--warmup", str(args.warmup), "--steps", str(args.steps)] if args.quick else [])
+
+    def measure(name: str, seed: int) -> float:
+        out = subprocess.run([sys.executable, __file__, *forwarded, "--measure", name, str(seed)],
+                             capture_output=True, text=True)
+        rate = [l for l in out.stdout.splitlines() if l.startswith("RATE ")]
+        if out.returncode or not rate:
+            sys.exit(f"bench_sac: the {name} run failed:\n{out.stderr[-3000:]}")
+        return float(rate[-1].split()[1])
+
     rates = {name: [] for name, _, _ in runs}
     for r in range(args.rounds):
-        for name, threads, keys in (runs if r % 2 == 0 else runs[::-1]):  # alternate who goes first
-            if name == "sb3":
-                rates[name].append(sb3_steps_per_s(args.env, args.warmup, args.steps, r))
-            else:
-                rates[name].append(chdrl_steps_per_s(args.env, args.warmup, args.steps, r, args.variant, threads, keys))
+        for name, _, _ in (runs if r % 2 == 0 else runs[::-1]):  # alternate who goes first
+            rates[name].append(measure(name, r))
         print(f"round {r}: " + ", ".join(f"{n} {v[-1]:.1f}" for n, v in rates.items())
               + " steps/s; ratios " + ", ".join(f"{n} {v[-1] / rates['sb3'][-1]:.2f}" for n, v in rates.items()
                                                  if n != "sb3"), flush=True)

@@ -80,4 +80,33 @@ def fast_inductor_bool_masks() -> bool:
 
     _get_store_line._chdrl = True
     kernel._get_store_line, kernel._get_vec_load_line = _get_store_line, _get_vec_load_line
+    _key_inductor_caches()
     return True
+
+
+def _key_inductor_caches() -> None:
+    """Make inductor's on-disk caches tell kernels made with the fix from kernels made without it.
+
+    Its FX-graph and AOT-autograd caches key on the graph and inductor's config, not on codegen patches,
+    so a process with the fix would load kernels generated without it (and the reverse). A no-op
+    post-grad pass whose ``uuid`` is this file's hash puts the fix into the key, appended to any passes
+    the user set there.
+    """
+    import hashlib
+
+    import torch._inductor.config as inductor_config
+    from torch._inductor.custom_graph_pass import CustomGraphPass
+
+    with open(__file__, "rb") as source:
+        key = "chdrl-bool-masks-" + hashlib.sha256(source.read()).hexdigest()
+
+    class _FixInCacheKey(CustomGraphPass):
+        def __call__(self, graph) -> None:  # changes nothing
+            return None
+
+        def uuid(self):
+            return key
+
+    current = inductor_config.post_grad_custom_post_pass
+    passes = list(current) if isinstance(current, (list, tuple)) else ([current] if current else [])
+    inductor_config.post_grad_custom_post_pass = passes + [_FixInCacheKey()]

@@ -25,10 +25,20 @@ def check_device(device: str) -> None:
                          f"(torch.cuda.is_available() is False); set device: cpu")
 
 
+def configure_threads(threads: int, flush_denormal: bool = False) -> None:
+    """Intra-op threads and denormal flushing for this process (the main one and the agent worker).
+
+    ``torch.set_flush_denormal`` sets the calling thread's FTZ/DAZ flags only; intra-op threads started
+    after it inherit them, so it comes first, before any parallel op of the process.
+    """
+    torch.set_flush_denormal(flush_denormal)
+    torch.set_num_threads(threads)
+
+
 def setup_torch(recipe) -> None:
     # Small MLPs run far faster on one intra-op thread per process on this class of CPU.
     check_device(recipe.device)
-    torch.set_num_threads(recipe.threads)
+    configure_threads(recipe.threads, recipe.flush_denormal)
     seed_everything(recipe.seed)
 
 

@@ -56,7 +56,7 @@ class Run:
         agents, self.worker = build_agents(recipe), None
         if recipe.coop is not None and recipe.coop.worker:  # the second core (chdrl/loop/worker.py)
             contexts = {name: agent_context(recipe, i) for i, name in enumerate(recipe.agents)}
-            self.worker, agents = start_worker(agents, contexts, recipe.threads)
+            self.worker, agents = start_worker(agents, contexts, recipe.threads, recipe.flush_denormal)
         self.pool = pool = Pool(agents, coop.global_agent, list(coop.order or recipe.agents))
         self.memory = memory = _memory(recipe, pool)
         self.collector = collector = CooperativeCollector(pool, coop.warmup_steps, coop.iteration_steps,

@@ -27,14 +27,15 @@ from chdrl.agents import Experience
 _STOP = "__stop__"
 
 
-def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int) -> None:
+def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int, flush_denormal: bool) -> None:
     """Worker main loop: build the agents, then answer requests in order until told to close."""
     import torch
 
     from chdrl.agents import build_agent
     from chdrl.checkpoint import rng_state, set_rng_state
+    from chdrl.loop.common import configure_threads
 
-    torch.set_num_threads(threads)
+    configure_threads(threads, flush_denormal)
     parent = mp.parent_process()
     agents = {}
     try:
@@ -86,10 +87,10 @@ class WorkerError(RuntimeError):
 class AgentWorker:
     """One process hosting several agents; requests are answered strictly in order."""
 
-    def __init__(self, specs: list[tuple[str, Any, Any]], threads: int):
+    def __init__(self, specs: list[tuple[str, Any, Any]], threads: int, flush_denormal: bool = False):
         ctx = mp.get_context("spawn")  # no fork of a process that holds torch / MuJoCo state
         self.requests, self.replies = ctx.Queue(), ctx.Queue()
-        self.process = ctx.Process(target=_serve, args=(self.requests, self.replies, specs, threads),
+        self.process = ctx.Process(target=_serve, args=(self.requests, self.replies, specs, threads, flush_denormal),
                                    daemon=True, name="chdrl-agent-worker")
         self.process.start()
         self.methods = self._reply()
@@ -218,7 +219,8 @@ def in_worker(agent) -> bool:
     return agent.kind in ("on_policy", "population")
 
 
-def start_worker(agents: dict, contexts: dict, threads: int) -> tuple[AgentWorker | None, dict]:
+def start_worker(agents: dict, contexts: dict, threads: int, flush_denormal: bool = False
+                 ) -> tuple[AgentWorker | None, dict]:
     """Move the agents that may run in a worker there, in the state built here (weights, env RNG, ...).
 
     Returns the worker (None when no agent moves) and the pool's new name -> agent map.
@@ -228,7 +230,7 @@ def start_worker(agents: dict, contexts: dict, threads: int) -> tuple[AgentWorke
     moving = [n for n, a in agents.items() if in_worker(a)]
     if not moving:
         return None, agents
-    worker = AgentWorker([(n, agents[n].config, contexts[n]) for n in moving], threads)
+    worker = AgentWorker([(n, agents[n].config, contexts[n]) for n in moving], threads, flush_denormal)
     out = dict(agents)
     for name in moving:
         local = agents[name]

@@ -1,0 +1,68 @@
+"""The upstream work-arounds in chdrl/compat.py compute what the code they replace computes."""
+
+import pytest
+import torch
+from tensordict import TensorDict, TensorDictBase
+
+from chdrl.compat import fast_inductor_bool_masks
+
+
+def test_from_any_fast_path_keeps_results():
+    t = torch.arange(3)
+    assert TensorDictBase.from_any(t) is t
+    td = TensorDictBase.from_any({"a": torch.zeros(2)})
+    assert isinstance(td, TensorDict) and td["a"].shape == (2,)
+
+
+def _masks(x, m):
+    # bool stores (x <= 0, ~m) and bool loads (m) in vectorised kernels, with the ReLU's saved mask
+    return torch.where(m, x, 0.0), x <= 0, ~m
+
+
+@pytest.mark.parametrize("shape,dtype", [((2, 64, 64), torch.float32), ((3, 37), torch.bfloat16), ((7,), torch.float32)])
+def test_inductor_bool_masks_are_exact(shape, dtype):
+    """Compiled with the fix: the same values as eager, and the generated kernels do use the fix."""
+    from torch._inductor.utils import run_and_get_code
+
+    assert fast_inductor_bool_masks()
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(shape, generator=g).to(dtype)
+    m = torch.randn(shape, generator=g) > 0
+    torch._dynamo.reset()
+    (out, code) = run_and_get_code(torch.compile(_masks), x, m)
+    for got, want in zip(out, _masks(x, m)):
+        assert got.dtype == want.dtype and torch.equal(got, want)
+    if shape[-1] >= 16:  # long enough for inductor to vectorise
+        assert "chdrl_mask" in "".join(code)
+
+
+def test_inductor_relu_backward_through_saved_masks():
+    """A compiled ReLU MLP's gradients (masks saved as bool, reloaded in backward) match eager."""
+    assert fast_inductor_bool_masks()
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Linear(5, 32), torch.nn.ReLU(), torch.nn.Linear(32, 32), torch.nn.ReLU(),
+                              torch.nn.Linear(32, 1))
+    x = torch.randn(64, 5)
+    net(x).sum().backward()
+    eager = [p.grad.clone() for p in net.parameters()]
+    net.zero_grad()
+    torch._dynamo.reset()
+    torch.compile(net)(x).sum().backward()
+    for got, want in zip((p.grad for p in net.parameters()), eager):
+        torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6)
+
+
+def test_flush_denormal_recipe_key_flushes_this_process():
+    """``flush_denormal: true`` makes arithmetic on denormal floats give zero (FTZ/DAZ); false keeps them."""
+    from chdrl.config import validate_recipe
+    from chdrl.loop.common import setup_torch
+    from conftest import tiny_recipe
+
+    tiny = torch.tensor(1e-40)  # below float32's smallest normal, 1.18e-38
+    try:
+        setup_torch(validate_recipe(tiny_recipe({"type": "sac"}, flush_denormal=True)))
+        assert float(tiny * 1.0) == 0.0
+        setup_torch(validate_recipe(tiny_recipe({"type": "sac"})))  # the default
+        assert float(tiny * 1.0) > 0.0
+    finally:
+        torch.set_flush_denormal(False)
