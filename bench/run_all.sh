@@ -9,13 +9,17 @@ mkdir -p "$out"
 run() { name=$1; shift; echo "\$ python $*" | tee "$out/$name.txt"; "$PY" "$@" 2>&1 | grep -v -E "\[torchrl\]\[INFO\]|Warning|warn" | tee -a "$out/$name.txt"; }
 
 run update_t1 bench/bench_update.py --threads 1 --rounds 3 \
-    --modes torchrl,torchrl+fused,lean+foreach,lean,lean+bf16,lean+compile,lean+compile+bf16
-run update_t2 bench/bench_update.py --threads 2 --rounds 3 --modes torchrl+fused,lean,lean+bf16,lean+compile+bf16
-run sac_vs_sb3 bench/bench_sac.py --steps 2000 --rounds 3 \
+    --modes torchrl,torchrl+fused,lean+foreach,lean,lean+compile-nofix,lean+compile,lean+compile+bf16-nofix,lean+compile+bf16
+run update_t2 bench/bench_update.py --threads 2 --rounds 3 \
+    --modes torchrl+fused,lean,lean+compile-nofix,lean+compile,lean+compile+bf16-nofix,lean+compile+bf16
+run sac_vs_sb3 bench/bench_sac.py --steps 2000 --rounds 3 --sb3-ftz \
     --config "unoptimised:impl=torchrl,fused_adam=false" \
     --config "lean:" \
-    --config "bf16c:precision=bfloat16,compile=default" \
-    --config "bf16c-t2:threads=2,precision=bfloat16,compile=default" \
-    --config "bf16c-t2-fpb10:threads=2,precision=bfloat16,compile=default,frames_per_batch=10"
+    --config "lean-t2:threads=2" \
+    --config "c-t2:threads=2,compile=default" \
+    --config "c-t2-ftz:threads=2,flush_denormal=true,compile=default" \
+    --config "bf16c-t2-ftz:threads=2,flush_denormal=true,precision=bfloat16,compile=default" \
+    --config "c-t2-ftz-fpb10:threads=2,flush_denormal=true,compile=default,frames_per_batch=10" \
+    --config "bf16c-t2-ftz-fpb10:threads=2,flush_denormal=true,precision=bfloat16,compile=default,frames_per_batch=10"
 run cspc_vs_sac bench/bench_cspc.py --steps 8000 --rounds 2
 run memory bench/bench_memory.py

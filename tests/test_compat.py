@@ -9,9 +9,9 @@ from chdrl.compat import fast_inductor_bool_masks
 
 def test_from_any_fast_path_keeps_results():
     t = torch.arange(3)
-    assert TensorDictBase.from_any(t) is t
-    td = TensorDictBase.from_any({"a": torch.zeros(2)})
-    assert isinstance(td, TensorDict) and td["a"].shape == (2,)
+    assert TensorDictBase.from_any(t) is t  # what tensordict returns for a tensor, without the pandas search
+    td = TensorDict({"a": torch.zeros(2)}, [])
+    assert TensorDictBase.from_any(td) is td  # anything else: tensordict's own method
 
 
 def _masks(x, m):
