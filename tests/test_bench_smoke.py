@@ -35,3 +35,8 @@ def test_update_benchmark_smoke():
     sb3 = [] if importlib.util.find_spec("stable_baselines3") is not None else ["--no-sb3"]
     out = _run("bench_update.py", "--quick", "--modes", "torchrl,lean,lean+bf16", *sb3)
     assert "median              torchrl" in out and "median            lean+bf16" in out
+
+
+def test_loop_profile_smoke():
+    out = _run("profile_sac_loop.py", "--warmup", "300", "--start", "5", "--stop", "15", "--rows", "5")
+    assert "per env step + update" in out and "us/step" in out
