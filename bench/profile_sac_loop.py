@@ -46,7 +46,8 @@ def main() -> None:
         if not sep:
             sys.exit(f"profile_sac_loop: --set {item!r} is not KEY=VALUE")
         keys[key] = yaml.safe_load(value)
-    steps = args.stop + args.warmup // 2 + 100 - args.warmup  # enough steps past the warm-up to reach --stop
+    # updates start at warmup // 2: enough steps past the warm-up to reach the --stop-th update
+    steps = max(args.warmup // 2 + args.stop + 100, args.warmup + 1) - args.warmup
     recipe = validate_recipe({
         "name": "profile_sac", "env": "Hopper-v5", "seed": 0, "total_steps": args.warmup + steps,
         "threads": args.threads, "flush_denormal": args.flush_denormal,
