@@ -25,11 +25,11 @@ if not getattr(_from_any, "_chdrl_fast_tensor_path", False):
 
 
 # torch 2.13 inductor, CPU: vectorised kernels load and store ``bool`` tensors through ``VecMask::from(bool*, n)``
-# and ``VecMask::store(bool*, n)``, whose generic (not ISA-specialised) paths run ~20x slower than a scalar
-# loop (the store came with pytorch/pytorch#123710). A compiled backward saves each ReLU's mask and each
-# ``min``'s selection as bool tensors, so in a compiled SAC update these few kernels took ~30% of the
-# step and made ``compile`` in float32 slower than eager (bench/RESULTS.md section 1). The replacement
-# goes through a small aligned buffer the C++ compiler vectorises; the values are the same bits.
+# and ``VecMask::store(bool*, n)``, whose generic (not ISA-specialised) paths are far slower than a scalar
+# loop (the store came with pytorch/pytorch#123710). A compiled backward saves each ReLU's mask as a bool
+# tensor and reloads it, so in a compiled SAC update these few kernels took much of the step and made
+# ``compile`` in float32 no faster than eager (the gain of this fix: bench/RESULTS.md section 1). The
+# replacement goes through a small aligned buffer the C++ compiler vectorises; the values are the same bits.
 # Installed by :func:`fast_inductor_bool_masks` when a recipe turns ``compile`` on.
 def fast_inductor_bool_masks() -> bool:
     """Install the inductor CPU bool load/store replacement once; ``False`` if this torch lacks the hooks."""

@@ -144,7 +144,7 @@ class RecipeModel(Section):
     total_steps: PositiveInt
     threads: PositiveInt = 1
     # flush denormal floats to zero (CPU FTZ/DAZ). Adam's second moments of tiny gradients fall below
-    # 1.2e-38 in long runs, and float arithmetic on them is many times slower (bench/RESULTS.md). Off by
+    # 1.2e-38 in Hopper runs, and float arithmetic on them is many times slower (bench/RESULTS.md). Off by
     # default: it changes results (by values below 1.2e-38), as the reference code's PyTorch did not flush.
     flush_denormal: bool = False
     device: str = "cpu"

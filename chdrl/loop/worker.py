@@ -90,8 +90,8 @@ class AgentWorker:
     def __init__(self, specs: list[tuple[str, Any, Any]], threads: int, flush_denormal: bool = False):
         ctx = mp.get_context("spawn")  # no fork of a process that holds torch / MuJoCo state
         self.requests, self.replies = ctx.Queue(), ctx.Queue()
-        self.process = ctx.Process(target=_serve, args=(self.requests, self.replies, specs, threads, flush_denormal),
-                                   daemon=True, name="chdrl-agent-worker")
+        self.process = ctx.Process(target=_serve, daemon=True, name="chdrl-agent-worker",
+                                   args=(self.requests, self.replies, specs, threads, flush_denormal))
         self.process.start()
         self.methods = self._reply()
         self.pending = 0  # replies owed for requests sent with ``send`` (evaluations started early)
