@@ -2,11 +2,11 @@
 
 Same settings for both: batch 256, [256, 256] MLPs, one gradient step per env step, after a random
 warm-up of W steps (not timed). Rounds alternate A/B; each prints steps/s and the ratio chdrl / SB3.
-SB3 runs at its default torch thread count; each chdrl ``--config`` names its threads (and other top-level
-recipe keys: ``flush_denormal``) and SAC recipe keys
-(several configs are timed in the same rounds). Each measurement runs in a fresh Python process, so none
-inherits another's thread pool, denormal flags or compiled graphs. The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by
-default; ``--variant value`` for the paper's reference SAC with a V network.
+SB3 runs at its default torch thread count; each chdrl ``--config`` names its top-level recipe keys
+(``threads``, ``flush_denormal``) and SAC recipe keys (several configs are timed in the same rounds).
+Each measurement runs in a fresh Python process, so none inherits another's thread pool, denormal flags
+or compiled graphs. The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by default; ``--variant value``
+for the paper's reference SAC with a V network.
 
     pip install -e '.[bench]'
     python bench/bench_sac.py --steps 3000 --rounds 3 --config 'bf16:precision=bfloat16' \
@@ -72,7 +72,7 @@ DEFAULT_THREADS = torch.get_num_threads()
 TOP_LEVEL_KEYS = ("threads", "flush_denormal")
 
 
-def parse_config(text: str) -> tuple[str, int, dict]:
+def parse_config(text: str) -> tuple[str, dict, dict]:
     """``NAME:threads=2,precision=bfloat16,...`` -> (name, top-level recipe keys, SAC recipe keys)."""
     name, _, body = text.partition(":")
     keys = {}
@@ -95,7 +95,7 @@ def main() -> None:
     ap.add_argument("--variant", default="twin_q", choices=["value", "twin_q"],
                     help="twin_q is SB3's algorithm (SAC v2); value is the paper's reference SAC")
     ap.add_argument("--config", action="append", default=None, metavar="NAME:KEY=VALUE,...",
-                    help="a chdrl configuration to time (repeatable): threads=N and SAC recipe keys, e.g. "
+                    help="a chdrl configuration to time (repeatable): threads=N, flush_denormal=B and SAC recipe keys, e.g. "
                          "'fast:threads=2,precision=bfloat16,frames_per_batch=10'; default: the recipe defaults")
     ap.add_argument("--sb3-ftz", action="store_true",
                     help="also time SB3 with denormals flushed (torch.set_flush_denormal), a reference for flush_denormal")
