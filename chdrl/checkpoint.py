@@ -2,6 +2,10 @@
 
 A checkpoint is taken between two exploration turns, where every agent's next turn starts fresh
 episodes, so a resumed run continues exactly as the uninterrupted one would (CPU, same seed).
+
+Checkpoints live in ``<run_dir>/checkpoints/``, or in a folder of their own (``chdrl train
+--checkpoint-dir``) whose path the run directory records in ``checkpoints.txt``, so a results folder
+can be kept (or committed) without them and ``--resume RUN_DIR`` still finds them.
 """
 
 from __future__ import annotations
@@ -19,14 +23,30 @@ from chdrl.errors import ChdrlError
 
 FORMAT_VERSION = 1
 _NAME = re.compile(r"^checkpoint_(\d+)\.pt$")
+LOCATION_FILE = "checkpoints.txt"
 
 
 class CheckpointError(ChdrlError):
     pass
 
 
-def checkpoint_dir(run_dir: Path) -> Path:
+def checkpoint_dir(run_dir: Path, folder: Path | None = None) -> Path:
+    """``folder`` if given, else the folder recorded in ``<run_dir>/checkpoints.txt``, else ``<run_dir>/checkpoints``."""
+    if folder is not None:
+        return Path(folder)
+    record = Path(run_dir) / LOCATION_FILE
+    if record.is_file() and record.read_text().strip():
+        return Path(record.read_text().strip())
     return Path(run_dir) / "checkpoints"
+
+
+def record_checkpoint_dir(run_dir: Path, folder: Path) -> Path:
+    """Write where this run's checkpoints live (absolute path) into ``<run_dir>/checkpoints.txt``."""
+    from chdrl.runlog import atomic_write_text
+
+    folder = Path(folder).absolute()
+    atomic_write_text(Path(run_dir) / LOCATION_FILE, f"{folder}\n")
+    return folder
 
 
 def rng_state() -> dict[str, Any]:
@@ -39,8 +59,9 @@ def set_rng_state(state: dict[str, Any]) -> None:
     random.setstate(state["python"])
 
 
-def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int = 2) -> Path:
-    folder = checkpoint_dir(run_dir)
+def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int = 2,
+                    folder: Path | None = None) -> Path:
+    folder = checkpoint_dir(run_dir, folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"checkpoint_{step:012d}.pt"
     tmp = folder / f".{path.name}.tmp"
@@ -54,13 +75,13 @@ def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int =
         os.fsync(dir_fd)
     finally:
         os.close(dir_fd)
-    for old in list_checkpoints(run_dir)[:-keep]:
+    for old in list_checkpoints(run_dir, folder)[:-keep]:
         old.unlink()
     return path
 
 
-def list_checkpoints(run_dir: Path) -> list[Path]:
-    folder = checkpoint_dir(run_dir)
+def list_checkpoints(run_dir: Path, folder: Path | None = None) -> list[Path]:
+    folder = checkpoint_dir(run_dir, folder)
     if not folder.is_dir():
         return []
     found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _NAME.match(p.name))]
@@ -78,11 +99,11 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
     return state
 
 
-def latest_checkpoint(run_dir: Path) -> Path:
+def latest_checkpoint(run_dir: Path, folder: Path | None = None) -> Path:
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise CheckpointError(f"--resume: run directory '{run_dir}' not found")
-    found = list_checkpoints(run_dir)
+    found = list_checkpoints(run_dir, folder)
     if not found:
-        raise CheckpointError(f"--resume: no checkpoint in '{checkpoint_dir(run_dir)}'; nothing to resume")
+        raise CheckpointError(f"--resume: no checkpoint in '{checkpoint_dir(run_dir, folder)}'; nothing to resume")
     return found[-1]

@@ -21,16 +21,26 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--jobs", type=int, default=1, help="with --seeds: how many seeds run at once (processes)")
     train.add_argument("--resume", metavar="RUN_DIR", default=None,
                        help="continue a run from its latest checkpoint (its own recipe.yaml; no overrides)")
+    train.add_argument("--run-name", default=None, metavar="NAME",
+                       help="exact run directory name under --run-dir (no timestamp); an existing run is an error")
+    train.add_argument("--checkpoint-dir", default=None, metavar="DIR",
+                       help="checkpoints in DIR/<run name>/ instead of the run directory (with --resume: read from there)")
     report = sub.add_parser("report", help="tables and learning curves from run directories")
     report.add_argument("runs", nargs="+", help="run directories, or folders holding them")
     report.add_argument("--out", default="report", help="output folder (default: report/)")
+    study = sub.add_parser("study", help="every (recipe, seed) of a study file, resumable, then its report")
+    study.add_argument("study", help="path to a study YAML (recipes, seeds, total_steps, overrides, out)")
+    study.add_argument("--jobs", type=int, default=1, help="how many runs at once (processes)")
+    study.add_argument("--checkpoint-dir", default=None, metavar="DIR",
+                       help="checkpoints in DIR/<run name>/, outside the results folder")
+    study.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
 
 def _train(args):
     from pathlib import Path
 
-    from chdrl.checkpoint import latest_checkpoint, load_checkpoint
+    from chdrl.checkpoint import latest_checkpoint, list_checkpoints, load_checkpoint, record_checkpoint_dir
     from chdrl.config import load_recipe
     from chdrl.loop import train
     from chdrl.loop.common import check_device
@@ -41,7 +51,10 @@ def _train(args):
         if args.overrides:
             raise ChdrlError("--resume continues a run with its own recipe.yaml; drop the overrides")
         run_dir = Path(args.resume)
-        state = load_checkpoint(latest_checkpoint(run_dir))
+        folder = Path(args.checkpoint_dir) / run_dir.name if args.checkpoint_dir else None
+        state = load_checkpoint(latest_checkpoint(run_dir, folder))
+        if folder is not None:  # later checkpoints, and a later --resume alone, use this folder too
+            record_checkpoint_dir(run_dir, folder)
         recipe = load_recipe(args.recipe or run_dir / "recipe.yaml")
         run_log = RunLog(recipe, existing=run_dir)
         print(f"resuming {run_dir} at summed step {state['summed_steps']}", file=sys.stderr)
@@ -50,7 +63,15 @@ def _train(args):
             raise ChdrlError("train needs a RECIPE (e.g. recipes/cspc_hopper.yaml) or --resume RUN_DIR")
         recipe = load_recipe(args.recipe, args.overrides)
         check_device(recipe.device)  # before the run directory exists
-        run_log = RunLog(recipe, root=args.run_dir)
+        if args.run_name is not None and (not args.run_name or Path(args.run_name).name != args.run_name
+                                          or args.run_name in (".", "..")):
+            raise ChdrlError(f"--run-name {args.run_name!r}: give a plain folder name (no '/'), e.g. sac_hopper_seed0")
+        if args.checkpoint_dir and args.run_name and list_checkpoints(Path(), Path(args.checkpoint_dir) / args.run_name):
+            raise ChdrlError(f"--checkpoint-dir: '{Path(args.checkpoint_dir) / args.run_name}' already holds "
+                             f"checkpoints of an earlier run; delete them or choose another --run-name")
+        run_log = RunLog(recipe, root=args.run_dir, name=args.run_name, exact=args.run_name is not None)
+        if args.checkpoint_dir:
+            record_checkpoint_dir(run_log.dir, Path(args.checkpoint_dir) / run_log.dir.name)
         print(f"run directory: {run_log.dir}", file=sys.stderr)
     try:
         return train(recipe, run_log, progress=not args.no_progress, resume_state=state), run_log.dir
@@ -66,6 +87,10 @@ def _train_seeds(args) -> None:
 
     if args.resume is not None or args.recipe is None:
         raise ChdrlError("--seeds needs a RECIPE and cannot be combined with --resume (resume each run directory)")
+    if args.run_name is not None:
+        raise ChdrlError("--run-name names one run directory; drop it with --seeds (or use chdrl study)")
+    if args.checkpoint_dir and args.jobs > 1:
+        raise ChdrlError("--checkpoint-dir with --seeds needs --jobs 1; for runs in parallel use chdrl study")
     if args.jobs < 1:
         raise ChdrlError(f"--jobs must be >= 1, got {args.jobs}")
     recipe = load_recipe(args.recipe, args.overrides)  # validate once, before any seed starts
@@ -82,6 +107,13 @@ def _train_seeds(args) -> None:
     print("done: " + ", ".join(str(d) for d in dirs))
 
 
+def _study(args) -> None:
+    from chdrl.study import run_study
+
+    result = run_study(args.study, jobs=args.jobs, checkpoint_dir=args.checkpoint_dir, progress=not args.no_progress)
+    print(result.describe())
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -96,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
 
             written = make_report(args.runs, args.out, command="chdrl " + " ".join(sys.argv[1:]) if argv is None else None)
             print(f"wrote {len(written)} files to {args.out}: {', '.join(sorted(written))}")
+        elif args.command == "study":
+            _study(args)
     except ChdrlError as exc:
         print(f"chdrl: error: {exc}", file=sys.stderr)
         return 2

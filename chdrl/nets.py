@@ -38,15 +38,29 @@ class MeanPolicy(nn.Module):
 
 
 class SACActorNet(nn.Module):
-    def __init__(self, mu_phi: MeanPolicy, act_dim: int, log_std_min: float = -20.0, log_std_max: float = 2.0):
+    """mu_phi plus a state-dependent log-std head on its trunk.
+
+    ``bound="tanh"`` (the reference): log-std = min + (max - min) (tanh(x) + 1) / 2, smooth, with a gradient
+    everywhere; ``"clamp"``: a hard clip into [min, max] (no gradient outside it).
+    """
+
+    def __init__(self, mu_phi: MeanPolicy, act_dim: int, log_std_min: float = -20.0, log_std_max: float = 2.0,
+                 bound: str = "tanh"):
         super().__init__()
+        if bound not in ("tanh", "clamp"):
+            raise ValueError(f"log-std bound must be 'tanh' or 'clamp', got {bound!r}")
         self.mu_phi = mu_phi
         self.log_std = nn.Linear(mu_phi.mean.in_features, act_dim)
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
+        self.tanh_bound = bound == "tanh"
 
     def forward(self, obs):
         h = self.mu_phi.trunk(obs)
-        log_std = self.log_std(h).clamp(self.log_std_min, self.log_std_max)
+        x = self.log_std(h)
+        if self.tanh_bound:
+            log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (torch.tanh(x) + 1)
+        else:
+            log_std = x.clamp(self.log_std_min, self.log_std_max)
         return self.mu_phi.mean(h), log_std.exp()
 
 

@@ -54,10 +54,22 @@ def _extra_logger(kind: str, run_dir: Path):
 
 
 class RunLog:
-    def __init__(self, recipe, root: str | Path | None = None, name: str | None = None, existing: Path | None = None):
+    def __init__(self, recipe, root: str | Path | None = None, name: str | None = None, existing: Path | None = None,
+                 exact: bool = False):
+        """``exact``: the run directory is ``root/name`` itself (``chdrl train --run-name``), never suffixed;
+        one that already holds a recipe.yaml is an error (resume it instead)."""
         check_loggers(getattr(recipe, "loggers", []))
         if existing is not None:  # resuming: append to the run's own files
             self.dir = Path(existing)
+        elif exact:
+            self.dir = Path(root if root is not None else recipe.run_dir) / name
+            if (self.dir / "recipe.yaml").exists():
+                from chdrl.errors import ChdrlError
+
+                raise ChdrlError(f"run directory '{self.dir}' already exists; continue it with "
+                                 f"chdrl train --resume {self.dir}, or choose another --run-name")
+            self.dir.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(self.dir / "recipe.yaml", yaml.safe_dump(recipe.to_dict(), sort_keys=False))
         else:
             root = Path(root if root is not None else recipe.run_dir)
             name = name or f"{recipe.name}_seed{recipe.seed}_{time.strftime('%Y%m%d-%H%M%S')}"

@@ -57,12 +57,71 @@ def test_global_updates_equal_env_steps_after_warmup(transfers_on):
 
 def test_transfers_happen_and_are_logged(transfers_on):
     summary, events, run = transfers_on
-    assert summary["transfers"] == len(events) == 3  # one iteration ended, all three arrows taken (f = -inf)
-    assert {(e["src"], e["dst"], e["member"]) for e in events} == {("sac", "ppo", None), ("sac", "cem", 0),
-                                                                  ("ppo", "cem", 1)}
-    assert all(e["summed_step"] == 2800 for e in events)
+    # f = -inf: all three arrows at the warm-up's end (before the first iteration) and after iteration 1
+    assert summary["transfers"] == len(events) == 6
+    arrows = {("sac", "ppo", None), ("sac", "cem", 0), ("ppo", "cem", 1)}
+    for step, iteration in ((1000, 0), (2800, 1)):
+        at = [e for e in events if e["summed_step"] == step]
+        assert {(e["src"], e["dst"], e["member"]) for e in at} == arrows and all(e["iteration"] == iteration for e in at)
     rows = (run / "scalars" / "coop" / "transfers.csv").read_text().split()
-    assert rows[-1] == "2800,3.0"
+    assert rows[-1] == "2800,6.0"
+
+
+def test_all_agents_are_scored_and_transfers_decided_at_the_warmups_end(transfers_on, tmp_path):
+    """coop.transfer_after_warmup (the reference): PPO and CEM are scored right after T_g = 1000 and may start the
+    first iteration from SAC's policy; with false, only SAC is scored there and nothing moves before iteration 1."""
+    _, _, run = transfers_on
+    for agent in ("ppo", "cem"):
+        steps = [int(l.split(",")[0]) for l in (run / f"scalars/{agent}/eval_score.csv").read_text().split()]
+        assert steps == [0, 1000, 2800, 3000], agent
+    summary, events, off = _run(tmp_path, _tiny(ROOT / "recipes/cspc_hopper.yaml",
+                                                 ["coop.gap=-.inf", "coop.transfer_after_warmup=false"]))
+    assert {e["summed_step"] for e in events} == {2800} and len(events) == 3
+    steps = [int(l.split(",")[0]) for l in (off / "scalars/ppo/eval_score.csv").read_text().split()]
+    assert steps == [0, 2800, 3000]
+
+
+def test_local_memory_stays_empty_during_the_warmup(tmp_path):
+    """memory.local_during_warmup: false (the reference): after T_g the local memory holds nothing, although
+    SAC's warm-up episodes beat the random agents' scores; true lets them in."""
+    lens = {}
+    for flag in ("false", "true"):
+        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", [f"memory.local_during_warmup={flag}"], steps=1000)
+        _, _, run = _run(tmp_path / flag, recipe)
+        rows = (run / "scalars/memory/len_local.csv").read_text().split()
+        lens[flag] = float(rows[-1].split(",")[1])
+    assert lens["false"] == 0
+    assert lens["true"] > 0
+
+
+def test_every_agent_is_scored_on_the_same_start_states(tmp_path):
+    """eval.same_start_states (the reference: one evaluation env seed, seed + 100, for every agent and scoring):
+    the first observation of each agent's evaluation episodes is the same, scoring after scoring."""
+    from chdrl.loop.cooperative import Run
+
+    starts = {}
+    for flag in ("true", "false"):
+        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", [f"eval.same_start_states={flag}"], steps=1000)
+        run = Run(recipe, RunLog(recipe, root=tmp_path / flag), progress=False)
+        seen = {}
+        for name, agent in run.pool.agents.items():
+            original = agent.eval_env.rollout
+
+            def spy(*args, _orig=original, _name=name, **kwargs):
+                out = _orig(*args, **kwargs)
+                seen.setdefault(_name, []).append(out["observation"][0].clone())
+                return out
+
+            agent.eval_env.rollout = spy
+        run.train()
+        starts[flag] = seen
+    same = starts["true"]
+    first = same["sac"][0]
+    for name, obs in same.items():  # every agent, every scoring: the same first start state
+        assert all(o.equal(first) for o in obs), name
+    diff = starts["false"]
+    assert not diff["ppo"][0].equal(diff["sac"][0])  # one stream per agent: different start states
+
 
 
 def test_every_scalar_row_carries_the_summed_step(transfers_on):

@@ -20,7 +20,8 @@ def _agent(variant: str, hidden=(64, 64), **extra) -> SACAgent:
 
 
 def _torchrl_agent(variant: str, hidden=(64, 64), **extra) -> SACAgent:
-    return _agent(variant, hidden, impl="torchrl", **extra)
+    """TorchRL's SACLoss; its V variant trains each Q on half the batch, so ``q_batch: halves``."""
+    return _agent(variant, hidden, impl="torchrl", q_batch="halves", **extra)
 
 
 def _mlps(agent: SACAgent, stacked_params) -> list:
@@ -48,7 +49,7 @@ def _lean_twin(agent: SACAgent) -> LeanSACLoss:
     value = agent.value.module if agent.value is not None else None
     lean = LeanSACLoss(agent.actor.module[0].module, qnets, value, action_low=agent.action_spec.space.low,
                        action_high=agent.action_spec.space.high, gamma=cfg.gamma, alpha_init=cfg.alpha,
-                       fixed_alpha=not cfg.auto_alpha, polyak=cfg.polyak)
+                       fixed_alpha=not cfg.auto_alpha, polyak=cfg.polyak, q_batch="halves")
     if value is not None:
         ref.target_value_network_params["module"].data.clone().to_module(lean.target_value_net)
     else:
@@ -183,7 +184,7 @@ def test_lean_agent_starts_from_the_torchrl_agents_weights(variant):
 def test_lean_agent_trains_bitwise_like_the_torchrl_agent(variant):
     """Same seed, same batches, same RNG: after 40 updates the two impls hold identical weights."""
     ref = _torchrl_agent(variant)
-    lean = _agent(variant)
+    lean = _agent(variant, q_batch="halves")
     g = torch.Generator().manual_seed(5)
     for step in range(40):
         batch = _batch(ref, 64)
@@ -194,3 +195,58 @@ def test_lean_agent_trains_bitwise_like_the_torchrl_agent(variant):
     torch.testing.assert_close(TensorDict.from_module(lean.actor).to_dict(), TensorDict.from_module(ref.actor).to_dict(),
                                rtol=0, atol=0)
     assert lean.losses() == ref.losses()
+
+
+def test_value_variant_q_loss_regresses_each_q_on_the_whole_batch():
+    """``q_batch: full`` (the reference): every row's error reaches both Q nets; ``halves`` (TorchRL's
+    SACLoss): Q_i sees only the i-th half, so poisoning the first half's targets leaves Q2's gradient alone."""
+    grads = {}
+    for q_batch in ("full", "halves"):
+        for poison in (False, True):
+            agent = _agent("value", q_batch=q_batch)
+            batch = _batch(agent, 64)
+            if poison:
+                batch["next", "reward"][:32] += 100.0
+            torch.manual_seed(7)
+            agent.loss(batch)["loss_qvalue"].backward()
+            grads[q_batch, poison] = [w.grad.clone() for w in agent.loss.qvalue.weights]
+    for i in range(2):  # full: the first half's targets move both Q nets' gradients
+        assert not torch.allclose(grads["full", False][0][i], grads["full", True][0][i])
+    assert not torch.allclose(grads["halves", False][0][0], grads["halves", True][0][0])
+    torch.testing.assert_close(grads["halves", False][0][1], grads["halves", True][0][1])  # Q2: second half only
+
+
+def test_full_batch_q_loss_is_the_sum_of_each_q_nets_mean_error():
+    agent = _agent("value")
+    batch = _batch(agent, 64)
+    torch.manual_seed(7)
+    loss = agent.loss(batch)["loss_qvalue"]
+    with torch.no_grad():
+        nxt = batch["next"]
+        target = nxt["reward"].squeeze(-1) + agent.config.gamma * (~nxt["terminated"]).squeeze(-1).float() * \
+            agent.loss.target_value_net(nxt["observation"]).squeeze(-1)
+        pred = agent.loss.qvalue(batch["observation"], batch["action"]).squeeze(-1)
+        want = sum(((pred[i] - target) ** 2).mean() for i in range(2))
+    torch.testing.assert_close(loss.detach(), want, rtol=1e-5, atol=1e-5)
+
+
+def test_log_std_is_tanh_rescaled_into_its_bounds_with_a_gradient_everywhere():
+    from chdrl.nets import MeanPolicy, SACActorNet
+
+    torch.manual_seed(0)
+    mu = MeanPolicy(3, 2, [16])
+    obs = torch.randn(5, 3)
+    for bound in ("tanh", "clamp"):
+        net = SACActorNet(mu, 2, -20.0, 2.0, bound=bound)
+        with torch.no_grad():  # the raw head at 3 for every state: above the clamp's upper bound 2
+            net.log_std.weight.zero_()
+            net.log_std.bias.fill_(3.0)
+        loc, scale = net(obs)
+        log_std = scale.log()
+        assert (log_std >= -20 - 1e-4).all() and (log_std <= 2 + 1e-4).all()
+        log_std.sum().backward()
+        has_grad = net.log_std.bias.grad.abs().sum() > 0
+        assert bool(has_grad) == (bound == "tanh"), bound  # clamp: saturated rows give no gradient
+    x = torch.tensor([0.0])  # and the map itself: x = 0 lands mid-way
+    net = SACActorNet(mu, 2, -20.0, 2.0, bound="tanh")
+    assert float(-20 + 0.5 * 22 * (torch.tanh(x) + 1)) == -9.0

@@ -39,3 +39,27 @@ def test_worker_runs_are_reproducible(tmp_path):
     a, _ = _run(tmp_path, True, "a")
     b, _ = _run(tmp_path, True, "b")
     assert a["curves"] == b["curves"] and a["final_scores"] == b["final_scores"]
+
+
+def test_worker_draws_its_own_random_stream_derived_from_the_seed(tmp_path):
+    """The worker is seeded from the run's seed (worker_seed), not handed a copy of the main process's state:
+    its torch stream is not the main one, and it is the same for the same seed."""
+    import torch
+
+    from chdrl.loop.common import seed_everything
+    from chdrl.loop.worker import worker_seed
+
+    recipe = load_recipe(ROOT / "recipes/cspc_hopper.yaml", TINY + ["coop.worker=true"])
+    states = []
+    for tag in ("a", "b"):
+        log = RunLog(recipe, root=tmp_path / tag)
+        run = Run(recipe, log, progress=False)
+        main_state = torch.get_rng_state()
+        worker_state = run.worker.call("rng", None)["torch"]
+        states.append(worker_state)
+        run.close()
+        log.close()
+        assert not torch.equal(worker_state, main_state)  # not a copy of this process's stream
+    assert torch.equal(states[0], states[1])
+    seed_everything(worker_seed(recipe.seed))
+    assert torch.equal(states[0], torch.get_rng_state())

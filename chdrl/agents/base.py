@@ -7,7 +7,9 @@ The cooperative loop treats agents alike through this interface:
   (paper: distinctive update, Algorithm 3 lines 14-17), when a rollout or a generation completes.
 * ``train(n, memory)`` makes ``n`` gradient steps from a replay memory (off-policy agents only;
   Algorithm 3 lines 1-10).
-* ``evaluate(k)`` is the mean return of ``k`` deterministic episodes on a separate env (not counted).
+* ``evaluate(k, seed)`` is the mean return of ``k`` deterministic episodes on a separate env (not counted);
+  with a ``seed`` the evaluation env is reseeded first, so every agent scored with that seed meets the
+  same ``k`` start states.
 * ``get_mean_policy`` / ``set_mean_policy`` move mu_phi (paper: "what to transfer").
 """
 
@@ -78,7 +80,9 @@ class Agent(ABC):
     def mean_policy(self) -> MeanPolicy:
         """The mu_phi that represents this agent (for CEM: the best member of the last generation)."""
 
-    def evaluate(self, episodes: int) -> float:
+    def evaluate(self, episodes: int, seed: int | None = None) -> float:
+        if seed is not None:
+            self.eval_env.set_seed(seed)
         return evaluate_policy(self.eval_env, deterministic_actor(self.mean_policy, self.action_spec), episodes)
 
     # -- transfer -----------------------------------------------------------------------------

@@ -2,7 +2,10 @@
 
 SpinningUp-style defaults (REFERENCE_NOTES.md): 1000-step rollouts; 80 policy passes with early stop
 once the approximate KL exceeds 1.5 x target_kl; 80 critic passes; separate Adam optimizers for the
-policy (3e-4) and the critic (1e-3); GAE lambda 0.97, gamma 0.99, clip 0.2. Its update runs inside
+policy (3e-4) and the critic (1e-3); GAE lambda 0.97 advantages, gamma 0.99, clip 0.2; the critic regressed
+on the discounted reward-to-go (``value_target: reward_to_go``: TorchRL's ``TD1Estimator``, bootstrapped
+with V where a rollout cuts an episode or the time limit truncates it; ``lambda_return``: GAE's
+advantage + V). Its update runs inside
 ``explore`` each time a rollout completes (paper: distinctive update, Algorithm 3 line 14).
 """
 
@@ -14,7 +17,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
+from torchrl.objectives.value import GAE, TD1Estimator
 
 from chdrl.agents.base import AgentContext, CollectorAgent, Experience
 from chdrl.config.schema import PPOConfig
@@ -32,6 +35,8 @@ class PPOAgent(CollectorAgent):
         self.actor.to(self.device)
         self.critic = state_value(self.obs_dim, self.hidden, ctx.activation).to(self.device)
         self.advantage = GAE(gamma=config.gamma, lmbda=config.lam, value_network=self.critic, average_gae=False)
+        self.reward_to_go = (TD1Estimator(gamma=config.gamma, value_network=self.critic)
+                             if config.value_target == "reward_to_go" else None)
         self.loss = ClipPPOLoss(
             self.actor, self.critic, clip_epsilon=config.clip, entropy_bonus=config.entropy_coeff > 0,
             entropy_coeff=config.entropy_coeff, critic_coeff=1.0, loss_critic_type="l2", normalize_advantage=True)
@@ -59,7 +64,9 @@ class PPOAgent(CollectorAgent):
     def update(self, rollout: TensorDictBase) -> dict[str, float]:
         cfg = self.config
         with torch.no_grad():
-            self.advantage(rollout)
+            self.advantage(rollout)  # "advantage", and GAE's lambda-return as "value_target"
+            if self.reward_to_go is not None:  # the reference's critic target instead
+                rollout.set("value_target", self.reward_to_go(rollout.copy()).get("value_target"))
         n = rollout.shape[0]
         mb = cfg.minibatch_size or n
         pi_active, kl, pi_passes = True, 0.0, 0

@@ -4,9 +4,10 @@ The loss is ``LeanSACLoss`` (``impl: lean``, default; ``chdrl/agents/sac_loss.py
 TorchRL's ``SACLoss`` computes with less overhead, or ``SACLoss`` + ``SoftUpdate`` itself (``impl: torchrl``).
 
 Reference variant (``variant: value``): policy, V, Q1, Q2; target network on V only (polyak 0.995);
-fixed alpha 0.2; tanh-squashed Gaussian with log-std clipped to [-20, 2] (REFERENCE_NOTES.md).
-``variant: twin_q`` is SAC v2 (no V; target twin Q). Note TorchRL's V-variant ``SACLoss`` trains each
-Q net on one half of the batch (its ``qvalue_v1_loss``), where SpinningUp feeds both the full batch.
+fixed alpha 0.2; tanh-squashed Gaussian with log-std tanh-rescaled into [-20, 2] (``log_std_bound``);
+Q1 and Q2 each regressed on the whole batch (``q_batch: full``; REFERENCE_NOTES.md).
+``variant: twin_q`` is SAC v2 (no V; target twin Q). TorchRL's V-variant ``SACLoss`` trains each Q net
+on one half of the batch (its ``qvalue_v1_loss``): ``impl: torchrl`` therefore needs ``q_batch: halves``.
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ class SACAgent(CollectorAgent):
         act = ctx.activation
         self._mu_phi = self.new_mean_policy()
         self.actor = tanh_gaussian_actor(
-            SACActorNet(self._mu_phi, self.act_dim, config.log_std_min, config.log_std_max), self.action_spec)
+            SACActorNet(self._mu_phi, self.act_dim, config.log_std_min, config.log_std_max, config.log_std_bound),
+            self.action_spec)
         self.actor.to(self.device)
         self.value = state_value(self.obs_dim, self.hidden, act).to(self.device) if config.variant == "value" else None
         if config.impl == "lean":
@@ -54,7 +56,8 @@ class SACAgent(CollectorAgent):
                 action_low=self.action_spec.space.low, action_high=self.action_spec.space.high,
                 gamma=config.gamma, alpha_init=config.alpha, fixed_alpha=not config.auto_alpha,
                 polyak=config.polyak, loss_function=config.loss_function,
-                autocast_dtype=torch.bfloat16 if config.precision == "bfloat16" else None).to(self.device)
+                autocast_dtype=torch.bfloat16 if config.precision == "bfloat16" else None,
+                q_batch=config.q_batch).to(self.device)
             self._update_targets = self.loss.update_targets
         else:  # TorchRL's SACLoss + SoftUpdate (the reference the lean loss is tested against)
             self.loss = SACLoss(

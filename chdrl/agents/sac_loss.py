@@ -12,7 +12,10 @@ Same computation as ``SACLoss`` (``tests/test_sac_loss.py`` checks losses and gr
 the same parameters, batch and RNG state), including the draw order of the random actions and its
 two variants:
 
-* ``value`` (SAC v1, the reference): Q_i on the i-th half of the batch against r + g (1 - d) V'(s'),
+* ``value`` (SAC v1, the reference): each Q_i on the whole batch (``q_batch="full"``, the reference and
+  SpinningUp; the sum of the two mean losses) or, as ``SACLoss`` does, Q_i on the i-th half of the batch
+  (``q_batch="halves"``; the one place the lean loss computes what ``SACLoss`` computes and the reference
+  does not), against r + g (1 - d) V'(s'),
   V against min_i Q_i(s, a~) - alpha log pi(a~|s) (an action drawn under no gradient), the actor
   against min_i Q_i(s, a_pi) with Q's parameters held fixed; V' is the polyak target of V.
 * ``twin_q`` (SAC v2): both Q_i on the whole batch against
@@ -105,8 +108,11 @@ class LeanSACLoss(LossModule):
     def __init__(self, actor_net: nn.Module, qvalue_nets: list[nn.Module], value_net: nn.Module | None, *,
                  action_low: torch.Tensor, action_high: torch.Tensor, gamma: float, alpha_init: float,
                  fixed_alpha: bool, polyak: float, loss_function: str = "l2",
-                 autocast_dtype: torch.dtype | None = None):
+                 autocast_dtype: torch.dtype | None = None, q_batch: str = "full"):
         super().__init__()
+        if q_batch not in ("full", "halves"):
+            raise ValueError(f"q_batch must be 'full' or 'halves', got {q_batch!r}")
+        self.q_batch = q_batch
         # bfloat16: the networks' forward and backward run in autocast, everything after them (the
         # tanh-Gaussian log-probabilities, targets, losses) in float32; weights and Adam stay float32.
         # (Autocast over the whole loss let log-probabilities in bfloat16 blow up on Hopper.)
@@ -160,10 +166,15 @@ class LeanSACLoss(LossModule):
         if self.variant == "value":
             with torch.no_grad():  # TD0 target from V'(s'); no random draw
                 target = reward + self.gamma * not_term * self._net(self.target_value_net, nxt["observation"]).squeeze(-1)
-            n = self.qvalue.size  # each Q_i on the i-th slice of the batch, as SACLoss.qvalue_v1_loss
-            obs_k, act_k, target_k = (t.reshape(n, -1, *t.shape[1:]) for t in (obs, act, target))
-            pred = self._net(self.qvalue, obs_k, act_k).squeeze(-1)
-            out["loss_qvalue"] = distance_loss(pred, target_k, loss_function=self.loss_function).mean()
+            if self.q_batch == "full":  # each Q_i regressed on the whole batch (the reference)
+                pred = self._net(self.qvalue, obs, act).squeeze(-1)
+                out["loss_qvalue"] = distance_loss(pred, target.expand_as(pred), loss_function=self.loss_function
+                                                   ).sum(0).mean()
+            else:  # each Q_i on the i-th slice of the batch, as SACLoss.qvalue_v1_loss
+                n = self.qvalue.size
+                obs_k, act_k, target_k = (t.reshape(n, -1, *t.shape[1:]) for t in (obs, act, target))
+                pred = self._net(self.qvalue, obs_k, act_k).squeeze(-1)
+                out["loss_qvalue"] = distance_loss(pred, target_k, loss_function=self.loss_function).mean()
             with torch.no_grad():  # V target: a fresh action (draw 1), Q held fixed
                 a_tilde, logp_tilde = self._policy(obs)
                 v_target = self._min_q(self.qvalue, obs, a_tilde) - alpha * logp_tilde

@@ -104,6 +104,22 @@ def _check_device_options(device: str, agents: dict[str, AgentConfig]) -> None:
                               f"bfloat16 to the networks); use precision: float32 with impl: torchrl")
 
 
+def _check_agent_fields(agents: dict[str, AgentConfig]) -> None:
+    """Checks across the keys of one agent section (before any run directory exists)."""
+    for name, cfg in agents.items():
+        if (getattr(cfg, "impl", None) == "torchrl" and getattr(cfg, "variant", None) == "value"
+                and getattr(cfg, "q_batch", None) == "full"):
+            raise RecipeError(f"recipe key 'agents.{name}.q_batch': impl: torchrl (TorchRL's SACLoss) trains each Q "
+                              f"on half of the batch; set q_batch: halves, or impl: lean for q_batch: full")
+        pop, parents = getattr(cfg, "pop_size", None), getattr(cfg, "parents", None)
+        if pop is not None and parents is not None and parents > pop:
+            raise RecipeError(f"recipe key 'agents.{name}.parents': {parents} exceeds pop_size {pop}; "
+                              f"choose parents <= pop_size")
+        low, high = getattr(cfg, "log_std_min", None), getattr(cfg, "log_std_max", None)
+        if low is not None and high is not None and low >= high:
+            raise RecipeError(f"recipe key 'agents.{name}.log_std_min': {low} must be below log_std_max {high}")
+
+
 def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
     if not isinstance(raw, dict):
         raise RecipeError(f"{source}: a recipe must be a YAML mapping, got {type(raw).__name__}")
@@ -121,6 +137,7 @@ def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
         agents[name] = _validate(AGENT_CONFIGS[kind], section, where)
     _check_env(model.env)
     _check_device_options(model.device, agents)
+    _check_agent_fields(agents)
     if model.coop is None and len(agents) != 1:
         raise RecipeError("a recipe with several agents needs a 'coop' section (the hierarchy); see recipes/cspc_hopper.yaml")
     if model.coop is not None:

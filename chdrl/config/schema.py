@@ -28,6 +28,9 @@ class EvalConfig(Section):
     episodes: PositiveInt = 5  # paper: average return over five episodes
     every: PositiveInt = 5000  # summed env steps between evaluations (single-agent runs)
     max_episode_steps: PositiveInt | None = None  # None: the env's own time limit
+    # reference: every scoring of every agent runs on the same K start states (an evaluation env seeded
+    # seed + 100 each time), so the gap test f compares like with like; false: one continuing stream per agent
+    same_start_states: bool = True
 
 
 class MemoryConfig(Section):
@@ -39,6 +42,8 @@ class MemoryConfig(Section):
     min_local: NonNegativeInt = 10_000
     use_local: bool = True
     share_global: bool = True
+    # reference: nothing goes to local memory during the warm-up T_g (its write threshold is -inf then)
+    local_during_warmup: bool = False
 
 
 class CheckpointConfig(Section):
@@ -66,6 +71,11 @@ class SACConfig(AgentConfig):
     frames_per_batch: PositiveInt = 1  # collector batch; updates stay at updates_per_step per frame
     log_std_min: float = -20.0
     log_std_max: float = 2.0
+    # reference: log-std = min + (max - min) (tanh(x) + 1) / 2 (a gradient everywhere); clamp: hard clip
+    log_std_bound: Literal["tanh", "clamp"] = "tanh"
+    # value variant: each Q regressed on the whole batch (reference, SpinningUp); halves: TorchRL's SACLoss,
+    # Q_i on the i-th half of the batch (what impl: torchrl computes)
+    q_batch: Literal["full", "halves"] = "full"
     loss_function: Literal["l2", "smooth_l1"] = "l2"
     # hot path (bench/RESULTS.md): "lean" computes what TorchRL's SACLoss computes, with less overhead
     impl: Literal["lean", "torchrl"] = "lean"
@@ -84,7 +94,10 @@ class PPOConfig(AgentConfig):
     target_kl: PositiveFloat | None = 0.01  # early stop policy passes at KL > 1.5 * target_kl
     clip: PositiveFloat = 0.2
     gamma: float = Field(0.99, gt=0.0, le=1.0)
-    lam: float = Field(0.97, ge=0.0, le=1.0)
+    lam: float = Field(0.97, ge=0.0, le=1.0)  # GAE lambda of the advantages
+    # the critic's regression target: reward_to_go (reference, SpinningUp: the discounted return,
+    # bootstrapped with V at a rollout cut) or lambda_return (GAE's advantage + V)
+    value_target: Literal["reward_to_go", "lambda_return"] = "reward_to_go"
     pi_lr: PositiveFloat = 3e-4
     vf_lr: PositiveFloat = 1e-3
     entropy_coeff: float = Field(0.0, ge=0.0)
@@ -131,6 +144,9 @@ class CoopConfig(Section):
     transfers: list[TransferEdge] = Field(default_factory=list)
     cooperative_exploration: bool = True  # False: CSPC-CE ablation, no transfer at all
     global_updates: Literal["all_steps", "own_steps"] = "all_steps"  # all_steps: Algorithm 1 line 6
+    # reference: right after T_g all agents are scored and the transfers decided once, before the first
+    # iteration (PPO and CEM may start it from SAC's policy); false: only the global agent is scored there
+    transfer_after_warmup: bool = True
     # the second core: on-policy / population agents explore, update and are evaluated in a worker
     # process, pipelined with the global agent's updates (chdrl/loop/worker.py)
     worker: bool = False
@@ -142,11 +158,14 @@ class RecipeModel(Section):
     env: str
     seed: NonNegativeInt = 0
     total_steps: PositiveInt
-    threads: PositiveInt = 1
+    # torch intra-op threads per process; auto: the cores this process may use (CHDRL_CORES when a
+    # study or --jobs shares the machine) divided by the processes the run starts (SAC alone on 2 cores: 2;
+    # CSPC with its worker: 1 + 1)
+    threads: PositiveInt | Literal["auto"] = "auto"
     # flush denormal floats to zero (CPU FTZ/DAZ). Adam's second moments of tiny gradients fall below
-    # 1.2e-38 in Hopper runs, and float arithmetic on them is many times slower (bench/RESULTS.md). Off by
-    # default: it changes results (by values below 1.2e-38), as the reference code's PyTorch did not flush.
-    flush_denormal: bool = False
+    # 1.2e-38 in Hopper runs, and float arithmetic on them is many times slower (bench/RESULTS.md section 2).
+    # Values below 1.2e-38 do not matter to an RL run; false reproduces PyTorch's default.
+    flush_denormal: bool = True
     device: str = "cpu"
     run_dir: str = "runs"
     network: NetworkConfig = Field(default_factory=NetworkConfig)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import random
 
 import numpy as np
@@ -35,11 +36,43 @@ def configure_threads(threads: int, flush_denormal: bool = False) -> None:
     torch.set_num_threads(threads)
 
 
-def setup_torch(recipe) -> None:
-    # Small MLPs run far faster on one intra-op thread per process on this class of CPU.
+def available_cores() -> int:
+    """Cores this process may use: ``CHDRL_CORES`` (set by a study or ``--jobs`` for each of its runs), else
+    the CPU affinity mask."""
+    share = os.environ.get("CHDRL_CORES", "").strip()
+    if share.isdigit() and int(share) > 0:
+        return int(share)
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def run_processes(recipe) -> int:
+    """Processes a run starts: the main one, plus the agent worker when the recipe has one with agents in it."""
+    from chdrl.agents import AGENTS
+    from chdrl.loop.worker import WORKER_KINDS
+
+    coop = recipe.coop
+    worker = coop is not None and coop.worker and any(
+        AGENTS[cfg.type].kind in WORKER_KINDS for cfg in recipe.agents.values())
+    return 2 if worker else 1
+
+
+def resolve_threads(recipe) -> int:
+    """The recipe's ``threads``; ``auto``: the available cores divided by the run's processes (at least 1)."""
+    if recipe.threads != "auto":
+        return int(recipe.threads)
+    return max(1, available_cores() // run_processes(recipe))
+
+
+def setup_torch(recipe) -> int:
+    """Device check, threads and denormal flushing, seeds; returns the threads per process."""
     check_device(recipe.device)
-    configure_threads(recipe.threads, recipe.flush_denormal)
+    threads = resolve_threads(recipe)
+    configure_threads(threads, recipe.flush_denormal)
     seed_everything(recipe.seed)
+    return threads
 
 
 def agent_context(recipe, index: int = 0) -> AgentContext:

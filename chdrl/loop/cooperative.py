@@ -26,6 +26,9 @@ from chdrl.memory import LocalGlobalMemory
 from chdrl.transfer import PolicyTransferHook
 
 
+EVAL_SEED_OFFSET = 100  # the reference's evaluation env seed: seed + 100, the same for every agent and scoring
+
+
 def coop_config(recipe) -> CoopConfig:
     if recipe.coop is not None:
         return recipe.coop
@@ -50,13 +53,13 @@ class Run:
     """Everything of one run wired on a TorchRL Trainer; ``state_dict`` / ``load_state_dict`` for resume."""
 
     def __init__(self, recipe, run_log, progress: bool = True):
-        setup_torch(recipe)
+        self.threads = setup_torch(recipe)
         self.recipe, self.run_log = recipe, run_log
         coop = coop_config(recipe)
         agents, self.worker = build_agents(recipe), None
         if recipe.coop is not None and recipe.coop.worker:  # the second core (chdrl/loop/worker.py)
             contexts = {name: agent_context(recipe, i) for i, name in enumerate(recipe.agents)}
-            self.worker, agents = start_worker(agents, contexts, recipe.threads, recipe.flush_denormal)
+            self.worker, agents = start_worker(agents, contexts, self.threads, recipe.flush_denormal, recipe.seed)
         self.pool = pool = Pool(agents, coop.global_agent, list(coop.order or recipe.agents))
         self.memory = memory = _memory(recipe, pool)
         self.collector = collector = CooperativeCollector(pool, coop.warmup_steps, coop.iteration_steps,
@@ -69,9 +72,11 @@ class Run:
             optimizer=None, logger=None, clip_grad_norm=False, progress_bar=False, save_trainer_file=None,
             auto_log_optim_steps=False)
         self.bar = progress_bar(recipe.total_steps, progress, f"{recipe.name} seed {recipe.seed}")
-        self.relay = MemoryRelayHook(pool, collector, memory, run_log)
+        self.relay = MemoryRelayHook(pool, collector, memory, run_log, recipe.memory.local_during_warmup)
         self.replay = GlobalReplayHook(pool, collector, memory, all_steps=coop.global_updates == "all_steps")
-        self.scores = ScoreHook(pool, collector, memory, run_log, recipe.eval.episodes, self.bar, self.replay)
+        self.scores = ScoreHook(pool, collector, memory, run_log, recipe.eval.episodes, self.bar, self.replay,
+                                eval_seed=recipe.seed + EVAL_SEED_OFFSET if recipe.eval.same_start_states else None,
+                                after_warmup=coop.transfer_after_warmup and len(pool.agents) > 1)
         self.relay.register(trainer, "memory_relay")  # order matters: episodes reach memory before it is sampled
         DistinctiveUpdateHook(pool, collector, memory).register(trainer, "distinctive_update")
         self.replay.register(trainer, "global_replay")

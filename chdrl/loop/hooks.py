@@ -41,8 +41,9 @@ class MemoryRelayHook(_Hook):
 
     stage = "batch_process"
 
-    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log):
+    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log, local_during_warmup: bool = False):
         self.pool, self.collector, self.memory, self.run_log = pool, collector, memory, run_log
+        self.local_during_warmup = local_during_warmup
         self.episodes = {name: 0 for name in pool.agents}
         self.local_episodes = {name: 0 for name in pool.agents}
 
@@ -50,13 +51,15 @@ class MemoryRelayHook(_Hook):
         chunk, pool = self.collector.current, self.pool
         agent = pool.agents[chunk.agent]
         step = pool.summed_steps
+        # R_m; during the warm-up the reference writes nothing to local memory (its threshold is unset then)
+        threshold = math.inf if chunk.phase == "warmup" and not self.local_during_warmup else pool.min_score
         for episode in chunk.experience.episodes:
             ret = episode_return(episode)
             self.run_log.scalar(chunk.agent, "train_return", ret, step)
             self.episodes[chunk.agent] += 1
             if self.memory is not None and self.memory.add_episode(
                     episode, from_global_agent=pool.is_global(chunk.agent),
-                    accepted_transfer=agent.accepted_transfer, episode_return=ret, min_score=pool.min_score):
+                    accepted_transfer=agent.accepted_transfer, episode_return=ret, min_score=threshold):
                 self.local_episodes[chunk.agent] += 1
         partial = chunk.experience.partial  # cut at the end of the turn: global memory only (no full return)
         if self.memory is not None and partial is not None:
@@ -169,14 +172,22 @@ class DistinctiveUpdateHook(_Hook):
 
 
 class ScoreHook(_Hook):
-    """Scores every agent (K deterministic episodes, not counted) when an iteration ends (Algorithm 1 line 10)."""
+    """Scores every agent (K deterministic episodes, not counted) when an iteration ends (Algorithm 1 line 10).
+
+    During the warm-up only the global agent is scored after each of its turns, except after the last one
+    when ``after_warmup`` (the reference): then every agent is scored and the scores are marked fresh, so
+    the transfer hook decides once before the first iteration. ``eval_seed`` (the reference: seed + 100)
+    reseeds each agent's evaluation env before each scoring: all agents, at every scoring, meet the same K
+    start states; None: each agent's evaluation stream goes on from where it was.
+    """
 
     stage = "post_steps"
 
     def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log, episodes: int, bar,
-                 replay: GlobalReplayHook):
+                 replay: GlobalReplayHook, eval_seed: int | None = None, after_warmup: bool = False):
         self.pool, self.collector, self.memory, self.run_log = pool, collector, memory, run_log
         self.episodes, self.bar, self.replay = episodes, bar, replay
+        self.eval_seed, self.after_warmup = eval_seed, after_warmup
         self.curves: dict[str, list[tuple[int, float]]] = {name: [] for name in pool.agents}
         self.fresh = False  # scores from this iteration, not yet acted on by the transfer hook
 
@@ -186,8 +197,8 @@ class ScoreHook(_Hook):
         agents = self.pool.agents
         for name in names:  # agents in a worker process evaluate while the others do
             if hasattr(agents[name], "start_evaluate"):
-                agents[name].start_evaluate(self.episodes)
-        scores = {name: agents[name].evaluate(self.episodes) for name in names}
+                agents[name].start_evaluate(self.episodes, self.eval_seed)
+        scores = {name: agents[name].evaluate(self.episodes, self.eval_seed) for name in names}
         for name in names:
             agent, score = agents[name], scores[name]
             self.pool.scores[name] = score
@@ -206,7 +217,11 @@ class ScoreHook(_Hook):
         chunk = self.collector.current
         self.bar.update(chunk.experience.steps)
         if chunk.phase == "warmup" and chunk.last_of_turn:
-            self.score([self.pool.global_name])
+            if self.after_warmup and self.collector.warmup_done:  # T_g reached: score all, transfer once
+                self.score(list(self.pool.agents))
+                self.fresh = True
+            else:
+                self.score([self.pool.global_name])
         elif self.collector.iteration_done or self.pool.summed_steps >= self.collector.total_steps:
             self.score(list(self.pool.agents))
             self.fresh = self.collector.iteration_done
@@ -219,12 +234,19 @@ class ScoreHook(_Hook):
 
 
 class CheckpointHook(_Hook):
-    """Every ``every`` summed steps, at the end of the turn that crosses it, and at the end of the run."""
+    """Every ``every`` summed steps, at the end of the turn that crosses it, and at the end of the run.
+
+    Into ``folder``, or where the run directory says (``chdrl.checkpoint.checkpoint_dir``: its
+    ``checkpoints.txt``, else ``<run_dir>/checkpoints``), resolved once here.
+    """
 
     stage = "post_steps"
 
-    def __init__(self, collector: CooperativeCollector, run_dir, every: int | None, keep: int, capture):
+    def __init__(self, collector: CooperativeCollector, run_dir, every: int | None, keep: int, capture, folder=None):
+        from chdrl.checkpoint import checkpoint_dir
+
         self.collector, self.run_dir, self.every, self.keep, self.capture = collector, run_dir, every, keep, capture
+        self.folder = checkpoint_dir(run_dir, folder)
         self.next_at = every
 
     def __call__(self) -> None:
@@ -237,7 +259,7 @@ class CheckpointHook(_Hook):
         if due or steps >= self.collector.total_steps:
             while self.every is not None and self.next_at <= steps:
                 self.next_at += self.every
-            save_checkpoint(self.run_dir, steps, self.capture(), self.keep)
+            save_checkpoint(self.run_dir, steps, self.capture(), self.keep, folder=self.folder)
 
     def state_dict(self):
         return {"next_at": self.next_at}

@@ -6,7 +6,7 @@ the worker explores (and makes their own updates, DU) and streams each chunk bac
 process relays it to the memories and makes the global agent's owed updates for it: chunk k+1 is
 explored while the updates for chunk k run. The chunks, their order, the memory rules and the
 schedule are those of the sequential loop; only the agents' random streams differ (the worker has
-its own). Their evaluation episodes run in the worker while the global agent is evaluated.
+its own, seeded from the run's seed by :func:`worker_seed`). Their evaluation episodes run in the worker while the global agent is evaluated.
 
 The worker starts from the very agents the main process built (same initial weights, env seeds),
 and a checkpoint holds their full state and the worker's RNG, so a run resumes exactly.
@@ -66,6 +66,11 @@ def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int, f
                 replies.put(("ok", rng_state()))
             elif op == "set_rng":
                 set_rng_state(args[0])
+                replies.put(("ok", None))
+            elif op == "seed":
+                from chdrl.loop.common import seed_everything
+
+                seed_everything(args[0])
                 replies.put(("ok", None))
             elif op == "setattr":
                 setattr(agents[name], args[0], args[1])
@@ -167,16 +172,16 @@ class RemoteAgent:
             self.env_steps += exp.steps
             yield exp
 
-    def start_evaluate(self, episodes: int) -> None:
+    def start_evaluate(self, episodes: int, seed: int | None = None) -> None:
         """Begin the evaluation in the worker; :meth:`evaluate` then collects the score."""
-        self._worker.send("evaluate", self.name, episodes)
+        self._worker.send("evaluate", self.name, episodes, seed)
         self._pending_eval = True
 
-    def evaluate(self, episodes: int) -> float:
+    def evaluate(self, episodes: int, seed: int | None = None) -> float:
         if self._pending_eval:
             self._pending_eval = False
             return self._worker.receive()
-        return self._worker.call("evaluate", self.name, episodes)
+        return self._worker.call("evaluate", self.name, episodes, seed)
 
     @property
     def accepted_transfer(self) -> bool:
@@ -214,19 +219,28 @@ class RemoteAgent:
         return lambda *args, **kwargs: self._worker.call(attr, self.name, *args, **kwargs)
 
 
+WORKER_KINDS = ("on_policy", "population")
+
+
 def in_worker(agent) -> bool:
     """Agents the worker may host: they explore and update on their own, never replaying the memory."""
-    return agent.kind in ("on_policy", "population")
+    return agent.kind in WORKER_KINDS
 
 
-def start_worker(agents: dict, contexts: dict, threads: int, flush_denormal: bool = False
+def worker_seed(seed: int) -> int:
+    """The worker process's own seed, derived from the run's (not a copy of the main process's stream)."""
+    import numpy as np
+
+    return int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
+
+
+def start_worker(agents: dict, contexts: dict, threads: int, flush_denormal: bool = False, seed: int = 0
                  ) -> tuple[AgentWorker | None, dict]:
     """Move the agents that may run in a worker there, in the state built here (weights, env RNG, ...).
 
+    The worker's global random streams (torch, numpy, random) are seeded with :func:`worker_seed`.
     Returns the worker (None when no agent moves) and the pool's new name -> agent map.
     """
-    from chdrl.checkpoint import rng_state
-
     moving = [n for n, a in agents.items() if in_worker(a)]
     if not moving:
         return None, agents
@@ -237,5 +251,5 @@ def start_worker(agents: dict, contexts: dict, threads: int, flush_denormal: boo
         worker.call("load_state_dict", name, local.state_dict())
         out[name] = RemoteAgent(worker, name, local)
         local.close()
-    worker.call("set_rng", None, rng_state())  # the worker's random stream starts where this one is
+    worker.call("seed", None, worker_seed(seed))  # its own stream, derived from the run's seed
     return worker, out

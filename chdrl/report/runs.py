@@ -1,4 +1,5 @@
-"""Reading run directories: the recipe's method and env, each agent's eval curve, the transfer events."""
+"""Reading run directories: the recipe's method and env, each agent's eval curve, the transfer events,
+the summary (a run without ``summary.json`` is unfinished), and each run's figures up to a summed-step budget."""
 
 from __future__ import annotations
 
@@ -23,6 +24,30 @@ class RunRecord:
     seed: int
     curves: dict[str, list[tuple[int, float]]]  # agent -> [(summed_step, eval score)]
     events: list[dict] = field(default_factory=list)
+    summary: dict | None = None  # summary.json; None: the run did not finish
+
+    @property
+    def finished(self) -> bool:
+        return self.summary is not None
+
+    @property
+    def budget(self) -> int:
+        """The summed steps the run reached: its summary's, else its last evaluation's."""
+        if self.summary is not None and "summed_steps" in self.summary:
+            return int(self.summary["summed_steps"])
+        return max(s for c in self.curves.values() for s, _ in c)
+
+    def pool_curve_to(self, budget: int) -> list[tuple[int, float]]:
+        """The pool curve up to ``budget`` summed steps (evaluations after it are not looked at)."""
+        return [(s, v) for s, v in self.pool_curve if s <= budget]
+
+    def max_average_return_at(self, budget: int) -> float:
+        """Table 1's figure at a budget: the highest evaluation score reached by ``budget`` summed steps."""
+        return max(v for _, v in self.pool_curve_to(budget))
+
+    def lowest_score_to(self, budget: int) -> float:
+        """The lowest evaluation score of any agent up to ``budget`` (the floor of the env's normalisation)."""
+        return min(v for c in self.curves.values() for s, v in c if s <= budget)
 
     @property
     def pool_curve(self) -> list[tuple[int, float]]:
@@ -79,8 +104,14 @@ def load_run(path: str | Path) -> RunRecord:
         raise ReportError(f"'{scalars}/<agent>/eval_score.csv': no evaluation scalars in run '{path}'")
     events_file = path / "events.jsonl"
     events = [json.loads(l) for l in events_file.read_text().splitlines() if l.strip()] if events_file.is_file() else []
+    summary_file = path / "summary.json"
+    try:
+        summary = json.loads(summary_file.read_text()) if summary_file.is_file() else None
+    except json.JSONDecodeError as exc:
+        raise ReportError(f"'{summary_file}' is not valid JSON ({exc.msg}, line {exc.lineno})") from None
     return RunRecord(path=path, method=recipe.get("method") or recipe.get("name", path.name),
-                     env=recipe.get("env", "?"), seed=int(recipe.get("seed", 0)), curves=curves, events=events)
+                     env=recipe.get("env", "?"), seed=int(recipe.get("seed", 0)), curves=curves, events=events,
+                     summary=summary)
 
 
 def find_runs(paths) -> list[RunRecord]:

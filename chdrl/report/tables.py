@@ -1,5 +1,17 @@
-"""The paper's tables: Table 1 (max average return, mean +- std over seeds), Table 2 (elite agent per seed),
-and the interquartile mean with a bootstrap confidence interval (scipy)."""
+"""The report's tables, every method of an env compared at the same summed-step budget.
+
+* Table 1: max average return (highest evaluation score reached), mean +- std over seeds.
+* Table 2: the elite agent of each cooperative run (best final score, at the run's own end).
+* IQM: rliable's interquartile mean with a stratified bootstrap CI, per env, and over all envs of a
+  method on normalised scores.
+* Comparison: each cooperative method (CSPC) minus the best single-agent method of its env (best by
+  mean max average return), bootstrap 95% CI over seeds, and the probability of improvement.
+
+The budget of an env is the smallest final summed step among its runs; a run that went further is
+scored on its evaluations up to that budget only. Normalised scores (IQM over envs, performance
+profiles) are min-max per env: 0 is the lowest evaluation score any run of the env recorded up to the
+budget (in practice an untrained policy's), 1 the best max average return any run of it reached.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +20,12 @@ import io
 from collections import defaultdict
 
 import numpy as np
-from scipy import stats
 
+from chdrl.report import stats
 from chdrl.report.runs import RunRecord
+
+NORMALISATION = ("min-max per env: 0 = the lowest evaluation score any run of the env recorded up to the env's "
+                 "budget, 1 = the best max average return any run of the env reached by it")
 
 
 def group(runs: list[RunRecord]) -> dict[tuple[str, str], list[RunRecord]]:
@@ -20,12 +35,38 @@ def group(runs: list[RunRecord]) -> dict[tuple[str, str], list[RunRecord]]:
     return {k: sorted(v, key=lambda r: r.seed) for k, v in sorted(out.items())}
 
 
+def env_budgets(runs: list[RunRecord]) -> dict[str, int]:
+    """Each env's common budget: the smallest summed-step count any of its runs reached."""
+    out: dict[str, int] = {}
+    for run in runs:
+        out[run.env] = min(out.get(run.env, run.budget), run.budget)
+    return dict(sorted(out.items()))
+
+
+def steps_label(n: int) -> str:
+    """300000 -> '3e5', 250000 -> '2.5e5', 110178 -> '110178'."""
+    text = str(int(n))
+    digits = text.rstrip("0")
+    if len(text) - len(digits) < 3:
+        return text
+    mantissa = digits[0] + ("." + digits[1:] if len(digits) > 1 else "")
+    return f"{mantissa}e{len(text) - 1}"
+
+
+def figures(members: list[RunRecord], budget: int) -> np.ndarray:
+    return np.array([r.max_average_return_at(budget) for r in members])
+
+
+def _is_cooperative(members: list[RunRecord]) -> bool:
+    return all(r.cooperative for r in members)
+
+
 def table1(runs: list[RunRecord]) -> list[dict]:
-    rows = []
+    budgets, rows = env_budgets(runs), []
     for (method, env), members in group(runs).items():
-        values = np.array([r.max_average_return for r in members])
-        rows.append({"method": method, "env": env, "seeds": len(values), "mean": float(values.mean()),
-                     "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0})
+        values = figures(members, budgets[env])
+        rows.append({"method": method, "env": env, "budget": budgets[env], "seeds": len(values),
+                     "mean": float(values.mean()), "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0})
     return rows
 
 
@@ -35,20 +76,67 @@ def table2(runs: list[RunRecord]) -> list[dict]:
             for members in group(runs).values() for r in members if r.cooperative]
 
 
-def iqm(runs: list[RunRecord], confidence: float = 0.95, resamples: int = 2000, seed: int = 0) -> list[dict]:
-    """IQM (25% trimmed mean) of the max average return over seeds, percentile-bootstrap CI."""
-    rows = []
+def normalised(runs: list[RunRecord]) -> dict[tuple[str, str], np.ndarray]:
+    """Each (method, env)'s per-seed figures at the env's budget, min-max normalised per env."""
+    budgets, groups = env_budgets(runs), group(runs)
+    out = {}
+    for env, budget in budgets.items():
+        of_env = [r for r in runs if r.env == env]
+        low = min(r.lowest_score_to(budget) for r in of_env)
+        high = max(r.max_average_return_at(budget) for r in of_env)
+        scale = high - low if high > low else 1.0
+        for (method, e), members in groups.items():
+            if e == env:
+                out[(method, env)] = (figures(members, budget) - low) / scale
+    return out
+
+
+def method_matrices(runs: list[RunRecord]) -> dict[str, tuple[list[str], np.ndarray]]:
+    """Per method: its envs and a (seeds x envs) matrix of normalised figures. rliable needs as many runs
+    per env, so an env with more seeds than the method's smallest count contributes its lowest seeds."""
+    by_method: dict[str, dict[str, np.ndarray]] = defaultdict(dict)
+    for (method, env), values in normalised(runs).items():
+        by_method[method][env] = values
+    out = {}
+    for method, per_env in sorted(by_method.items()):
+        envs = sorted(per_env)
+        n = min(len(v) for v in per_env.values())
+        out[method] = (envs, np.stack([per_env[e][:n] for e in envs], axis=1))
+    return out
+
+
+def iqm(runs: list[RunRecord]) -> list[dict]:
+    """rliable IQM of the max average return at the env's budget, 95% stratified percentile-bootstrap CI;
+    for a method on several envs also one row over all its envs on normalised scores."""
+    budgets, rows = env_budgets(runs), []
     for (method, env), members in group(runs).items():
-        values = np.array([r.max_average_return for r in members])
-        point = float(stats.trim_mean(values, 0.25))
-        if len(values) > 1 and np.ptp(values) > 0:
-            ci = stats.bootstrap((values,), lambda x, axis: stats.trim_mean(x, 0.25, axis=axis),
-                                 confidence_level=confidence, n_resamples=resamples, method="percentile",
-                                 rng=np.random.default_rng(seed)).confidence_interval
-            low, high = float(ci.low), float(ci.high)
-        else:
-            low = high = point
-        rows.append({"method": method, "env": env, "seeds": len(values), "iqm": point, "ci_low": low, "ci_high": high})
+        values = figures(members, budgets[env])
+        point, low, high = stats.iqm_ci(values.reshape(-1, 1))
+        rows.append({"method": method, "env": env, "budget": budgets[env], "seeds": len(values), "iqm": point,
+                     "ci_low": low, "ci_high": high})
+    for method, (envs, matrix) in method_matrices(runs).items():
+        if len(envs) > 1:
+            point, low, high = stats.iqm_ci(matrix)
+            rows.append({"method": method, "env": "all envs (normalised)", "budget": "", "seeds": matrix.shape[0],
+                         "iqm": point, "ci_low": low, "ci_high": high})
+    return rows
+
+
+def comparison(runs: list[RunRecord]) -> list[dict]:
+    """Per env, each cooperative method minus the best single-agent method (by mean max average return)."""
+    budgets, groups, rows = env_budgets(runs), group(runs), []
+    for env, budget in budgets.items():
+        entries = {m: figures(members, budget) for (m, e), members in groups.items() if e == env}
+        coop = [m for (m, e), members in groups.items() if e == env and _is_cooperative(members)]
+        single = [m for (m, e), members in groups.items() if e == env and not any(r.cooperative for r in members)]
+        if not coop or not single:
+            continue
+        best = max(single, key=lambda m: entries[m].mean())
+        for method in coop:
+            rows.append({"env": env, "budget": budget, "method": method, "seeds": len(entries[method]),
+                         "mean": float(entries[method].mean()), "best_single": best,
+                         "single_seeds": len(entries[best]), "single_mean": float(entries[best].mean()),
+                         **stats.improvement(entries[method], entries[best])})
     return rows
 
 
@@ -63,10 +151,12 @@ def to_csv(rows: list[dict]) -> str:
 
 
 def table1_markdown(rows: list[dict]) -> str:
-    envs = sorted({r["env"] for r in rows})
+    budgets = {r["env"]: r["budget"] for r in rows}
+    envs = sorted(budgets)
     methods = sorted({r["method"] for r in rows})
     cell = {(r["method"], r["env"]): f"{r['mean']:.1f} ± {r['std']:.1f} (n={r['seeds']})" for r in rows}
-    lines = ["| method | " + " | ".join(envs) + " |", "| --- |" + " --- |" * len(envs)]
+    lines = ["| method | " + " | ".join(f"{e} at {steps_label(budgets[e])} steps" for e in envs) + " |",
+             "| --- |" + " --- |" * len(envs)]
     lines += [f"| {m} | " + " | ".join(cell.get((m, e), "-") for e in envs) + " |" for m in methods]
     return "\n".join(lines) + "\n"
 
@@ -79,7 +169,19 @@ def table2_markdown(rows: list[dict]) -> str:
 
 
 def iqm_markdown(rows: list[dict]) -> str:
-    lines = ["| method | env | seeds | IQM | 95% CI |", "| --- | --- | --- | --- | --- |"]
-    lines += [f"| {r['method']} | {r['env']} | {r['seeds']} | {r['iqm']:.1f} | [{r['ci_low']:.1f}, {r['ci_high']:.1f}] |"
+    lines = ["| method | env | budget (summed steps) | seeds | IQM | 95% CI |", "| --- | --- | --- | --- | --- | --- |"]
+    lines += [f"| {r['method']} | {r['env']} | {steps_label(r['budget']) if r['budget'] != '' else 'each env’s'} | "
+              f"{r['seeds']} | {r['iqm']:.{3 if r['budget'] == '' else 1}f} | "
+              f"[{r['ci_low']:.{3 if r['budget'] == '' else 1}f}, {r['ci_high']:.{3 if r['budget'] == '' else 1}f}] |"
               for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def comparison_markdown(rows: list[dict]) -> str:
+    lines = ["| env | budget (summed steps) | method | best single agent | difference (95% CI) | P(improvement) (95% CI) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    lines += [f"| {r['env']} | {steps_label(r['budget'])} | {r['method']} {r['mean']:.1f} (n={r['seeds']}) | "
+              f"{r['best_single']} {r['single_mean']:.1f} (n={r['single_seeds']}) | "
+              f"{r['diff']:+.1f} [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}] | "
+              f"{r['p_improve']:.2f} [{r['p_low']:.2f}, {r['p_high']:.2f}] |" for r in rows]
     return "\n".join(lines) + "\n"

@@ -1,0 +1,71 @@
+"""Aggregate statistics from ``rliable`` (Agarwal et al. 2021): IQM with stratified bootstrap CIs, the
+difference of means and the probability of improvement with bootstrap CIs, performance profiles.
+
+Score matrices are ``(runs, tasks)`` as rliable wants them; here a task is an env and a run a seed.
+rliable's bootstraps draw from numpy's global generator, so every call runs under a fixed seed (and
+leaves the caller's global state as it was): a report is the same each time it is rendered.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+
+RESAMPLES = 2000
+CONFIDENCE = 0.95
+SEED = 0
+
+
+@contextlib.contextmanager
+def _seeded(seed: int = SEED):
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
+def _estimates(scores, func) -> tuple[np.ndarray, np.ndarray]:
+    """rliable's point estimate and percentile CI (rows: low, high) of ``func`` on ``scores``."""
+    from rliable import library as rly
+
+    with _seeded():
+        points, intervals = rly.get_interval_estimates({"x": scores}, func, method="percentile", reps=RESAMPLES,
+                                                       confidence_interval_size=CONFIDENCE)
+    return np.asarray(points["x"], dtype=float), np.asarray(intervals["x"], dtype=float)
+
+
+def iqm_ci(scores: np.ndarray) -> tuple[float, float, float]:
+    """Interquartile mean over all runs and tasks of ``scores`` (runs x tasks), stratified bootstrap CI."""
+    from rliable import metrics
+
+    scores = np.asarray(scores, dtype=float).reshape(len(scores), -1)
+    point, ci = _estimates(scores, lambda s: np.array([metrics.aggregate_iqm(s)]))
+    return float(point[0]), float(ci[0, 0]), float(ci[1, 0])
+
+
+def improvement(x, y) -> dict[str, float]:
+    """``x`` against ``y`` (one env's per-seed figures each): mean(x) - mean(y) and P(X > Y) (rliable's
+    Mann-Whitney form), each with a CI from resampling the seeds of ``x`` and of ``y`` independently."""
+    from rliable import metrics
+
+    x = np.asarray(x, dtype=float).reshape(-1, 1)
+    y = np.asarray(y, dtype=float).reshape(-1, 1)
+
+    def both(a, b):
+        return np.array([a.mean() - b.mean(), metrics.probability_of_improvement(a, b)])
+
+    point, ci = _estimates([x, y], both)
+    return {"diff": float(point[0]), "diff_low": float(ci[0, 0]), "diff_high": float(ci[1, 0]),
+            "p_improve": float(point[1]), "p_low": float(ci[0, 1]), "p_high": float(ci[1, 1])}
+
+
+def performance_profiles(score_dict: dict[str, np.ndarray], taus: np.ndarray):
+    """Fraction of runs (seeds x envs) whose normalised score exceeds each tau, with stratified bootstrap CIs."""
+    from rliable import library as rly
+
+    with _seeded():
+        return rly.create_performance_profile(score_dict, taus, method="percentile", reps=RESAMPLES,
+                                              confidence_interval_size=CONFIDENCE)
