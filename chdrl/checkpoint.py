@@ -65,10 +65,16 @@ def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int =
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"checkpoint_{step:012d}.pt"
     tmp = folder / f".{path.name}.tmp"
-    with open(tmp, "wb") as fh:
-        torch.save({"format": FORMAT_VERSION, **state}, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
+    try:
+        with open(tmp, "wb") as fh:
+            torch.save({"format": FORMAT_VERSION, **state}, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except (OSError, RuntimeError) as exc:  # a full or failing disk (torch.save wraps some OSErrors in RuntimeError)
+        tmp.unlink(missing_ok=True)
+        raise CheckpointError(f"cannot write checkpoint '{path}' ({getattr(exc, 'strerror', None) or exc}); free "
+                              f"space there or move checkpoints with --checkpoint-dir; earlier checkpoints are "
+                              f"intact") from None
     os.replace(tmp, path)  # atomic: a reader sees the old set of checkpoints or the new one, never half a file
     dir_fd = os.open(folder, os.O_RDONLY)
     try:

@@ -1,8 +1,16 @@
-"""``chdrl train RECIPE [key=value ...]``: bad input is one line on stderr and exit code 2."""
+"""``chdrl train RECIPE [key=value ...]``, ``chdrl study``, ``chdrl report``.
+
+Exit codes: 0 done; 2 bad input (one line on stderr: a recipe, an argument, a file, an unwritable run
+directory); 3 a non-finite value stopped the run; 130 / 143 SIGINT / SIGTERM stopped it after a checkpoint.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
+import logging
+import os
 import sys
 
 from chdrl.errors import ChdrlError
@@ -16,6 +24,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("overrides", nargs="*", help="dotted overrides, e.g. total_steps=100000 agents.sac.lr=3e-4")
     train.add_argument("--run-dir", default=None, help="parent folder of the run directory (default: recipe run_dir)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--verbose", action="store_true", help="library log lines (torchrl's INFO) too")
     train.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
                        help="run these seeds, each in its own run directory (overrides the recipe's seed)")
     train.add_argument("--jobs", type=int, default=1, help="with --seeds: how many seeds run at once (processes)")
@@ -74,9 +83,30 @@ def _train(args):
             record_checkpoint_dir(run_log.dir, Path(args.checkpoint_dir) / run_log.dir.name)
         print(f"run directory: {run_log.dir}", file=sys.stderr)
     try:
-        return train(recipe, run_log, progress=not args.no_progress, resume_state=state), run_log.dir
+        with _library_logs(getattr(args, "verbose", False)):
+            return train(recipe, run_log, progress=not args.no_progress, resume_state=state), run_log.dir
+    except ChdrlError as exc:  # NonFiniteError, RunStopped: name this run in the message
+        if hasattr(exc, "run_dir"):
+            exc.run_dir = run_log.dir
+        raise
     finally:
         run_log.close()
+
+
+def _library_logs(verbose: bool):
+    """torchrl logs at WARNING (its INFO lines would break the progress bar); ``--verbose``: INFO, written
+    through the bar. ``RL_LOGGING_LEVEL`` is torchrl's own switch, read when it is imported (also by the worker)."""
+    level = "INFO" if verbose else "WARNING"
+    os.environ["RL_LOGGING_LEVEL"] = level
+    logger = logging.getLogger("torchrl")
+    logger.setLevel(level)
+    for handler in logger.handlers:
+        handler.setLevel(level)
+    if not verbose:
+        return contextlib.nullcontext()
+    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    return logging_redirect_tqdm(loggers=[logger])
 
 
 def _train_seeds(args) -> None:
@@ -110,12 +140,25 @@ def _train_seeds(args) -> None:
 def _study(args) -> None:
     from chdrl.study import run_study
 
-    result = run_study(args.study, jobs=args.jobs, checkpoint_dir=args.checkpoint_dir, progress=not args.no_progress)
+    try:
+        result = run_study(args.study, jobs=args.jobs, checkpoint_dir=args.checkpoint_dir,
+                           progress=not args.no_progress)
+    except KeyboardInterrupt:  # the runs stopped with the study: say how to go on
+        stopped = ChdrlError(f"study interrupted; continue it with: chdrl study {args.study} (finished runs are "
+                             f"kept, the others resume from their latest checkpoints)")
+        stopped.exit_code = 130
+        raise stopped from None
     print(result.describe())
+
+
+# a run directory or checkpoint folder that cannot be made or written: bad input, not a crash
+_FILE_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.ENOTDIR, errno.EISDIR,
+                errno.EEXIST, errno.ENAMETOOLONG}
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")  # before torchrl is first imported (see _library_logs)
     try:
         if args.command == "train" and args.seeds:
             _train_seeds(args)
@@ -131,7 +174,14 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "study":
             _study(args)
     except ChdrlError as exc:
-        print(f"chdrl: error: {exc}", file=sys.stderr)
+        code = getattr(exc, "exit_code", 2)
+        print(f"chdrl: {'error' if code == 2 else 'stopped'}: {exc}", file=sys.stderr)
+        return code
+    except OSError as exc:
+        if exc.errno not in _FILE_ERRNOS:
+            raise
+        print(f"chdrl: error: cannot write '{exc.filename}' ({exc.strerror}); choose a writable --run-dir "
+              f"(or --checkpoint-dir) or free space there", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("chdrl: interrupted; continue with: chdrl train --resume RUN_DIR (from its latest checkpoint)",

@@ -102,6 +102,10 @@ class TanhGaussianSampler(nn.Module):
 
     def forward(self, obs):
         loc, scale = self.net(obs)
+        if not bool(torch.isfinite(loc + scale).all()):  # (scale > 0: the sum is finite iff both are)
+            from chdrl.safety import NonFiniteError
+
+            raise NonFiniteError(None, "action (policy mean or std)")
         dist = TanhNormal(loc, scale, low=self.low, high=self.high, tanh_loc=False)
         with torch.no_grad():
             return dist.transforms[0](dist.base_dist.sample())

@@ -20,11 +20,19 @@ from torchrl.record.loggers import CSVLogger
 
 
 def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``path`` whole or not at all (temporary file, fsync, rename); a failed write leaves no file behind."""
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        from chdrl.errors import ChdrlError
+
+        raise ChdrlError(f"cannot write '{path}' ({exc.strerror or exc}); choose a writable --run-dir "
+                         f"or free space there") from None
     os.replace(tmp, path)
 
 

@@ -4,7 +4,6 @@ method: SAC
 env: Hopper-v5
 seed: 0
 total_steps: 1000000
-threads: 1
 network: {hidden: [400, 300], activation: relu}
 eval: {episodes: 5, every: 5000}
 memory: {global_capacity: 1000000}
@@ -20,3 +19,4 @@ agents:
     auto_alpha: false
     random_steps: 10000
     update_after: 1000
+    compile: default     # torch.compile of the loss (falls back to eager with a warning)

@@ -1,7 +1,12 @@
+import os
+
 import pytest
 import torch
 
 torch.set_num_threads(1)
+# threads: auto (the recipes' default) divides CHDRL_CORES among a run's processes: one thread each here, so
+# the tests' tiny networks do not oversubscribe the cores (subprocess runs inherit it)
+os.environ.setdefault("CHDRL_CORES", "1")
 
 
 def tiny_recipe(agent: dict, *, env="Pendulum-v1", steps=2000, hidden=(32, 32), every=None, episodes=2, **top):

@@ -23,7 +23,7 @@ def _tiny(recipe_path, extra=(), steps=3000, warmup=1000, T=600):
     for name, cfg in base.agents.items():
         if cfg.type == "sac":
             over += [f"agents.{name}.random_steps=200", f"agents.{name}.update_after=200",
-                     f"agents.{name}.batch_size=32"]
+                     f"agents.{name}.batch_size=32", f"agents.{name}.compile=false"]  # eager: no compile time
         elif cfg.type == "ppo":
             over += [f"agents.{name}.rollout_steps=200", f"agents.{name}.epochs=2", f"agents.{name}.value_epochs=2"]
     return load_recipe(recipe_path, over + list(extra))

@@ -1,11 +1,14 @@
-"""``chdrl report`` on fixture run directories: table values computed here by hand, PNGs are images."""
+"""``chdrl report`` on fixture run directories: table values computed here by hand, the equal-budget rule,
+CSPC against the best single agent, rliable's IQM, PNGs are images."""
 
 import csv
 import json
 import statistics
+import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import yaml
 
@@ -19,14 +22,17 @@ CSPC = {0: {"sac": [(0, 1.0), (120, 80.0), (240, 60.0)], "ppo": [(0, 2.0), (120,
             "cem": [(0, 3.0), (120, 110.0), (240, 95.0)]}}
 
 
-def _write_run(root, name, method, seed, curves, events=()):
+def _write_run(root, name, method, seed, curves, events=(), env="Hopper-v5", finished=True):
     run = root / name
     (run / "scalars").mkdir(parents=True)
-    (run / "recipe.yaml").write_text(yaml.safe_dump({"name": name, "method": method, "env": "Hopper-v5", "seed": seed}))
+    (run / "recipe.yaml").write_text(yaml.safe_dump({"name": name, "method": method, "env": env, "seed": seed}))
     for agent, rows in curves.items():
         (run / "scalars" / agent).mkdir()
         (run / "scalars" / agent / "eval_score.csv").write_text("".join(f"{s},{v}\n" for s, v in rows))
     (run / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    if finished:
+        last = max(s for rows in curves.values() for s, _ in rows)
+        (run / "summary.json").write_text(json.dumps({"summed_steps": last}))
     return run
 
 
@@ -53,25 +59,129 @@ def test_tables_match_hand_computation(runs, tmp_path):
     sac_max = [50.0, 70.0, 20.0]
     assert float(t1["SAC"]["mean"]) == pytest.approx(statistics.mean(sac_max))
     assert float(t1["SAC"]["std"]) == pytest.approx(statistics.stdev(sac_max))
-    # CSPC: best agent's latest score at each step -> seed 0: max(80, 10, 30)=80, max(60, 90, 50)=90 -> 90
-    cspc_max = [90.0, 110.0]
-    assert float(t1["CSPC"]["mean"]) == pytest.approx(100.0) and float(t1["CSPC"]["std"]) == pytest.approx(
+    # SAC ran 200 summed steps, CSPC 240: both at 200. CSPC's pool curve (the best agent's latest score at each
+    # step) up to 200: seed 0 max(80, 10, 30) = 80, seed 1 max(40, 20, 110) = 110; its 240 scores are not looked at
+    cspc_max = [80.0, 110.0]
+    assert t1["CSPC"]["budget"] == t1["SAC"]["budget"] == "200"
+    assert float(t1["CSPC"]["mean"]) == pytest.approx(95.0) and float(t1["CSPC"]["std"]) == pytest.approx(
         statistics.stdev(cspc_max))
     t2 = _csv(out / "table2.csv")
     assert [(r["seed"], r["elite_agent"]) for r in t2] == [("0", "ppo"), ("1", "sac")]  # best final score
-    iqm = {r["method"]: r for r in _csv(out / "iqm.csv")}
+    iqm = {r["method"]: r for r in _csv(out / "iqm.csv") if r["env"] == "Hopper-v5"}
     assert float(iqm["SAC"]["iqm"]) == pytest.approx(statistics.mean(sac_max))  # 3 seeds: nothing trimmed
     assert float(iqm["SAC"]["ci_low"]) <= float(iqm["SAC"]["iqm"]) <= float(iqm["SAC"]["ci_high"])
-    assert "SAC | 46.7 ± 25.2 (n=3)" in (out / "table1.md").read_text()
+    table = (out / "table1.md").read_text()
+    assert "| method | Hopper-v5 at 200 steps |" in table and "SAC | 46.7 ± 25.2 (n=3)" in table
+
+
+def test_own_budget_when_all_runs_reach_it(runs, tmp_path):
+    """CSPC alone: its own 240 steps, so the pool curve's 240 scores count: max(60, 90, 50) = 90, 110."""
+    for seed in SAC:
+        shutil.rmtree(runs / f"sac_{seed}")
+    make_report([runs], tmp_path / "r")
+    (row,) = _csv(tmp_path / "r" / "table1.csv")
+    assert row["budget"] == "240" and float(row["mean"]) == pytest.approx(100.0)
+
+
+def test_unequal_budgets_compared_at_the_common_one(tmp_path):
+    """The docs/results case: SAC stopped at 1e5, CSPC ran to 2e5 and peaked after 1e5."""
+    root = tmp_path / "runs"
+    _write_run(root, "sac", "SAC", 0, {"sac": [(0, 0.0), (50_000, 500.0), (100_000, 1129.0)]})
+    _write_run(root, "cspc", "CSPC", 0, {"sac": [(0, 0.0), (60_000, 900.0), (110_000, 2000.0), (200_000, 3075.0)],
+                                         "ppo": [(0, 0.0), (60_000, 700.0), (110_000, 1500.0), (200_000, 2324.0)]})
+    _write_run(root, "sac_stopped", "SAC", 1, {"sac": [(0, 0.0), (30_000, 50.0)]}, finished=False)
+    out = tmp_path / "report"
+    make_report([root], out)
+    t1 = {r["method"]: r for r in _csv(out / "table1.csv")}
+    assert t1["SAC"]["budget"] == t1["CSPC"]["budget"] == "100000"
+    assert float(t1["CSPC"]["mean"]) == pytest.approx(900.0)  # its best evaluation by 1e5, not 3075 at 2e5
+    assert float(t1["SAC"]["mean"]) == pytest.approx(1129.0) and t1["SAC"]["seeds"] == "1"  # unfinished: left out
+    iqm = {r["method"]: r for r in _csv(out / "iqm.csv")}
+    assert float(iqm["CSPC"]["iqm"]) == pytest.approx(900.0) and iqm["CSPC"]["budget"] == "100000"
+    readme = (out / "README.md").read_text()
+    assert "| method | Hopper-v5 at 1e5 steps |" in readme
+    assert "2e5 summed steps; scored up to 1e5" in readme and "Left out, unfinished" in readme and "sac_stopped" in readme
+    make_report([root], tmp_path / "all", include_unfinished=True)  # the stopped run at its last evaluation, 3e4
+    t1 = {r["method"]: r for r in _csv(tmp_path / "all" / "table1.csv")}
+    assert t1["CSPC"]["budget"] == "30000" and float(t1["CSPC"]["mean"]) == pytest.approx(0.0)
+
+
+def _figures_runs(root, env, cspc, singles):
+    """Runs whose max average return is exactly the given figure (one evaluation after the initial one)."""
+    for seed, value in enumerate(cspc):
+        _write_run(root, f"cspc_{env}_{seed}", "CSPC", seed, {"sac": [(0, 0.0), (100, value)],
+                                                               "ppo": [(0, 0.0), (100, value - 5.0)]}, env=env)
+    for method, values in singles.items():
+        for seed, value in enumerate(values):
+            _write_run(root, f"{method}_{env}_{seed}", method, seed, {method.lower(): [(0, 0.0), (100, value)]}, env=env)
+
+
+def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path):
+    root = tmp_path / "runs"
+    _figures_runs(root, "Hopper-v5", [100.0, 110.0, 120.0], {"SAC": [50.0, 60.0, 70.0], "PPO": [80.0, 90.0, 100.0]})
+    _figures_runs(root, "Swimmer-v5", [10.0, 20.0, 30.0], {"SAC": [40.0, 45.0, 50.0], "CEM": [300.0, 310.0, 320.0]})
+    out = tmp_path / "report"
+    make_report([root], out)
+    rows = {r["env"]: r for r in _csv(out / "comparison.csv")}
+    hop, swim = rows["Hopper-v5"], rows["Swimmer-v5"]
+    assert hop["method"] == "CSPC" and hop["best_single"] == "PPO"  # best single by mean: PPO 90 > SAC 60
+    assert float(hop["diff"]) == pytest.approx(20.0)
+    # resampled means lie in [100, 120] and [80, 100]: the CI of the difference in [0, 40], around +20
+    assert 0.0 <= float(hop["diff_low"]) < 20.0 < float(hop["diff_high"]) <= 40.0
+    # P(X > Y), ties count 1/2: 100 beats 80, 90, ties 100; 110 and 120 beat all three -> 8.5 / 9
+    assert float(hop["p_improve"]) == pytest.approx(8.5 / 9)
+    assert swim["best_single"] == "CEM" and float(swim["diff"]) == pytest.approx(-290.0)  # CSPC behind
+    assert float(swim["diff_high"]) < 0.0 and float(swim["p_improve"]) == 0.0
+    md = (out / "comparison.md").read_text()
+    assert "| Hopper-v5 | 100 | CSPC 110.0 (n=3) | PPO 90.0 (n=3) | +20.0 [" in md
+    assert "| Swimmer-v5 | 100 | CSPC 20.0 (n=3) | CEM 310.0 (n=3) | -290.0 [" in md
+    assert "Cooperative (CSPC) minus the best single-agent method" in (out / "README.md").read_text()
+
+
+def test_iqm_comes_from_rliable(tmp_path):
+    from rliable import library as rly, metrics
+
+    root = tmp_path / "runs"
+    values = [1.0, 2.0, 3.0, 4.0, 100.0]
+    for seed, value in enumerate(values):
+        _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, value)]})
+        _write_run(root, f"sacw_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 2 * value)]}, env="Walker2d-v5")
+    make_report([root], tmp_path / "r")
+    rows = {r["env"]: r for r in _csv(tmp_path / "r" / "iqm.csv")}
+    assert float(rows["Hopper-v5"]["iqm"]) == pytest.approx(3.0)  # 25% trimmed from each end: mean(2, 3, 4)
+    np.random.seed(0)  # what chdrl.report.stats does around rliable's bootstrap
+    point, ci = rly.get_interval_estimates({"x": np.array(values).reshape(-1, 1)},
+                                           lambda s: np.array([metrics.aggregate_iqm(s)]), reps=2000)
+    assert float(rows["Hopper-v5"]["ci_low"]) == pytest.approx(ci["x"][0, 0])
+    assert float(rows["Hopper-v5"]["ci_high"]) == pytest.approx(ci["x"][1, 0])
+    # over both envs, min-max normalised per env (0 = lowest evaluation score, 1 = best figure): the same per env
+    norm = (np.array(values) - 0.0) / 100.0
+    overall = rows["all envs (normalised)"]
+    assert float(overall["iqm"]) == pytest.approx(metrics.aggregate_iqm(np.stack([norm, norm], axis=1)))
+    assert float(overall["ci_low"]) <= float(overall["iqm"]) <= float(overall["ci_high"])
 
 
 def test_pngs_are_images(runs, tmp_path):
     written = make_report([runs], tmp_path / "r")
     pngs = [p for n, p in written.items() if n.endswith(".png")]
-    assert {p.name for p in pngs} == {"curves_Hopper-v5.png", "agents_cspc_0.png"}
+    assert {p.name for p in pngs} == {"curves_Hopper-v5.png", "agents_cspc_0.png", "agents_cspc_1.png",
+                                      "performance_profile.png"}
     for p in pngs:
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+
+
+def test_agents_plot_marks_each_transfer(runs, tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    from chdrl.report.plots import plot_agents
+    from chdrl.report.runs import load_run
+
+    lines = []
+    real = matplotlib.axes.Axes.axvline
+    monkeypatch.setattr(matplotlib.axes.Axes, "axvline", lambda ax, x, **kw: lines.append(x) or real(ax, x, **kw))
+    plot_agents(load_run(runs / "cspc_0"), tmp_path)
+    assert lines == [120]  # events.jsonl's one transfer, at its summed step
 
 
 def test_run_without_scalars_is_a_one_line_error(tmp_path):

@@ -23,6 +23,7 @@ from chdrl.config.schema import CEMConfig
 from chdrl.errors import ChdrlError
 from chdrl.evaluation import MAX_ROLLOUT
 from chdrl.nets import deterministic_actor
+from chdrl.safety import NonFiniteError
 
 
 class CEMAgent(Agent):
@@ -95,6 +96,8 @@ class CEMAgent(Agent):
             vector_to_parameters(self.population[i], self._worker.parameters())
             episode = self.env.rollout(MAX_ROLLOUT, self.policy, break_when_any_done=True, auto_reset=True)
             self.fitness[i] = episode_return(episode)
+            if not math.isfinite(self.fitness[i]):
+                raise NonFiniteError(self.name, f"return of population member {i}")
             steps = episode.shape[0]
             made += steps
             self.env_steps += steps

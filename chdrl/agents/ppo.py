@@ -22,6 +22,7 @@ from torchrl.objectives.value import GAE, TD1Estimator
 from chdrl.agents.base import AgentContext, CollectorAgent, Experience
 from chdrl.config.schema import PPOConfig
 from chdrl.nets import PPOActorNet, state_value, tanh_gaussian_actor
+from chdrl.safety import check_finite, check_parameters
 
 
 class PPOAgent(CollectorAgent):
@@ -89,6 +90,7 @@ class PPOAgent(CollectorAgent):
                     loss = loss + out["loss_objective"] + (out["loss_entropy"] if "loss_entropy" in out.keys() else 0.0)
                 if not torch.is_tensor(loss):
                     continue
+                check_finite(loss, self.name, "loss (objective + critic)")
                 self.pi_optimizer.zero_grad(set_to_none=True)
                 self.vf_optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -99,6 +101,7 @@ class PPOAgent(CollectorAgent):
                 if v_epoch:
                     self.vf_optimizer.step()
             pi_passes += int(pi_epoch)
+        check_parameters(self.loss, self.name)
         self.updates += 1
         self._last_info = {"loss_objective": float(out["loss_objective"].detach()), "loss_critic": float(out["loss_critic"].detach()),
                            "kl": kl, "pi_passes": float(pi_passes)}

@@ -12,18 +12,21 @@ on one half of the batch (its ``qvalue_v1_loss``): ``impl: torchrl`` therefore n
 
 from __future__ import annotations
 
+import sys
 from typing import Iterator
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.objectives import SACLoss, SoftUpdate
+from tqdm.auto import tqdm
 
 from chdrl.agents.base import AgentContext, CollectorAgent, Experience
 from chdrl.agents.sac_loss import LeanSACLoss, torchrl_style_ensemble
 from chdrl.compat import fast_inductor_bool_masks
 from chdrl.config.schema import SACConfig
 from chdrl.nets import SACActorNet, action_value, sampling_actor, state_value, tanh_gaussian_actor
+from chdrl.safety import NonFiniteError
 
 
 def adam(params, lr: float, fused: bool) -> torch.optim.Adam:
@@ -69,9 +72,11 @@ class SACAgent(CollectorAgent):
             self._update_targets = SoftUpdate(self.loss, eps=config.polyak).step
         self.optimizer = adam(self.loss.parameters(), config.lr, config.fused_adam)
         self._forward = self.loss
+        self._compile_checked = True  # no compiled step to try (eager), or a compiled one has run
         if config.compile:
             fast_inductor_bool_masks()  # a torch inductor CPU gap, see chdrl/compat.py
             self._forward = torch.compile(self.loss, mode=config.compile)
+            self._compile_checked = False
         self.collector = Collector(
             self.env, sampling_actor(self.actor.module[0].module, self.action_spec),  # the same draws, leaner
             frames_per_batch=config.frames_per_batch, total_frames=-1,
@@ -89,8 +94,12 @@ class SACAgent(CollectorAgent):
         return self.value
 
     def explore(self, n_steps: int) -> Iterator[Experience]:
-        for batch, episodes, partial in self._batches(n_steps):
-            yield Experience(batch.numel(), episodes, partial=partial)
+        try:
+            for batch, episodes, partial in self._batches(n_steps):
+                yield Experience(batch.numel(), episodes, partial=partial)
+        except NonFiniteError as exc:  # the sampling policy met a non-finite mean or std
+            exc.agent = exc.agent or self.name
+            raise
 
     def updates_due(self, new_steps: int, summed_steps: int, memory_len: int) -> int:
         """Gradient steps owed for ``new_steps`` env steps ending at ``summed_steps`` (any agent's steps).
@@ -115,13 +124,37 @@ class SACAgent(CollectorAgent):
             self.learn(memory.sample(self.config.batch_size))
         return {}
 
-    def learn(self, batch: TensorDictBase) -> TensorDictBase:
-        """One SAC gradient step on ``batch`` (policy, Q, V, alpha) and the target update."""
+    def _loss(self, batch: TensorDictBase) -> tuple[TensorDictBase, torch.Tensor]:
         out = self._forward(batch)
         loss = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
         if "loss_value" in out.keys():
             loss = loss + out["loss_value"]
         loss.backward()
+        return out, loss
+
+    def _first_compiled_loss(self, batch: TensorDictBase) -> tuple[TensorDictBase, torch.Tensor]:
+        """The first compiled step; if ``torch.compile`` fails here (another torch, no C++ compiler, an unsupported
+        CPU), one warning line and the eager loss from the same random state, for the rest of the run."""
+        rng = torch.get_rng_state()
+        try:
+            result = self._loss(batch)
+        except Exception as exc:  # noqa: BLE001 - any compile failure; the eager step below re-raises real errors
+            self.optimizer.zero_grad(set_to_none=True)
+            torch.set_rng_state(rng)
+            self._forward = self.loss
+            reason = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else ""
+            tqdm.write(f"chdrl: warning: agents.{self.name}.compile={self.config.compile} failed "
+                       f"({type(exc).__name__}: {reason}); running eager", file=sys.stderr)
+            result = self._loss(batch)
+        self._compile_checked = True
+        return result
+
+    def learn(self, batch: TensorDictBase) -> TensorDictBase:
+        """One SAC gradient step on ``batch`` (policy, Q, V, alpha) and the target update."""
+        out, loss = self._loss(batch) if self._compile_checked else self._first_compiled_loss(batch)
+        if not bool(torch.isfinite(loss)):  # one sync per update; the step is not taken
+            bad = [k for k in out.keys() if k.startswith("loss_") and not bool(torch.isfinite(out[k]))]
+            raise NonFiniteError(self.name, ", ".join(bad) or "loss")
         self.optimizer.step()
         self.optimizer.zero_grad(set_to_none=True)
         self._update_targets()

@@ -196,11 +196,17 @@ def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> Any:
     if path.resolve() in chain:
         raise RecipeError(f"recipe file '{path}': 'extends' loops back to itself")
     try:
-        raw = yaml.safe_load(path.read_text()) or {}
+        raw = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except UnicodeDecodeError as exc:
+        raise RecipeError(f"recipe file '{path}': not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+                          f"{exc.start}); a recipe is a YAML file saved as UTF-8") from None
+    except OSError as exc:
+        raise RecipeError(f"recipe file '{path}': cannot be read ({exc.strerror})") from None
     except yaml.YAMLError as exc:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f" line {line + 1}" if line is not None else ""
-        raise RecipeError(f"recipe file '{path}'{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())  # one line
+        raise RecipeError(f"recipe file '{path}'{where}: not valid YAML ({problem})") from None
     if isinstance(raw, dict) and "extends" in raw:
         parent = raw.pop("extends")
         if not isinstance(parent, str):

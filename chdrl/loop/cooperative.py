@@ -23,6 +23,7 @@ from chdrl.loop.pool import Pool
 from chdrl.loop.schedule import CooperativeCollector
 from chdrl.loop.worker import start_worker
 from chdrl.memory import LocalGlobalMemory
+from chdrl.safety import NonFiniteError, StopSignals
 from chdrl.transfer import PolicyTransferHook
 
 
@@ -132,12 +133,21 @@ class Run:
         self.started = True
 
     def train(self) -> dict:
+        """Train to the budget; a SIGTERM / SIGINT stops at the next checkpoint (:class:`RunStopped`), a non-finite
+        value at once (:class:`NonFiniteError`, with the summed step); either way no summary is written."""
         try:
-            if not self.started:
-                self.scores.score(list(self.pool.agents))  # initial test scores S_s, S_p, S_c
-            if self.pool.summed_steps < self.recipe.total_steps:
-                self.trainer.train()
+            with StopSignals() as signals:
+                self.checkpoints.signals = signals
+                if not self.started:
+                    self.scores.score(list(self.pool.agents))  # initial test scores S_s, S_p, S_c
+                if self.pool.summed_steps < self.recipe.total_steps:
+                    self.trainer.train()
+        except NonFiniteError as exc:
+            if exc.summed_step is None:
+                exc.summed_step = self.pool.summed_steps
+            raise
         finally:
+            self.checkpoints.signals = None
             self.bar.close()
             self.close()
         return self.summary()

@@ -19,6 +19,7 @@ from torchrl.trainers import OptimizationStepper, TrainerHookBase
 from chdrl.agents import episode_return
 from chdrl.loop.pool import Pool
 from chdrl.loop.schedule import CooperativeCollector
+from chdrl.safety import NonFiniteError, RunStopped
 
 
 class _Hook(TrainerHookBase):
@@ -55,6 +56,8 @@ class MemoryRelayHook(_Hook):
         threshold = math.inf if chunk.phase == "warmup" and not self.local_during_warmup else pool.min_score
         for episode in chunk.experience.episodes:
             ret = episode_return(episode)
+            if not math.isfinite(ret):
+                raise NonFiniteError(chunk.agent, "reward (episode return)")
             self.run_log.scalar(chunk.agent, "train_return", ret, step)
             self.episodes[chunk.agent] += 1
             if self.memory is not None and self.memory.add_episode(
@@ -248,6 +251,7 @@ class CheckpointHook(_Hook):
         self.collector, self.run_dir, self.every, self.keep, self.capture = collector, run_dir, every, keep, capture
         self.folder = checkpoint_dir(run_dir, folder)
         self.next_at = every
+        self.signals = None  # a chdrl.safety.StopSignals while the run trains
 
     def __call__(self) -> None:
         from chdrl.checkpoint import save_checkpoint
@@ -256,10 +260,13 @@ class CheckpointHook(_Hook):
         if not chunk.last_of_turn:
             return
         due = self.every is not None and steps >= self.next_at
-        if due or steps >= self.collector.total_steps:
+        stop = self.signals is not None and self.signals.signum is not None  # SIGTERM / SIGINT received
+        if due or stop or steps >= self.collector.total_steps:
             while self.every is not None and self.next_at <= steps:
                 self.next_at += self.every
-            save_checkpoint(self.run_dir, steps, self.capture(), self.keep, folder=self.folder)
+            path = save_checkpoint(self.run_dir, steps, self.capture(), self.keep, folder=self.folder)
+            if stop and steps < self.collector.total_steps:
+                raise RunStopped(self.signals.signum, steps, path)
 
     def state_dict(self):
         return {"next_at": self.next_at}

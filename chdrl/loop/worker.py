@@ -29,12 +29,17 @@ _STOP = "__stop__"
 
 def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int, flush_denormal: bool) -> None:
     """Worker main loop: build the agents, then answer requests in order until told to close."""
-    import torch
+    import signal
 
     from chdrl.agents import build_agent
     from chdrl.checkpoint import rng_state, set_rng_state
     from chdrl.loop.common import configure_threads
+    from chdrl.safety import NonFiniteError
 
+    # SIGINT / SIGTERM go to the main process, which stops at a checkpoint and then closes this worker (a
+    # Ctrl-C in a terminal reaches the whole process group)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
     configure_threads(threads, flush_denormal)
     parent = mp.parent_process()
     agents = {}
@@ -77,6 +82,8 @@ def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int, f
                 replies.put(("ok", None))
             else:  # a method call
                 replies.put(("ok", getattr(agents[name], op)(*args, **kwargs)))
+        except NonFiniteError as exc:  # a user-facing stop (exit 3), not a crash
+            replies.put(("nonfinite", (exc.agent, exc.quantity)))
         except Exception:  # noqa: BLE001
             replies.put(("error", traceback.format_exc()))
 
@@ -101,10 +108,18 @@ class AgentWorker:
         self.methods = self._reply()
         self.pending = 0  # replies owed for requests sent with ``send`` (evaluations started early)
 
+    @staticmethod
+    def _raise(kind: str, value):
+        if kind == "nonfinite":
+            from chdrl.safety import NonFiniteError
+
+            raise NonFiniteError(*value)
+        raise WorkerError(f"agent worker failed:\n{value}")
+
     def _reply(self):
         kind, value = self.replies.get()
-        if kind == "error":
-            raise WorkerError(f"agent worker failed:\n{value}")
+        if kind in ("error", "nonfinite"):
+            self._raise(kind, value)
         return value
 
     def send(self, op: str, name: str | None, *args, **kwargs) -> None:
@@ -130,9 +145,9 @@ class AgentWorker:
         made = 0
         while True:
             kind, value = self.replies.get()
-            if kind == "error":
+            if kind in ("error", "nonfinite"):
                 self.pending -= 1
-                raise WorkerError(f"agent worker failed:\n{value}")
+                self._raise(kind, value)
             if kind == "ok":  # the end marker without a last chunk: explore(0)
                 self.pending -= 1
                 return

@@ -1,42 +1,81 @@
-"""``chdrl report RUN_DIR... --out DIR``: the paper's Table 1 / Table 2, IQM with bootstrap CIs, learning curves."""
+"""``chdrl report RUN_DIR... --out DIR``: the paper's Table 1 / Table 2, CSPC against the best single agent,
+rliable's IQM and performance profile, learning curves; every env's methods at one summed-step budget.
+
+Only finished runs (with a ``summary.json``) are reported unless ``include_unfinished``; unfinished ones
+are listed as left out, so the report of a study folder can be rendered at any time on what is done.
+An included unfinished run (e.g. one stopped by hand) counts with the summed steps of its last evaluation.
+"""
 
 from __future__ import annotations
 
 import shlex
-import sys
 from pathlib import Path
 
-from chdrl.report.plots import plot_agents, plot_methods
+from chdrl.report.plots import plot_agents, plot_methods, plot_profiles
 from chdrl.report.runs import ReportError, RunRecord, find_runs, load_run
-from chdrl.report.tables import iqm, iqm_markdown, table1, table1_markdown, table2, table2_markdown, to_csv
+from chdrl.report.tables import (NORMALISATION, comparison, comparison_markdown, env_budgets, iqm, iqm_markdown,
+                                 steps_label, table1, table1_markdown, table2, table2_markdown, to_csv)
+from chdrl.report.stats import CONFIDENCE, RESAMPLES
 
 
-def make_report(paths, out: str | Path, command: str | None = None) -> dict[str, Path]:
-    runs = find_runs(paths)
+def _run_line(run: RunRecord, budgets: dict[str, int]) -> str:
+    line = f"- `{run.path}` ({run.method}, {run.env}, seed {run.seed}, {steps_label(run.budget)} summed steps"
+    if not run.finished:
+        line += ", unfinished"
+    if run.budget > budgets[run.env]:
+        line += f"; scored up to {steps_label(budgets[run.env])}"
+    return line + ")"
+
+
+def make_report(paths, out: str | Path, command: str | None = None, include_unfinished: bool = False
+                ) -> dict[str, Path]:
+    found = find_runs(paths)
+    runs = [r for r in found if r.finished or include_unfinished]
+    unfinished = [r for r in found if r not in runs]
+    if not runs:
+        raise ReportError(f"no finished run (with a summary.json) in {', '.join(map(str, paths))}: "
+                          f"{len(unfinished)} unfinished; finish or resume them first")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    t1, t2, t3 = table1(runs), table2(runs), iqm(runs)
+    budgets = env_budgets(runs)
+    t1, t2, t3, cmp = table1(runs), table2(runs), iqm(runs), comparison(runs)
     files = {"table1.csv": to_csv(t1), "table1.md": table1_markdown(t1),
              "table2.csv": to_csv([{**r, "final_scores": ";".join(f"{a}={s}" for a, s in r["final_scores"].items())}
                                    for r in t2]),
-             "table2.md": table2_markdown(t2), "iqm.csv": to_csv(t3), "iqm.md": iqm_markdown(t3)}
+             "table2.md": table2_markdown(t2), "iqm.csv": to_csv(t3), "iqm.md": iqm_markdown(t3),
+             "comparison.csv": to_csv(cmp), "comparison.md": comparison_markdown(cmp)}
     written = {}
     for name, text in files.items():
         (out / name).write_text(text)
         written[name] = out / name
     for path in plot_methods(runs, out):
         written[path.name] = path
-    coop = [r for r in runs if r.cooperative]
-    if coop:
-        path = plot_agents(coop[0], out)
-        written[path.name] = path
+    for run in runs:
+        if run.cooperative:
+            path = plot_agents(run, out)
+            written[path.name] = path
+    path = plot_profiles(runs, out)
+    written[path.name] = path
     command = command or "chdrl report " + " ".join(shlex.quote(str(p)) for p in paths) + f" --out {out}"
+    ci = f"{CONFIDENCE:.0%} CI, percentile bootstrap over seeds with {RESAMPLES} resamples (rliable)"
     index = [f"# Report\n\nMade by `{command}` from {len(runs)} runs:\n"]
-    index += [f"- `{r.path}` ({r.method}, {r.env}, seed {r.seed})" for r in runs]
-    index += ["\n## Table 1: max average return (mean ± std over seeds)\n", table1_markdown(t1),
-              "## Interquartile mean of the max average return (95% percentile-bootstrap CI)\n", iqm_markdown(t3)]
+    index += [_run_line(r, budgets) for r in runs]
+    if unfinished:
+        index += ["\nLeft out, unfinished (no summary.json): " + ", ".join(f"`{r.path}`" for r in unfinished)]
+    index += ["\n## Budgets\n",
+              "Every method of an env is compared at one summed-step budget, the smallest final summed step "
+              "among that env's runs; a run that went further is scored on its evaluations up to the budget only: "
+              + ", ".join(f"{env} {steps_label(b)}" for env, b in budgets.items()) + ".\n",
+              "## Table 1: max average return at the env's budget (mean ± std over seeds)\n", table1_markdown(t1)]
+    if cmp:
+        index += ["## Cooperative (CSPC) minus the best single-agent method, at the env's budget\n",
+                  f"Best single agent: the highest mean max average return among the env's single-agent methods. "
+                  f"Difference of means and probability of improvement P(CSPC > single) (Mann-Whitney form), "
+                  f"{ci}.\n", comparison_markdown(cmp)]
+    index += [f"## Interquartile mean of the max average return at the env's budget ({ci}, stratified over envs)\n",
+              iqm_markdown(t3), f"Normalised scores (the 'all envs' rows, the performance profile): {NORMALISATION}.\n"]
     if t2:
-        index += ["## Table 2: elite agent per seed\n", table2_markdown(t2)]
+        index += ["## Table 2: elite agent per seed (best final score at the run's end)\n", table2_markdown(t2)]
     index += [f"![{p.stem}]({p.name})\n" for n, p in written.items() if n.endswith(".png")]
     (out / "README.md").write_text("\n".join(index))
     written["README.md"] = out / "README.md"

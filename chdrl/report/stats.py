@@ -62,10 +62,15 @@ def improvement(x, y) -> dict[str, float]:
             "p_improve": float(point[1]), "p_low": float(ci[0, 1]), "p_high": float(ci[1, 1])}
 
 
+def _score_distribution(scores: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """rliable's default profile (fraction of all runs and tasks with score > tau), as one array operation."""
+    return (np.asarray(scores).reshape(-1, 1) > np.asarray(taus).reshape(1, -1)).mean(axis=0)
+
+
 def performance_profiles(score_dict: dict[str, np.ndarray], taus: np.ndarray):
     """Fraction of runs (seeds x envs) whose normalised score exceeds each tau, with stratified bootstrap CIs."""
     from rliable import library as rly
 
     with _seeded():
-        return rly.create_performance_profile(score_dict, taus, method="percentile", reps=RESAMPLES,
-                                              confidence_interval_size=CONFIDENCE)
+        return rly.create_performance_profile(score_dict, taus, custom_profile_func=_score_distribution,
+                                              method="percentile", reps=RESAMPLES, confidence_interval_size=CONFIDENCE)

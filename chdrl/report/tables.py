@@ -44,10 +44,10 @@ def env_budgets(runs: list[RunRecord]) -> dict[str, int]:
 
 
 def steps_label(n: int) -> str:
-    """300000 -> '3e5', 250000 -> '2.5e5', 110178 -> '110178'."""
+    """300000 -> '3e5', 250000 -> '2.5e5', 110178 -> '110178', 2000 -> '2000'."""
     text = str(int(n))
     digits = text.rstrip("0")
-    if len(text) - len(digits) < 3:
+    if n < 10_000 or len(text) - len(digits) < 3:
         return text
     mantissa = digits[0] + ("." + digits[1:] if len(digits) > 1 else "")
     return f"{mantissa}e{len(text) - 1}"
@@ -170,10 +170,11 @@ def table2_markdown(rows: list[dict]) -> str:
 
 def iqm_markdown(rows: list[dict]) -> str:
     lines = ["| method | env | budget (summed steps) | seeds | IQM | 95% CI |", "| --- | --- | --- | --- | --- | --- |"]
-    lines += [f"| {r['method']} | {r['env']} | {steps_label(r['budget']) if r['budget'] != '' else 'each env’s'} | "
-              f"{r['seeds']} | {r['iqm']:.{3 if r['budget'] == '' else 1}f} | "
-              f"[{r['ci_low']:.{3 if r['budget'] == '' else 1}f}, {r['ci_high']:.{3 if r['budget'] == '' else 1}f}] |"
-              for r in rows]
+    for r in rows:
+        overall = r["budget"] == ""  # over all envs, on normalised scores
+        budget, d = ("each env's", 3) if overall else (steps_label(r["budget"]), 1)
+        lines.append(f"| {r['method']} | {r['env']} | {budget} | {r['seeds']} | {r['iqm']:.{d}f} | "
+                     f"[{r['ci_low']:.{d}f}, {r['ci_high']:.{d}f}] |")
     return "\n".join(lines) + "\n"
 
 

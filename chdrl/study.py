@@ -1,0 +1,425 @@
+"""``chdrl study STUDY.yaml [--jobs N] [--checkpoint-dir DIR]``: every (recipe, seed) of a study, resumable.
+
+A study file (paths relative to it)::
+
+    recipes: [../recipes/cspc_hopper.yaml, ../recipes/sac_hopper.yaml]
+    seeds: [0, 1, 2]
+    total_steps: 300000                      # one summed-step budget for every run
+    overrides: [flush_denormal=true]         # common to all runs (optional)
+    out: results                             # the results folder
+
+Run ``<recipe name>_seed<seed>`` has the fixed directory ``<out>/<recipe name>_seed<seed>/`` and its log
+at ``<out>/logs/<run>.log``. Each time the study is run, every run that is finished (``summary.json``
+with ``summed_steps >= total_steps``) is skipped, one with a checkpoint is resumed (``chdrl train
+--resume``), the others start afresh (a directory a killed run left before its first checkpoint is
+cleared first): the same command continues an interrupted study where it stopped. Each run is a
+``python -m chdrl.cli train`` process, ``jobs`` at once, with ``CHDRL_CORES`` (this process's cores
+divided by ``jobs``) in its environment; on Linux each dies with the study (``PR_SET_PDEATHSIG``), and a
+lock file ``<out>/logs/<run>.lock`` (the study's pid and the run's) keeps a second study off a run that
+a live one is running. At the end the report of the finished runs goes to ``<out>/report/``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from chdrl.errors import ChdrlError, RecipeError
+
+KEYS = {"recipes": "a list of recipe files, relative to the study file",
+        "seeds": "a list of integer seeds, e.g. [0, 1, 2]",
+        "total_steps": "one summed-step budget for every run, e.g. 300000",
+        "overrides": "a list of 'key=value' recipe overrides common to every run (optional)",
+        "out": "the results folder, relative to the study file unless absolute"}
+REQUIRED = ("recipes", "seeds", "total_steps", "out")
+
+
+class StudyError(RecipeError):
+    """A study file is invalid, or its folder holds something the study cannot continue from."""
+
+
+@dataclass
+class Study:
+    source: Path
+    recipes: list[Path]
+    seeds: list[int]
+    total_steps: int
+    overrides: list[str]
+    out: Path
+
+
+@dataclass
+class StudyRun:
+    name: str
+    recipe: Path
+    seed: int
+    dir: Path
+    log: Path
+    lock: Path
+    resolved: dict  # the recipe this run trains (its recipe.yaml)
+    status: str = "fresh"  # finished | resume | fresh
+    proc: subprocess.Popen | None = field(default=None, repr=False)
+
+
+# --- the study file ---------------------------------------------------------------------------------
+
+
+def _fail(path: Path, key: str, what: str) -> StudyError:
+    return StudyError(f"study file '{path}': key '{key}' {what}")
+
+
+def _str_list(path: Path, raw: dict, key: str, allow_empty: bool = False) -> list[str]:
+    value = raw[key]
+    if not isinstance(value, list) or (not value and not allow_empty) or not all(isinstance(v, str) for v in value):
+        raise _fail(path, key, f"must be {KEYS[key]} (got {value!r})")
+    return value
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study file and every recipe it names (with the study's overrides, seeds, budget)."""
+    from chdrl.config import load_recipe
+
+    path = Path(path)
+    if not path.is_file():
+        raise StudyError(f"study file '{path}' not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        line = getattr(getattr(exc, "problem_mark", None), "line", None)
+        where = f" line {line + 1}" if line is not None else ""
+        raise StudyError(f"study file '{path}'{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    if not isinstance(raw, dict):
+        raise StudyError(f"study file '{path}': must be a YAML mapping with keys {', '.join(KEYS)}")
+    for key in raw:
+        if key not in KEYS:
+            close = difflib.get_close_matches(str(key), list(KEYS), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise StudyError(f"study file '{path}': unknown key '{key}'{hint}; valid keys: {', '.join(KEYS)}")
+    for key in REQUIRED:
+        if key not in raw:
+            raise _fail(path, key, f"is required: {KEYS[key]}")
+    recipes = _str_list(path, raw, "recipes")
+    seeds = raw["seeds"]
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise _fail(path, "seeds", f"must be {KEYS['seeds']} (got {seeds!r})")
+    if len(set(seeds)) != len(seeds):
+        raise _fail(path, "seeds", f"lists a seed twice (got {seeds!r})")
+    total = raw["total_steps"]
+    if not isinstance(total, int) or isinstance(total, bool) or total <= 0:
+        raise _fail(path, "total_steps", f"must be a positive integer, {KEYS['total_steps']} (got {total!r})")
+    overrides = _str_list(path, raw, "overrides", allow_empty=True) if raw.get("overrides") is not None else []
+    for text in overrides:
+        key = text.split("=", 1)[0].strip()
+        if key in ("seed", "total_steps"):
+            raise _fail(path, "overrides", f"sets '{key}', which the study's '{'seeds' if key == 'seed' else key}' "
+                                           f"key sets; drop '{text}'")
+    if not isinstance(raw["out"], str) or not raw["out"]:
+        raise _fail(path, "out", f"must be {KEYS['out']} (got {raw['out']!r})")
+    base = path.parent
+    files = [base / r for r in recipes]
+    for i, file in enumerate(files):
+        if not file.is_file():
+            raise _fail(path, f"recipes.{i}", f"names '{recipes[i]}', not found at '{file}' "
+                                              f"(recipe paths are relative to the study file)")
+    for file in files:  # every recipe and override is valid before any run starts
+        try:
+            load_recipe(file, overrides + [f"total_steps={total}", f"seed={seeds[0]}"])
+        except RecipeError as exc:
+            raise StudyError(f"study file '{path}', recipe '{file}': {exc}") from None
+    return Study(source=path, recipes=files, seeds=list(seeds), total_steps=total, overrides=overrides,
+                 out=base / raw["out"])
+
+
+# --- the runs and their state -------------------------------------------------------------------------
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a zombie (exited, not yet reaped) is not running anything
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
+def lock_holders(lock: Path) -> list[int]:
+    """The live processes named in a run's lock file (none: the lock is stale or absent)."""
+    try:
+        pids = [int(p) for p in lock.read_text().split()]
+    except (OSError, ValueError):
+        return []
+    return [p for p in pids if p != os.getpid() and _pid_alive(p)]
+
+
+def _take_lock(run: StudyRun) -> None:
+    for _ in range(2):
+        try:
+            fd = os.open(run.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            if lock_holders(run.lock):
+                raise StudyError(_locked_message(run)) from None
+            run.lock.unlink(missing_ok=True)  # stale: its study and run are gone
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{os.getpid()}\n")
+        return
+    raise StudyError(_locked_message(run))
+
+
+def _locked_message(run: StudyRun) -> str:
+    return (f"run directory '{run.dir}' is locked by live process(es) {lock_holders(run.lock)} (lock file "
+            f"'{run.lock}'); wait for that study to end, or stop it")
+
+
+def _release_lock(run: StudyRun) -> None:
+    try:
+        if int(run.lock.read_text().split()[0]) == os.getpid():
+            run.lock.unlink()
+    except (OSError, ValueError, IndexError):
+        pass
+
+
+def plan(study: Study, checkpoint_dir: Path | None = None) -> list[StudyRun]:
+    """Every (recipe, seed), seed by seed, with its status; raises on a folder the study cannot continue."""
+    from chdrl.checkpoint import checkpoint_dir as recorded_dir, list_checkpoints
+    from chdrl.config import load_recipe
+
+    runs, names = [], {}
+    for seed in study.seeds:
+        for file in study.recipes:
+            recipe = load_recipe(file, study.overrides + [f"total_steps={study.total_steps}", f"seed={seed}"])
+            name = f"{recipe.name}_seed{seed}"
+            if name in names:
+                raise StudyError(f"study file '{study.source}': recipes '{names[name]}' and '{file}' share the name "
+                                 f"'{recipe.name}' (run directory {name}); give one of them another 'name'")
+            names[name] = file
+            logs = study.out / "logs"
+            runs.append(StudyRun(name=name, recipe=file, seed=seed, dir=study.out / name, log=logs / f"{name}.log",
+                                 lock=logs / f"{name}.lock", resolved=recipe.to_dict()))
+    for run in runs:
+        folder = checkpoint_dir / run.name if checkpoint_dir is not None else None
+        has_recipe = (run.dir / "recipe.yaml").is_file()
+        if has_recipe:
+            made = yaml.safe_load((run.dir / "recipe.yaml").read_text())
+            wanted = yaml.safe_load(yaml.safe_dump(run.resolved, sort_keys=False))
+            if made != wanted:
+                keys = sorted(k for k in set(made or {}) | set(wanted) if (made or {}).get(k) != wanted.get(k))
+                raise StudyError(f"run directory '{run.dir}' was made with another recipe (differs in: "
+                                 f"{', '.join(keys)}); move it away, or restore the study file it came from")
+        summary = run.dir / "summary.json"
+        if has_recipe and summary.is_file():
+            try:
+                done = json.loads(summary.read_text()).get("summed_steps", 0) >= study.total_steps
+            except json.JSONDecodeError:
+                done = False
+            if done:
+                run.status = "finished"
+                if run.lock.exists() and not lock_holders(run.lock):  # killed before it saw this run end
+                    run.lock.unlink(missing_ok=True)
+                continue
+        found = list_checkpoints(run.dir, folder)
+        if folder is not None and not found and has_recipe and list_checkpoints(run.dir):
+            raise StudyError(f"run '{run.name}' has its checkpoints in '{recorded_dir(run.dir)}', not under "
+                             f"--checkpoint-dir {checkpoint_dir}; pass that folder's parent, or move them there")
+        if found and has_recipe:
+            run.status = "resume"
+        elif found:
+            raise StudyError(f"'{checkpoint_dir / run.name if folder else run.dir}' holds checkpoints but run "
+                             f"directory '{run.dir}' has no recipe.yaml; delete the checkpoints to start afresh")
+        if lock_holders(run.lock):
+            raise StudyError(_locked_message(run))
+    return runs
+
+
+# --- running ------------------------------------------------------------------------------------------
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent():
+    """A ``preexec_fn``: the child gets SIGKILL when the study dies (Linux), so no run outlives it."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up before the fork
+    except (OSError, AttributeError):
+        return None
+    parent = os.getpid()
+
+    def preexec():
+        prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        if os.getppid() != parent:  # the study died before prctl took effect
+            os._exit(1)
+
+    return preexec
+
+
+def _command(run: StudyRun, study: Study, checkpoint_dir: Path | None) -> list[str]:
+    cmd = [sys.executable, "-m", "chdrl.cli", "train"]
+    if run.status == "resume":
+        cmd += ["--resume", str(run.dir.absolute())]
+    else:
+        cmd += [str(run.recipe.absolute()), *study.overrides, f"total_steps={study.total_steps}", f"seed={run.seed}",
+                "--run-dir", str(study.out.absolute()), "--run-name", run.name]
+    if checkpoint_dir is not None:
+        cmd += ["--checkpoint-dir", str(checkpoint_dir.absolute())]
+    return cmd + ["--no-progress"]
+
+
+def _launch(run: StudyRun, study: Study, checkpoint_dir: Path | None, env: dict, preexec) -> None:
+    _take_lock(run)
+    if run.status == "fresh" and run.dir.exists():  # a killed run's start, before its first checkpoint
+        shutil.rmtree(run.dir)
+    cmd = _command(run, study, checkpoint_dir)
+    log = open(run.log, "a" if run.status == "resume" else "w")
+    log.write(f"# chdrl study {study.source} ({run.status}) {time.strftime('%Y-%m-%d %H:%M:%S')}: "
+              f"{' '.join(cmd)}\n")
+    log.flush()
+    try:
+        run.proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+                                    preexec_fn=preexec)
+    finally:
+        log.close()
+    run.lock.write_text(f"{os.getpid()}\n{run.proc.pid}\n")
+
+
+def _last_row(csv: Path) -> tuple[int, float] | None:
+    try:
+        with open(csv, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            fh.seek(max(0, fh.tell() - 256))
+            lines = fh.read().decode(errors="replace").split()
+        step, value = lines[-1].split(",")
+        return int(step), float(value)
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def run_progress(run_dir: Path) -> tuple[int, dict[str, float]]:
+    """A running run's latest summed step (any scalar row) and each agent's latest evaluation score."""
+    step, scores = 0, {}
+    for csv in sorted((run_dir / "scalars").glob("*/*.csv")):
+        row = _last_row(csv)
+        if row is not None:
+            step = max(step, row[0])
+            if csv.name == "eval_score.csv":
+                scores[csv.parent.name] = row[1]
+    return step, scores
+
+
+def _checkpoint_step(run: StudyRun, checkpoint_dir: Path | None) -> int:
+    from chdrl.checkpoint import list_checkpoints
+
+    found = list_checkpoints(run.dir, checkpoint_dir / run.name if checkpoint_dir is not None else None)
+    return int(found[-1].stem.split("_")[1]) if found else 0
+
+
+@dataclass
+class StudyResult:
+    out: Path
+    skipped: list[str]
+    resumed: list[str]
+    started: list[str]
+    report: Path | None
+
+    def describe(self) -> str:
+        parts = [f"{len(self.skipped)} finished before", f"{len(self.resumed)} resumed", f"{len(self.started)} started"]
+        where = f"; report -> {self.report}" if self.report else ""
+        return f"study done: {', '.join(parts)} ({self.out}){where}"
+
+
+def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None = None, progress: bool = True,
+              poll_s: float = 0.5) -> StudyResult:
+    from chdrl.loop.common import progress_bar
+    from chdrl.report import make_report
+
+    if jobs < 1:
+        raise ChdrlError(f"--jobs must be >= 1, got {jobs}")
+    study = load_study(path)
+    checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
+    runs = plan(study, checkpoint_dir)
+    for file in study.recipes:
+        every = next(r.resolved for r in runs if r.recipe == file).get("checkpoint", {}).get("every")
+        if every is None:
+            print(f"chdrl study: note: '{file}' has checkpoint.every: null, so an interrupted run of it starts "
+                  f"over (add e.g. checkpoint.every={max(1, study.total_steps // 10)} to the overrides)", file=sys.stderr)
+    (study.out / "logs").mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "CHDRL_CORES": str(max(1, _cores() // jobs))}
+    preexec = _die_with_parent()
+    total = study.total_steps
+    pending = [r for r in runs if r.status != "finished"]
+    skipped = [r.name for r in runs if r.status == "finished"]
+    resumed = [r.name for r in pending if r.status == "resume"]
+    started = [r.name for r in pending if r.status == "fresh"]
+    base = {r.name: total if r.status == "finished" else _checkpoint_step(r, checkpoint_dir) for r in runs}
+    bar = progress_bar(total * len(runs), progress, "study")
+    running: list[StudyRun] = []
+    failed, done = [], len(skipped)
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                run = pending.pop(0)
+                _launch(run, study, checkpoint_dir, env, preexec)
+                running.append(run)
+            time.sleep(poll_s)
+            postfix = {}
+            for run in list(running):
+                if run.proc.poll() is not None:
+                    running.remove(run)
+                    _release_lock(run)
+                    done += 1
+                    if run.proc.returncode == 0:
+                        base[run.name] = total
+                    else:
+                        failed.append(f"{run.name} (exit {run.proc.returncode}, see {run.log})")
+                    continue
+                step, scores = run_progress(run.dir)
+                base[run.name] = max(base[run.name], step)
+                postfix[run.name] = f"{step} " + " ".join(f"{a}={s:.0f}" for a, s in sorted(scores.items()))
+            bar.set_description(f"study: {done} done, {len(running)} running, {len(pending)} left", refresh=False)
+            bar.set_postfix(postfix, refresh=False)
+            bar.update(max(0, sum(base.values()) - bar.n))
+    finally:
+        for run in running:  # an exception or Ctrl-C here: no run goes on without the study
+            if run.proc.poll() is None:
+                run.proc.terminate()
+        for run in running:
+            try:
+                run.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                run.proc.kill()
+                run.proc.wait()
+            _release_lock(run)
+        bar.close()
+    report = None
+    if any((r.dir / "summary.json").is_file() for r in runs):
+        report = study.out / "report"
+        make_report([study.out], report, command=f"chdrl study {study.source}")
+    if failed:
+        raise ChdrlError(f"{len(failed)} of {len(runs)} runs failed: {'; '.join(failed)}; run the study again "
+                         f"to retry them")
+    return StudyResult(out=study.out, skipped=skipped, resumed=resumed, started=started, report=report)

@@ -1,0 +1,263 @@
+"""Runs stop safely: a non-finite value (exit 3), SIGTERM / SIGINT (a checkpoint, then 143 / 130), bad files and
+unwritable run directories (one line, exit 2), a failing ``torch.compile`` (eager, one warning), quiet libraries."""
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+import yaml
+
+from chdrl import cli
+from chdrl.checkpoint import list_checkpoints
+from chdrl.config import load_recipe, validate_recipe
+from chdrl.loop.common import resolve_threads
+from conftest import tiny_recipe
+
+ROOT = Path(__file__).resolve().parents[1]
+POISON = {"at": None}  # the global env step whose reward becomes NaN (None: no poison)
+
+
+class _PoisonedPendulum(gym.Wrapper):
+    """Pendulum whose first instance made (an agent's training env; its evaluation env comes second) returns a
+    NaN reward at its ``POISON["at"]``-th step."""
+
+    made = 0
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.index, self.steps = _PoisonedPendulum.made, 0
+        _PoisonedPendulum.made += 1
+
+    def step(self, action):
+        obs, reward, term, trunc, info = self.env.step(action)
+        self.steps += 1
+        if self.index == 0 and POISON["at"] is not None and self.steps == POISON["at"]:
+            reward = float("nan")
+        return obs, reward, term, trunc, info
+
+
+if "PoisonedPendulum-v0" not in gym.registry:
+    gym.register("PoisonedPendulum-v0", entry_point=lambda **kw: _PoisonedPendulum(gym.make("Pendulum-v1", **kw)),
+                 max_episode_steps=200)
+
+
+def _sac_recipe(tmp_path, **top) -> Path:
+    raw = tiny_recipe({"type": "sac", "random_steps": 200, "update_after": 100, "batch_size": 32}, steps=1200,
+                      every=300, checkpoint={"every": 300, "keep": 5}, **top)
+    path = tmp_path / "sac.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def _only_run(folder: Path) -> Path:
+    (run,) = [p for p in folder.iterdir() if p.is_dir()]
+    return run
+
+
+def _rows(run: Path, key="sac/eval_score") -> list[str]:
+    return (run / "scalars" / f"{key}.csv").read_text().split()
+
+
+def test_a_poisoned_reward_stops_the_run_with_exit_3_and_its_checkpoint_resumes(tmp_path, capsys):
+    recipe = _sac_recipe(tmp_path, env="PoisonedPendulum-v0")
+    POISON["at"], _PoisonedPendulum.made = 700, 0  # inside the episode that ends at summed step 800
+    try:
+        code = cli.main(["train", str(recipe), "--run-dir", str(tmp_path / "runs"), "--no-progress"])
+    finally:
+        POISON["at"] = None
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert code == 3
+    assert "agent 'sac'" in err and "non-finite reward" in err and "summed step 800" in err, err
+    run = _only_run(tmp_path / "runs")
+    assert not (run / "summary.json").exists()  # not left looking complete
+    assert [int(p.stem.split("_")[1]) for p in list_checkpoints(run)] == [300, 600]
+    # the last checkpoint (600) loads, and the run goes on from it to the budget
+    code = cli.main(["train", "--resume", str(run), "--no-progress"])
+    assert code == 0
+    assert json.loads((run / "summary.json").read_text())["summed_steps"] == 1200
+    assert [int(r.split(",")[0]) for r in _rows(run)] == [0, 300, 600, 900, 1200]
+
+
+def test_a_learning_rate_far_too_large_is_one_line_not_a_torch_traceback(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "chdrl.cli", "train", str(ROOT / "recipes/pendulum/sac.yaml"),
+                          "agents.sac.lr=1e30", "total_steps=1500", "--run-dir", str(tmp_path), "--no-progress"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 3, out.stderr
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith("chdrl: stopped: agent 'sac': non-finite") and "summed step" in last
+    assert "Traceback" not in out.stderr
+
+
+@pytest.fixture(scope="module")
+def cspc_file(tmp_path_factory):
+    from test_resume import OVERRIDES
+
+    path = tmp_path_factory.mktemp("recipe") / "cspc_tiny.yaml"
+    raw = load_recipe(ROOT / "recipes/cspc_hopper.yaml", OVERRIDES).to_dict()
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(cspc_file, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("whole")
+    out = subprocess.run([sys.executable, "-m", "chdrl.cli", "train", str(cspc_file), "coop.worker=true",
+                          "--run-dir", str(folder), "--no-progress"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    return _only_run(folder)
+
+
+def _scalars(run: Path) -> dict[str, str]:
+    return {str(p.relative_to(run)): p.read_text() for p in sorted((run / "scalars").rglob("*.csv"))
+            if p.name != "wall_time_s.csv"}
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_writes_a_checkpoint_and_resume_continues_exactly(tmp_path, cspc_file, uninterrupted, sig, code):
+    """The signal goes to the whole process group (a terminal's Ctrl-C reaches the worker too): the worker
+    ignores it, the main process checkpoints at the end of the turn, says where, and exits 128 + signal."""
+    proc = subprocess.Popen([sys.executable, "-m", "chdrl.cli", "train", str(cspc_file), "coop.worker=true",
+                             "checkpoint.every=null", "--run-dir", str(tmp_path), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:  # past the warm-up's first SAC rows
+        runs = [p for p in tmp_path.iterdir() if p.is_dir()]
+        if runs and (runs[0] / "scalars/sac/eval_score.csv").exists() and len(_rows(runs[0])) >= 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before the signal"
+    os.killpg(proc.pid, sig)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == code, err
+    last = err.strip().splitlines()[-1]
+    assert f"stopped by {signal.Signals(sig).name}" in last and "checkpoint written" in last, last
+    run = _only_run(tmp_path)
+    (ckpt,) = list_checkpoints(run)
+    assert str(ckpt) in last and not (run / "summary.json").exists()
+    out = subprocess.run([sys.executable, "-m", "chdrl.cli", "train", "--resume", str(run), "--no-progress"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    # same curves as the run that was never stopped (checkpoint.every differs only in what is on disk)
+    assert _scalars(run) == _scalars(uninterrupted)
+
+
+def test_failing_compile_falls_back_to_eager_with_one_warning(tmp_path, monkeypatch, capsys):
+    """``torch.compile`` that fails at its first call (another torch, no compiler): the run goes on eager, from
+    the same random state, so it computes exactly what an eager run computes."""
+    import torch
+
+    import chdrl.agents.sac as sac_module
+
+    def broken_compile(module, mode=None):
+        def call(*args, **kwargs):
+            raise torch._dynamo.exc.BackendCompilerFailed(lambda: None, RuntimeError("no C++ compiler here"))
+        return call
+
+    raw = tiny_recipe({"type": "sac", "random_steps": 100, "update_after": 100, "batch_size": 32}, steps=500,
+                      every=250, checkpoint={"every": None})
+    scores = {}
+    for compile_mode in ("default", False):
+        if compile_mode:
+            monkeypatch.setattr(sac_module.torch, "compile", broken_compile)
+        else:
+            monkeypatch.undo()
+        raw["agents"]["sac"]["compile"] = compile_mode
+        path = tmp_path / f"{compile_mode}.yaml"
+        path.write_text(yaml.safe_dump(raw))
+        assert cli.main(["train", str(path), "--run-dir", str(tmp_path / str(compile_mode)), "--no-progress"]) == 0
+        scores[compile_mode] = _rows(_only_run(tmp_path / str(compile_mode)))
+        err = capsys.readouterr().err
+        warnings = [l for l in err.splitlines() if "warning" in l]
+        if compile_mode:
+            assert len(warnings) == 1 and "agents.sac.compile=default failed" in warnings[0], err
+            assert "running eager" in warnings[0]
+        else:
+            assert not warnings
+    assert scores["default"] == scores[False]
+
+
+def test_bad_recipe_files_are_one_line_exit_2(tmp_path, capsys):
+    cases = {"latin1.yaml": b"name: caf\xe9\n", "binary.yaml": bytes(range(256)), "nul.yaml": b"name: x\n\x00\x01"}
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        assert cli.main(["train", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("chdrl: error: recipe file") and name in err, err
+
+
+def test_cross_field_checks_run_before_the_run_directory_exists(tmp_path, capsys):
+    path = tmp_path / "cem.yaml"
+    path.write_text(yaml.safe_dump(tiny_recipe({"type": "cem", "pop_size": 4, "parents": 6})))
+    assert cli.main(["train", str(path), "--run-dir", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert "agents.cem.parents" in err and "pop_size 4" in err and err.count("\n") == 1
+    assert not (tmp_path / "runs").exists()
+    path.write_text(yaml.safe_dump(tiny_recipe({"type": "sac", "impl": "torchrl"})))
+    assert cli.main(["train", str(path), "--run-dir", str(tmp_path / "runs")]) == 2
+    assert "q_batch: halves" in capsys.readouterr().err and not (tmp_path / "runs").exists()
+
+
+def test_an_unwritable_run_directory_is_one_line_exit_2(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    recipe = _sac_recipe(tmp_path)
+    assert cli.main(["train", str(recipe), "--run-dir", str(blocker / "runs"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(blocker) in err and "writable" in err, err
+
+
+def test_a_full_disk_at_a_checkpoint_is_one_line_and_leaves_nothing_half_written(tmp_path, monkeypatch, capsys):
+    import chdrl.checkpoint as ckpt
+
+    real_save, calls = ckpt.torch.save, {"n": 0}
+
+    def save_then_fill(obj, fh):
+        calls["n"] += 1
+        if calls["n"] == 2:  # the second checkpoint meets a full disk, part-way through
+            fh.write(b"partial")
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_save(obj, fh)
+
+    monkeypatch.setattr(ckpt.torch, "save", save_then_fill)
+    recipe = _sac_recipe(tmp_path)
+    assert cli.main(["train", str(recipe), "--run-dir", str(tmp_path / "runs"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.splitlines()[-1]  # (after the "run directory:" line)
+    run = _only_run(tmp_path / "runs")
+    assert "No space left on device" in err and "checkpoint_000000000600.pt" in err, err
+    files = sorted(p.name for p in (run / "checkpoints").iterdir())
+    assert files == ["checkpoint_000000000300.pt"]  # the earlier one intact, no temporary file left
+    assert not (run / "summary.json").exists()
+
+
+def test_torchrl_info_lines_are_quiet_unless_verbose(tmp_path):
+    recipe = _sac_recipe(tmp_path)
+    for verbose in (False, True):
+        out = subprocess.run([sys.executable, "-m", "chdrl.cli", "train", str(recipe), "total_steps=300",
+                              "--run-dir", str(tmp_path / str(verbose))] + (["--verbose"] if verbose else []),
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        info = [l for l in (out.stdout + out.stderr).splitlines() if "[torchrl][INFO]" in l]
+        assert bool(info) == verbose, info
+
+
+def test_threads_auto_divides_the_cores_among_the_runs_processes(monkeypatch):
+    sac = validate_recipe(tiny_recipe({"type": "sac"}))
+    assert sac.threads == "auto" and sac.flush_denormal is True  # the shipped defaults
+    cspc = load_recipe(ROOT / "recipes/cspc_hopper.yaml")
+    one_process = load_recipe(ROOT / "recipes/cspc_hopper.yaml", ["coop.worker=false"])
+    monkeypatch.setenv("CHDRL_CORES", "2")
+    assert (resolve_threads(sac), resolve_threads(cspc), resolve_threads(one_process)) == (2, 1, 2)
+    monkeypatch.setenv("CHDRL_CORES", "5")
+    assert (resolve_threads(sac), resolve_threads(cspc)) == (5, 2)
+    monkeypatch.setenv("CHDRL_CORES", "1")
+    assert resolve_threads(cspc) == 1
+    assert resolve_threads(validate_recipe(tiny_recipe({"type": "sac"}, threads=3))) == 3
+    monkeypatch.delenv("CHDRL_CORES")
+    assert resolve_threads(sac) == len(os.sched_getaffinity(0))

@@ -1,0 +1,185 @@
+"""``chdrl study``: a tiny 2 recipes x 2 seeds study on Pendulum-v1, SIGKILLed mid-way and run again, ends
+like an uninterrupted one; finished runs are not re-run; bad study files are one line, exit 2."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from chdrl.checkpoint import checkpoint_dir, list_checkpoints, record_checkpoint_dir
+from chdrl.config import load_recipe
+from chdrl.errors import RecipeError
+from chdrl.cli import main
+from chdrl.study import StudyError, load_study, lock_holders, plan, run_study
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ["network.hidden=[32,32]", "eval.episodes=2", "checkpoint.every=200", "checkpoint.keep=2",
+        "agents.sac.random_steps=200", "agents.sac.update_after=200", "agents.sac.batch_size=32"]
+SAC = ["name=tiny_sac", "eval.every=200"]
+CSPC = ["name=tiny_cspc", "coop.worker=false", "coop.warmup_steps=200", "coop.iteration_steps=200",
+        "memory.global_capacity=5000", "memory.local_capacity=1000", "memory.min_local=200",
+        "agents.ppo.rollout_steps=200", "agents.ppo.epochs=2", "agents.ppo.value_epochs=2", "agents.cem.pop_size=4",
+        "agents.cem.parents=2"]
+TOTAL = 800  # CSPC: warm-up 200, then one iteration of 3 x 200
+RECIPES = "study_recipes"
+RUNS = ["tiny_sac_seed0", "tiny_cspc_seed0", "tiny_sac_seed1", "tiny_cspc_seed1"]
+
+
+def _study_cmd(path, *args):
+    return [sys.executable, "-m", "chdrl.cli", "study", str(path), "--no-progress", *map(str, args)]
+
+
+@pytest.fixture(scope="module")
+def recipes(tmp_path_factory):
+    folder = tmp_path_factory.mktemp(RECIPES, numbered=False)
+    for name, base, extra in [("sac.yaml", "sac.yaml", SAC), ("cspc.yaml", "cspc.yaml", CSPC)]:
+        recipe = load_recipe(ROOT / "recipes/pendulum" / base, TINY + extra)
+        (folder / name).write_text(yaml.safe_dump(recipe.to_dict()))
+    return folder
+
+
+def _write_study(folder: Path, results: str, **changes) -> Path:
+    """A study file in ``folder``; its recipes (the ``recipes`` fixture's folder beside it) by relative path."""
+    recipes = [f"../{RECIPES}/sac.yaml", f"../{RECIPES}/cspc.yaml"]
+    study = {"recipes": recipes, "seeds": [0, 1], "total_steps": TOTAL,
+             "overrides": ["eval.episodes=2"], "out": results, **changes}
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "study.yaml"
+    path.write_text(yaml.safe_dump(study))
+    return path
+
+
+def _eval_curves(out: Path) -> dict[str, str]:
+    return {f"{run}/{p.parent.name}": p.read_text() for run in RUNS
+            for p in sorted((out / run / "scalars").glob("*/eval_score.csv"))}
+
+
+@pytest.fixture(scope="module")
+def reference(recipes):
+    """The same study, uninterrupted (2 runs at once; the study loop in this process, each run in its own)."""
+    path = _write_study(recipes.parent / "ref", "results")
+    result = run_study(path, jobs=2, progress=False)
+    assert sorted(result.started) == sorted(RUNS) and not result.skipped and not result.resumed
+    return result.out
+
+
+def _finished(out: Path) -> list[str]:
+    return [r for r in RUNS if (out / r / "summary.json").is_file()]
+
+
+def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, tmp_path):
+    path = _write_study(recipes.parent / "killed", "results")
+    out, ck = path.parent / "results", tmp_path / "ck"
+    proc = subprocess.Popen(_study_cmd(path, "--jobs", 2, "--checkpoint-dir", ck), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:  # one run finished, another part-way with a checkpoint
+        partial = [r for r in RUNS if r not in _finished(out) and list_checkpoints(out / r, ck / r)]
+        if _finished(out) and partial:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the study ended before it could be killed"
+    children = [int(p.read_text().split()[1]) for p in (out / "logs").glob("*.lock")
+                if len(p.read_text().split()) > 1]
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert children
+    deadline = time.time() + 20
+    while time.time() < deadline and any(lock_holders(out / "logs" / f"{r}.lock") for r in RUNS):
+        time.sleep(0.1)
+    assert not any(lock_holders(out / "logs" / f"{r}.lock") for r in RUNS), "a run outlived the killed study"
+    finished = _finished(out)
+    kept = {r: ((out / r / "summary.json").stat().st_mtime_ns, (out / "logs" / f"{r}.log").read_text())
+            for r in finished}
+
+    again = run_study(path, jobs=2, checkpoint_dir=ck, progress=False)  # the same study, run again
+    assert sorted(again.skipped) == sorted(finished) and again.resumed
+    assert sorted(again.skipped + again.resumed + again.started) == sorted(RUNS)
+    assert _eval_curves(out) == _eval_curves(reference) and len(_eval_curves(out)) == 8  # 1 + 3 agents, 2 seeds
+    for run in RUNS:
+        summary = json.loads((out / run / "summary.json").read_text())
+        assert summary["summed_steps"] == TOTAL
+        assert checkpoint_dir(out / run) == (ck / run).absolute()  # recorded in the run's checkpoints.txt
+    for run, (mtime, log) in kept.items():  # finished runs were not re-run
+        assert (out / run / "summary.json").stat().st_mtime_ns == mtime
+        assert (out / "logs" / f"{run}.log").read_text() == log
+    assert not list(out.rglob("checkpoint_*.pt")) and len(list(ck.rglob("checkpoint_*.pt"))) == 8
+    assert not list((out / "logs").glob("*.lock"))
+    readme = (out / "report" / "README.md").read_text()
+    assert f"Pendulum-v1 at {TOTAL} steps" in readme and "tiny_cspc" in readme
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"sedes": [0]}, "unknown key 'sedes' (did you mean 'seeds'?)"),
+    ({"recipes": ["nope.yaml"]}, "'recipes.0' names 'nope.yaml', not found"),
+    ({"seeds": "0, 1"}, "'seeds' must be a list of integer seeds"),
+    ({"seeds": [0, 0]}, "lists a seed twice"),
+    ({"total_steps": "1e5"}, "'total_steps' must be a positive integer"),
+    ({"overrides": ["seed=3"]}, "sets 'seed'"),
+    ({"overrides": ["agents.sac.lr=abc"]}, "agents.sac.lr"),
+    ({"out": None}, "'out' must be"),
+])
+def test_bad_study_file_is_one_line(recipes, tmp_path, change, words):
+    absolute = [str(recipes / "sac.yaml"), str(recipes / "cspc.yaml")]  # paths may also be absolute
+    path = _write_study(tmp_path, "results", **{"recipes": absolute, **change})
+    with pytest.raises(RecipeError) as info:
+        load_study(path)
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def test_bad_study_file_cli_exit_2(recipes, tmp_path):
+    path = _write_study(tmp_path / "s", "results", recipes=["missing.yaml"])
+    out = subprocess.run(_study_cmd(path), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "not found" in out.stderr and "Traceback" not in out.stderr
+    assert out.stderr.strip().count("\n") == 0
+
+
+def test_run_locked_by_a_live_process_is_refused(recipes):
+    path = _write_study(recipes.parent / "locked", "results", seeds=[0])
+    study = load_study(path)
+    lock = study.out / "logs" / "tiny_sac_seed0.lock"
+    lock.parent.mkdir(parents=True)
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        lock.write_text(f"{holder.pid}\n")
+        with pytest.raises(StudyError, match="locked by live process"):
+            plan(study)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert [r.status for r in plan(study)] == ["fresh", "fresh"]  # a stale lock (dead pid) is no obstacle
+
+
+def test_study_refuses_a_run_made_with_another_recipe(recipes):
+    path = _write_study(recipes.parent / "changed", "results", seeds=[0])
+    run = path.parent / "results" / "tiny_sac_seed0"
+    run.mkdir(parents=True)
+    raw = load_recipe(recipes / "sac.yaml", ["seed=0", "total_steps=999", "eval.episodes=2"]).to_dict()
+    (run / "recipe.yaml").write_text(yaml.safe_dump(raw))
+    with pytest.raises(StudyError, match=r"another recipe \(differs in: total_steps\)"):
+        plan(load_study(path))
+
+
+def test_checkpoint_location_is_recorded(tmp_path):
+    run, folder = tmp_path / "run", tmp_path / "elsewhere" / "run"
+    run.mkdir()
+    assert checkpoint_dir(run) == run / "checkpoints"
+    record_checkpoint_dir(run, folder)
+    assert checkpoint_dir(run) == folder.absolute() and checkpoint_dir(run, tmp_path / "x") == tmp_path / "x"
+
+
+def test_train_run_name_exists_is_an_error(recipes, tmp_path, capsys):
+    (tmp_path / "runs" / "mine").mkdir(parents=True)
+    (tmp_path / "runs" / "mine" / "recipe.yaml").write_text("name: x\n")
+    train = ["train", str(recipes / "sac.yaml"), "--run-dir", str(tmp_path / "runs"), "--no-progress"]
+    assert main(train + ["--run-name", "mine"]) == 2
+    err = capsys.readouterr().err
+    assert "already exists" in err and "--resume" in err and err.strip().count("\n") == 0
+    assert main(train + ["--run-name", "a/b"]) == 2 and "plain folder name" in capsys.readouterr().err
+    assert main(train + ["--seeds", "0", "1", "--run-name", "x"]) == 2 and "--run-name" in capsys.readouterr().err
