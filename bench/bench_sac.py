@@ -3,7 +3,11 @@
 Same settings for both: batch 256, [256, 256] MLPs, one gradient step per env step, after a random
 warm-up of W steps (not timed). Rounds alternate A/B; each prints steps/s and the ratio chdrl / SB3.
 SB3 runs at its default torch thread count; each chdrl ``--config`` names its top-level recipe keys
-(``threads``, ``flush_denormal``) and SAC recipe keys (several configs are timed in the same rounds).
+(``threads``, ``flush_denormal``; unnamed ones take the recipe defaults, ``threads: auto``,
+``flush_denormal: true``) and SAC recipe keys (several configs are timed in the same rounds).
+``recipe=PATH`` in a config takes the network and SAC keys of a shipped recipe instead (e.g. the paper's
+sizes of ``recipes/sac_hopper.yaml``: V network, (400, 300), batch 100, ``compile: default``); the bench
+then sets only the budget, the warm-up and the evaluation.
 Each measurement runs in a fresh Python process, so none inherits another's thread pool, denormal flags
 or compiled graphs. The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by default; ``--variant value``
 for the paper's reference SAC with a V network.
@@ -11,6 +15,8 @@ for the paper's reference SAC with a V network.
     pip install -e '.[bench]'
     python bench/bench_sac.py --steps 3000 --rounds 3 --config 'bf16:precision=bfloat16' \
         --config 'bf16-t2:threads=2,precision=bfloat16'
+    python bench/bench_sac.py --steps 2000 --rounds 3 --config 'shipped-paper:recipe=recipes/sac_hopper.yaml' \
+        --config 'shipped-sb3-sizes:compile=default'
     python bench/bench_sac.py --quick          # smoke run
 """
 
@@ -51,21 +57,43 @@ def sb3_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, flush_denor
 
 def chdrl_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, variant: str, top_keys: dict,
                       sac_keys: dict) -> float:
-    recipe = validate_recipe({
-        "name": "bench_sac", "env": env_id, "seed": seed, "total_steps": warmup + steps, **top_keys,
-        "network": {"hidden": [256, 256]}, "eval": {"episodes": 1},
-        "memory": {"global_capacity": warmup + steps + 1, "use_local": False}, "checkpoint": {"every": None},
-        # scored once after the random warm-up and once at the end: the timed span has no evaluation in it
-        "coop": {"global_agent": "sac", "warmup_steps": warmup, "iteration_steps": steps},
-        "agents": {"sac": {"type": "sac", "variant": variant, "batch_size": 256, "random_steps": warmup,
-                           # updates start halfway through the untimed warm-up: a torch.compile happens there
-                           "update_after": warmup // 2, **sac_keys}}})
+    if "recipe" in sac_keys:
+        recipe = _shipped_recipe(sac_keys.pop("recipe"), env_id, warmup, steps, seed, top_keys, sac_keys)
+    else:
+        recipe = _bench_recipe(env_id, warmup, steps, seed, variant, top_keys, sac_keys)
     with tempfile.TemporaryDirectory() as tmp:
         log = RunLog(recipe, root=tmp)
         Run(recipe, log, progress=False).train()
         log.close()
         wall = dict(tuple(map(float, l.split(","))) for l in (log.dir / "scalars/coop/wall_time_s.csv").read_text().split())
         return steps / (wall[warmup + steps] - wall[warmup])
+
+
+def _timing_sections(warmup: int, steps: int) -> dict:
+    """Scored once after the random warm-up and once at the end: the timed span has no evaluation in it."""
+    return {"eval": {"episodes": 1}, "memory": {"global_capacity": warmup + steps + 1, "use_local": False},
+            "checkpoint": {"every": None}, "coop": {"global_agent": "sac", "warmup_steps": warmup, "iteration_steps": steps}}
+
+
+def _shipped_recipe(path: str, env_id: str, warmup: int, steps: int, seed: int, top_keys: dict, sac_keys: dict):
+    """A shipped single-SAC recipe as it is, but for the budget, the warm-up and the evaluation."""
+    from chdrl.config import load_recipe
+
+    raw = load_recipe(path).to_dict()
+    (name,) = raw["agents"]
+    raw["agents"] = {"sac": {**raw["agents"][name], "random_steps": warmup, "update_after": warmup // 2, **sac_keys}}
+    raw.update({"name": "bench_sac", "env": env_id, "seed": seed, "total_steps": warmup + steps, **top_keys,
+                **_timing_sections(warmup, steps)})
+    return validate_recipe(raw)
+
+
+def _bench_recipe(env_id: str, warmup: int, steps: int, seed: int, variant: str, top_keys: dict, sac_keys: dict):
+    return validate_recipe({
+        "name": "bench_sac", "env": env_id, "seed": seed, "total_steps": warmup + steps, **top_keys,
+        "network": {"hidden": [256, 256]}, **_timing_sections(warmup, steps),
+        "agents": {"sac": {"type": "sac", "variant": variant, "batch_size": 256, "random_steps": warmup,
+                           # updates start halfway through the untimed warm-up: a torch.compile happens there
+                           "update_after": warmup // 2, **sac_keys}}})
 
 
 DEFAULT_THREADS = torch.get_num_threads()
@@ -81,8 +109,7 @@ def parse_config(text: str) -> tuple[str, dict, dict]:
         if not sep:
             sys.exit(f"bench_sac: --config {text!r}: {item!r} is not KEY=VALUE")
         keys[key] = yaml.safe_load(value)
-    top = {k: keys.pop(k) for k in TOP_LEVEL_KEYS if k in keys}
-    top.setdefault("threads", 1)
+    top = {k: keys.pop(k) for k in TOP_LEVEL_KEYS if k in keys}  # unnamed: the recipe defaults
     return name or "chdrl", top, keys
 
 
@@ -117,7 +144,8 @@ def main() -> None:
     print(f"# {time.strftime('%Y-%m-%d')} {platform.machine()}, torch {torch.__version__}, {args.env}, "
           f"warm-up {args.warmup}, {args.steps} timed steps, chdrl variant {args.variant}, SB3 threads {DEFAULT_THREADS}")
     for name, top, keys in configs:
-        print(f"#   {name}: {', '.join(f'{k} {v}' for k, v in top.items())}, SAC keys {keys or 'defaults'}")
+        shown = ", ".join(f"{k} {v}" for k, v in top.items()) or "threads auto, flush_denormal true (defaults)"
+        print(f"#   {name}: {shown}, SAC keys {keys or 'defaults'}")
     runs = [("sb3", None, None)] + ([("sb3-ftz", None, None)] if args.sb3_ftz else []) + configs
     forwarded = [a for a in sys.argv[1:] if a != "--quick"] + (
         ["--warmup", str(args.warmup), "--steps", str(args.steps)] if args.quick else [])

@@ -60,7 +60,9 @@ class Chdrl:
         recipe = validate_recipe({
             "name": "bench_update", "env": "Hopper-v5", "seed": 0, "total_steps": 1, "threads": threads,
             "network": {"hidden": hidden},
-            "agents": {"sac": {"type": "sac", "variant": variant, "batch_size": batch, **MODES[mode]}}})
+            "agents": {"sac": {"type": "sac", "variant": variant, "batch_size": batch, **MODES[mode],
+                               # TorchRL's SACLoss (V variant) trains each Q on half of the batch
+                               **({"q_batch": "halves"} if MODES[mode].get("impl") == "torchrl" else {})}}})
         torch.manual_seed(0)
         nofix = mode.endswith("-nofix")
         if nofix:

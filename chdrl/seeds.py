@@ -1,8 +1,10 @@
 """Several seeds of one recipe: one after another in this process, or ``jobs`` at once in separate
-processes (one torch thread each, the recipe's ``threads``), under one progress display."""
+processes under one progress display; each gets ``CHDRL_CORES`` = its share of the cores, which the recipe's
+``threads: auto`` divides among the run's processes."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -36,6 +38,9 @@ def run_seeds_parallel(recipe_path: str, overrides: list[str], seeds: list[int],
     run_root.mkdir(parents=True, exist_ok=True)
     pending, running, done = list(seeds), {}, {}
     bar = progress_bar(total_steps * len(seeds), progress, f"{len(seeds)} seeds, {jobs} at once")
+    from chdrl.loop.common import available_cores
+
+    env = {**os.environ, "CHDRL_CORES": str(max(1, available_cores() // jobs))}
     shown = 0
     while pending or running:
         while pending and len(running) < jobs:
@@ -43,7 +48,7 @@ def run_seeds_parallel(recipe_path: str, overrides: list[str], seeds: list[int],
             log = run_root / f"seed{seed}.log"
             cmd = [sys.executable, "-m", "chdrl.cli", "train", recipe_path, *overrides, f"seed={seed}",
                    "--run-dir", str(run_root), "--no-progress"]
-            running[seed] = (subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT), log)
+            running[seed] = (subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT, env=env), log)
         time.sleep(1.0)
         for seed, (proc, log) in list(running.items()):
             if proc.poll() is not None:
