@@ -31,7 +31,7 @@ class CheckpointError(ChdrlError):
 
 
 def checkpoint_dir(run_dir: Path, folder: Path | None = None) -> Path:
-    """``folder`` if given, else the folder recorded in ``<run_dir>/checkpoints.txt``, else ``<run_dir>/checkpoints``."""
+    """``folder`` if given, else the one recorded in ``<run_dir>/checkpoints.txt``, else ``<run_dir>/checkpoints``."""
     if folder is not None:
         return Path(folder)
     record = Path(run_dir) / LOCATION_FILE

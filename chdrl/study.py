@@ -14,7 +14,8 @@ with ``summed_steps >= total_steps``) is skipped, one with a checkpoint is resum
 --resume``), the others start afresh (a directory a killed run left before its first checkpoint is
 cleared first): the same command continues an interrupted study where it stopped. Each run is a
 ``python -m chdrl.cli train`` process, ``jobs`` at once, with ``CHDRL_CORES`` (this process's cores
-divided by ``jobs``) in its environment; on Linux each dies with the study (``PR_SET_PDEATHSIG``), and a
+divided by ``jobs``) in its environment, in its own process group; on Linux each dies with the study
+(``PR_SET_PDEATHSIG``). Ctrl-C stops every run at its next checkpoint (a second one: at once). A
 lock file ``<out>/logs/<run>.lock`` (the study's pid and the run's) keeps a second study off a run that
 a live one is running. At the end the report of the finished runs goes to ``<out>/report/``.
 """
@@ -110,7 +111,7 @@ def load_study(path: str | Path) -> Study:
             raise _fail(path, key, f"is required: {KEYS[key]}")
     recipes = _str_list(path, raw, "recipes")
     seeds = raw["seeds"]
-    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+    if not isinstance(seeds, list) or not seeds or not all(type(s) is int for s in seeds):  # bool is no seed
         raise _fail(path, "seeds", f"must be {KEYS['seeds']} (got {seeds!r})")
     if len(set(seeds)) != len(seeds):
         raise _fail(path, "seeds", f"lists a seed twice (got {seeds!r})")
@@ -156,13 +157,21 @@ def _pid_alive(pid: int) -> bool:
         return True
 
 
+def _runs_chdrl(pid: int) -> bool:
+    """The process is a chdrl one (a pid in a lock from another day may be some other program's now)."""
+    try:
+        return b"chdrl" in Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return not Path("/proc/self").exists()  # no /proc to ask: assume it is
+
+
 def lock_holders(lock: Path) -> list[int]:
-    """The live processes named in a run's lock file (none: the lock is stale or absent)."""
+    """The live chdrl processes named in a run's lock file (none: the lock is stale or absent)."""
     try:
         pids = [int(p) for p in lock.read_text().split()]
     except (OSError, ValueError):
         return []
-    return [p for p in pids if p != os.getpid() and _pid_alive(p)]
+    return [p for p in pids if p != os.getpid() and _pid_alive(p) and _runs_chdrl(p)]
 
 
 def _take_lock(run: StudyRun) -> None:
@@ -182,7 +191,7 @@ def _take_lock(run: StudyRun) -> None:
 
 def _locked_message(run: StudyRun) -> str:
     return (f"run directory '{run.dir}' is locked by live process(es) {lock_holders(run.lock)} (lock file "
-            f"'{run.lock}'); wait for that study to end, or stop it")
+            f"'{run.lock}'); wait for that study to end or stop it (a lock whose processes are gone is ignored)")
 
 
 def _release_lock(run: StudyRun) -> None:
@@ -258,24 +267,63 @@ def _cores() -> int:
 _PR_SET_PDEATHSIG = 1
 
 
-def _die_with_parent():
-    """A ``preexec_fn``: the child gets SIGKILL when the study dies (Linux), so no run outlives it."""
-    if not sys.platform.startswith("linux"):
-        return None
-    import ctypes
+def _child_setup():
+    """A ``preexec_fn``: the run gets its own process group (a Ctrl-C reaches the study only, which then
+    stops each run once, at its next checkpoint) and, on Linux, SIGKILL when the study dies, so that no run
+    outlives it (``PR_SET_PDEATHSIG``)."""
+    prctl = None
+    if sys.platform.startswith("linux"):
+        import ctypes
 
-    try:
-        prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up before the fork
-    except (OSError, AttributeError):
-        return None
+        try:
+            prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up before the fork
+        except (OSError, AttributeError):
+            prctl = None
     parent = os.getpid()
 
     def preexec():
-        prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-        if os.getppid() != parent:  # the study died before prctl took effect
-            os._exit(1)
+        os.setpgid(0, 0)
+        if prctl is not None:
+            prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+            if os.getppid() != parent:  # the study died before prctl took effect
+                os._exit(1)
 
     return preexec
+
+
+def _on_sigterm_interrupt():
+    """SIGTERM to the study stops it as Ctrl-C does (each run at its next checkpoint); returns the old handler."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGTERM, interrupt)
+
+
+def _stop(running: list[StudyRun], patient: bool) -> None:
+    """Stop the runs still going: SIGTERM once (a run checkpoints at its next turn end, then exits); wait for
+    them (``patient``: as long as they need, a second Ctrl-C kills them; else 30 s), then kill what is left."""
+    alive = [r for r in running if r.proc.poll() is None]
+    for run in alive:
+        run.proc.send_signal(signal.SIGTERM)
+    if alive and patient:
+        print(f"chdrl study: stopping {len(alive)} run(s) at their next checkpoint (Ctrl-C again: stop them now)",
+              file=sys.stderr)
+    try:
+        for run in alive:
+            run.proc.wait(timeout=None if patient else 30)
+    except (KeyboardInterrupt, subprocess.TimeoutExpired):
+        for run in alive:
+            if run.proc.poll() is None:
+                run.proc.kill()
+            run.proc.wait()
+    finally:
+        for run in running:
+            _release_lock(run)
 
 
 def _command(run: StudyRun, study: Study, checkpoint_dir: Path | None) -> list[str]:
@@ -366,10 +414,11 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
         every = next(r.resolved for r in runs if r.recipe == file).get("checkpoint", {}).get("every")
         if every is None:
             print(f"chdrl study: note: '{file}' has checkpoint.every: null, so an interrupted run of it starts "
-                  f"over (add e.g. checkpoint.every={max(1, study.total_steps // 10)} to the overrides)", file=sys.stderr)
+                  f"over (add e.g. checkpoint.every={max(1, study.total_steps // 10)} to the overrides)",
+                  file=sys.stderr)
     (study.out / "logs").mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "CHDRL_CORES": str(max(1, _cores() // jobs))}
-    preexec = _die_with_parent()
+    preexec = _child_setup()
     total = study.total_steps
     pending = [r for r in runs if r.status != "finished"]
     skipped = [r.name for r in runs if r.status == "finished"]
@@ -379,6 +428,7 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
     bar = progress_bar(total * len(runs), progress, "study")
     running: list[StudyRun] = []
     failed, done = [], len(skipped)
+    previous = _on_sigterm_interrupt()
     try:
         while pending or running:
             while pending and len(running) < jobs:
@@ -403,18 +453,14 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
             bar.set_description(f"study: {done} done, {len(running)} running, {len(pending)} left", refresh=False)
             bar.set_postfix(postfix, refresh=False)
             bar.update(max(0, sum(base.values()) - bar.n))
-    finally:
-        for run in running:  # an exception or Ctrl-C here: no run goes on without the study
-            if run.proc.poll() is None:
-                run.proc.terminate()
-        for run in running:
-            try:
-                run.proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                run.proc.kill()
-                run.proc.wait()
-            _release_lock(run)
+    except BaseException as exc:  # Ctrl-C, SIGTERM (as an exception), a bug: no run goes on without the study
         bar.close()
+        _stop(running, patient=isinstance(exc, KeyboardInterrupt))
+        raise
+    finally:
+        bar.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     report = None
     if any((r.dir / "summary.json").is_file() for r in runs):
         report = study.out / "report"

@@ -53,16 +53,17 @@ def test_inductor_relu_backward_through_saved_masks():
 
 
 def test_flush_denormal_recipe_key_flushes_this_process():
-    """``flush_denormal: true`` makes arithmetic on denormal floats give zero (FTZ/DAZ); false keeps them."""
+    """``flush_denormal: true`` (the default) makes arithmetic on denormal floats give zero (FTZ/DAZ); false
+    keeps them."""
     from chdrl.config import validate_recipe
     from chdrl.loop.common import setup_torch
     from conftest import tiny_recipe
 
     tiny = torch.tensor(1e-40)  # below float32's smallest normal, 1.18e-38
     try:
-        setup_torch(validate_recipe(tiny_recipe({"type": "sac"}, flush_denormal=True)))
-        assert float(tiny * 1.0) == 0.0
         setup_torch(validate_recipe(tiny_recipe({"type": "sac"})))  # the default
+        assert float(tiny * 1.0) == 0.0
+        setup_torch(validate_recipe(tiny_recipe({"type": "sac"}, flush_denormal=False)))
         assert float(tiny * 1.0) > 0.0
     finally:
         torch.set_flush_denormal(False)

@@ -100,7 +100,8 @@ def test_unequal_budgets_compared_at_the_common_one(tmp_path):
     assert float(iqm["CSPC"]["iqm"]) == pytest.approx(900.0) and iqm["CSPC"]["budget"] == "100000"
     readme = (out / "README.md").read_text()
     assert "| method | Hopper-v5 at 1e5 steps |" in readme
-    assert "2e5 summed steps; scored up to 1e5" in readme and "Left out, unfinished" in readme and "sac_stopped" in readme
+    assert "2e5 summed steps; scored up to 1e5" in readme
+    assert "Left out, unfinished" in readme and "sac_stopped" in readme
     make_report([root], tmp_path / "all", include_unfinished=True)  # the stopped run at its last evaluation, 3e4
     t1 = {r["method"]: r for r in _csv(tmp_path / "all" / "table1.csv")}
     assert t1["CSPC"]["budget"] == "30000" and float(t1["CSPC"]["mean"]) == pytest.approx(0.0)
@@ -113,7 +114,8 @@ def _figures_runs(root, env, cspc, singles):
                                                                "ppo": [(0, 0.0), (100, value - 5.0)]}, env=env)
     for method, values in singles.items():
         for seed, value in enumerate(values):
-            _write_run(root, f"{method}_{env}_{seed}", method, seed, {method.lower(): [(0, 0.0), (100, value)]}, env=env)
+            _write_run(root, f"{method}_{env}_{seed}", method, seed, {method.lower(): [(0, 0.0), (100, value)]},
+                       env=env)
 
 
 def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path):

@@ -145,14 +145,19 @@ def test_run_locked_by_a_live_process_is_refused(recipes):
     study = load_study(path)
     lock = study.out / "logs" / "tiny_sac_seed0.lock"
     lock.parent.mkdir(parents=True)
-    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    sleep = [sys.executable, "-c", "import time; time.sleep(60)"]
+    holder, other = subprocess.Popen(sleep + ["chdrl", "study"]), subprocess.Popen(sleep)
     try:
         lock.write_text(f"{holder.pid}\n")
         with pytest.raises(StudyError, match="locked by live process"):
             plan(study)
+        lock.write_text(f"{other.pid}\n")  # alive, but not a chdrl process (a pid reused since)
+        assert [r.status for r in plan(study)] == ["fresh", "fresh"]
     finally:
-        holder.kill()
-        holder.wait()
+        for proc in (holder, other):
+            proc.kill()
+            proc.wait()
+    lock.write_text(f"{holder.pid}\n")
     assert [r.status for r in plan(study)] == ["fresh", "fresh"]  # a stale lock (dead pid) is no obstacle
 
 

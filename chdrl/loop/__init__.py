@@ -6,5 +6,10 @@ def train(recipe, run_log, progress: bool = True, resume_state: dict | None = No
 
     run = Run(recipe, run_log, progress)
     if resume_state is not None:
-        run.load_state_dict(resume_state)
+        try:
+            run.load_state_dict(resume_state)
+        except BaseException:  # e.g. a changed recipe: stop the agent worker before the error goes up
+            run.bar.close()
+            run.close()
+            raise
     return run.train()

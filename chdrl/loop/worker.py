@@ -17,6 +17,7 @@ interface by messages (``explore`` streams; everything else is a call).
 
 from __future__ import annotations
 
+import atexit
 import multiprocessing as mp
 import queue
 import traceback
@@ -105,6 +106,9 @@ class AgentWorker:
         self.process = ctx.Process(target=_serve, daemon=True, name="chdrl-agent-worker",
                                    args=(self.requests, self.replies, specs, threads, flush_denormal))
         self.process.start()
+        # The worker ignores SIGTERM (see _serve), so multiprocessing's exit-time terminate() could not stop it
+        # if close() was never reached; this runs before that (atexit is last in, first out).
+        atexit.register(self._kill_if_alive)
         self.methods = self._reply()
         self.pending = 0  # replies owed for requests sent with ``send`` (evaluations started early)
 
@@ -158,7 +162,13 @@ class AgentWorker:
                 return
             yield value
 
+    def _kill_if_alive(self) -> None:
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(timeout=10)
+
     def close(self) -> None:
+        atexit.unregister(self._kill_if_alive)
         if self.process.is_alive():
             try:
                 self.call("close", None)

@@ -179,7 +179,8 @@ def iqm_markdown(rows: list[dict]) -> str:
 
 
 def comparison_markdown(rows: list[dict]) -> str:
-    lines = ["| env | budget (summed steps) | method | best single agent | difference (95% CI) | P(improvement) (95% CI) |",
+    lines = ["| env | budget (summed steps) | method | best single agent | difference (95% CI) "
+             "| P(improvement) (95% CI) |",
              "| --- | --- | --- | --- | --- | --- |"]
     lines += [f"| {r['env']} | {steps_label(r['budget'])} | {r['method']} {r['mean']:.1f} (n={r['seeds']}) | "
               f"{r['best_single']} {r['single_mean']:.1f} (n={r['single_seeds']}) | "
