@@ -68,6 +68,7 @@ class StudyRun:
     log: Path
     lock: Path
     resolved: dict  # the recipe this run trains (its recipe.yaml)
+    recipe_model: object = field(default=None, repr=False)  # the same, validated (chdrl.config.Recipe)
     status: str = "fresh"  # finished | resume | fresh
     proc: subprocess.Popen | None = field(default=None, repr=False)
 
@@ -205,7 +206,7 @@ def _release_lock(run: StudyRun) -> None:
 def plan(study: Study, checkpoint_dir: Path | None = None) -> list[StudyRun]:
     """Every (recipe, seed), seed by seed, with its status; raises on a folder the study cannot continue."""
     from chdrl.checkpoint import checkpoint_dir as recorded_dir, list_checkpoints
-    from chdrl.config import load_recipe
+    from chdrl.config import load_recipe, recipe_differences
 
     runs, names = [], {}
     for seed in study.seeds:
@@ -218,15 +219,14 @@ def plan(study: Study, checkpoint_dir: Path | None = None) -> list[StudyRun]:
             names[name] = file
             logs = study.out / "logs"
             runs.append(StudyRun(name=name, recipe=file, seed=seed, dir=study.out / name, log=logs / f"{name}.log",
-                                 lock=logs / f"{name}.lock", resolved=recipe.to_dict()))
+                                 lock=logs / f"{name}.lock", resolved=recipe.to_dict(), recipe_model=recipe))
     for run in runs:
         folder = checkpoint_dir / run.name if checkpoint_dir is not None else None
         has_recipe = (run.dir / "recipe.yaml").is_file()
         if has_recipe:
-            made = yaml.safe_load((run.dir / "recipe.yaml").read_text())
-            wanted = yaml.safe_load(yaml.safe_dump(run.resolved, sort_keys=False))
-            if made != wanted:
-                keys = sorted(k for k in set(made or {}) | set(wanted) if (made or {}).get(k) != wanted.get(k))
+            made = yaml.safe_load((run.dir / "recipe.yaml").read_text()) or {}
+            keys = recipe_differences(made, run.recipe_model)  # a key added to chdrl since is no difference
+            if keys:
                 raise StudyError(f"run directory '{run.dir}' was made with another recipe (differs in: "
                                  f"{', '.join(keys)}); move it away, or restore the study file it came from")
         summary = run.dir / "summary.json"

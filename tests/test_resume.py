@@ -116,3 +116,17 @@ def test_resume_refuses_a_changed_recipe(tmp_path, recipe_file):
     (run / "recipe.yaml").write_text(yaml.safe_dump(raw))
     out = subprocess.run(_cmd("--resume", run), capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "differs" in out.stderr and "agents" in out.stderr
+
+
+def test_a_key_added_since_a_run_was_saved_is_no_difference():
+    """A saved recipe (recipe.yaml, a checkpoint's) that lacks a key this chdrl has since added compares equal
+    when the key is at its default: runs made before an upgrade resume, and a study still finds them finished."""
+    from chdrl.config import recipe_differences
+
+    recipe = load_recipe(ROOT / "recipes/cspc_hopper.yaml", OVERRIDES)
+    saved = recipe.to_dict()
+    del saved["eval"]["same_start_states"]  # as if saved before the key existed
+    del saved["agents"]["sac"]["q_batch"]
+    assert recipe_differences(saved, recipe) == []
+    saved["agents"]["sac"]["lr"] = 0.5
+    assert recipe_differences(saved, recipe) == ["agents"]

@@ -222,3 +222,17 @@ def load_recipe(path: str | Path, overrides: list[str] | None = None) -> Recipe:
     if isinstance(raw, dict):
         raw = apply_overrides(raw, overrides or [])
     return validate_recipe(raw, source=str(path))
+
+
+def recipe_differences(saved: dict, recipe: Recipe) -> list[str]:
+    """Top-level keys in which a run's saved recipe (its recipe.yaml, a checkpoint's) differs from ``recipe``.
+
+    The saved one is validated again first, so a key this version of chdrl added since (with its default)
+    is no difference: a run made before it can still be resumed, or found finished by a study.
+    """
+    try:
+        saved = validate_recipe(saved).to_dict()
+    except RecipeError:  # a key since removed or renamed: compare as saved
+        pass
+    new = recipe.to_dict()
+    return sorted(k for k in set(saved) | set(new) if saved.get(k) != new.get(k))

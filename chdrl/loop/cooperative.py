@@ -14,6 +14,7 @@ from dataclasses import asdict
 from torchrl.trainers import Trainer
 
 from chdrl.checkpoint import rng_state, set_rng_state
+from chdrl.config import recipe_differences
 from chdrl.config.schema import CoopConfig
 from chdrl.errors import ChdrlError
 from chdrl.loop.common import agent_context, build_agents, progress_bar, setup_torch
@@ -112,9 +113,8 @@ class Run:
                 "rng": rng_state(), "elapsed_s": self.run_log.elapsed()}
 
     def load_state_dict(self, state: dict) -> None:
-        if state["recipe"] != self.recipe.to_dict():
-            old, new = state["recipe"], self.recipe.to_dict()
-            keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        keys = recipe_differences(state["recipe"], self.recipe)
+        if keys:
             raise ChdrlError(f"--resume: the recipe differs from the checkpoint's in: {', '.join(keys)}; "
                              f"restore the run's recipe.yaml or start a new run")
         pool = self.pool
