@@ -25,7 +25,7 @@ from chdrl.agents.base import AgentContext, CollectorAgent, Experience
 from chdrl.agents.sac_loss import LeanSACLoss, torchrl_style_ensemble
 from chdrl.compat import fast_inductor_bool_masks
 from chdrl.config.schema import SACConfig
-from chdrl.nets import SACActorNet, action_value, sampling_actor, state_value, tanh_gaussian_actor
+from chdrl.nets import SACActorNet, action_value, sampling_actor, squash, state_value, tanh_gaussian_actor
 from chdrl.safety import NonFiniteError
 
 
@@ -160,6 +160,17 @@ class SACAgent(CollectorAgent):
         self._update_targets()
         self.updates += 1
         self._last_losses = out
+        return out
+
+    @torch.no_grad()
+    def value_estimates(self, obs: torch.Tensor) -> dict[str, float]:
+        """Mean V(s) and min_i Q_i(s, squash(mu_phi(s))) over ``obs`` (diagnostics; no random draw)."""
+        out = {}
+        if self.value is not None:
+            out["probe_v"] = float(self.value.module(obs).mean())
+        if isinstance(self.loss, LeanSACLoss):
+            act = squash(self._mu_phi(obs), self.loss.low, self.loss.high)
+            out["probe_q"] = float(self.loss.qvalue(obs, act).min(0)[0].mean())
         return out
 
     def losses(self) -> dict[str, float]:

@@ -168,6 +168,8 @@ class RecipeModel(Section):
     flush_denormal: bool = True
     device: str = "cpu"
     run_dir: str = "runs"
+    # cheap per-scoring scalars that explain a run (chdrl/loop/diagnostics.py); they change nothing it computes
+    diagnostics: bool = True
     network: NetworkConfig = Field(default_factory=NetworkConfig)
     eval: EvalConfig = Field(default_factory=EvalConfig)
     memory: MemoryConfig = Field(default_factory=MemoryConfig)

@@ -18,6 +18,7 @@ from chdrl.config import recipe_differences
 from chdrl.config.schema import CoopConfig
 from chdrl.errors import ChdrlError
 from chdrl.loop.common import agent_context, build_agents, progress_bar, setup_torch
+from chdrl.loop.diagnostics import Diagnostics, probe_states
 from chdrl.loop.hooks import (CheckpointHook, DistinctiveUpdateHook, GlobalLearnerStepper, GlobalReplayHook,
                               MemoryRelayHook, ScoreHook)
 from chdrl.loop.pool import Pool
@@ -74,11 +75,17 @@ class Run:
             optimizer=None, logger=None, clip_grad_norm=False, progress_bar=False, save_trainer_file=None,
             auto_log_optim_steps=False)
         self.bar = progress_bar(recipe.total_steps, progress, f"{recipe.name} seed {recipe.seed}")
-        self.relay = MemoryRelayHook(pool, collector, memory, run_log, recipe.memory.local_during_warmup)
+        self.diagnostics = None
+        if recipe.diagnostics:
+            probe = probe_states(recipe.env, recipe.seed, max_episode_steps=recipe.eval.max_episode_steps)
+            self.diagnostics = Diagnostics(pool, memory, run_log, probe.to(recipe.device), recipe.memory.local_capacity)
+        self.relay = MemoryRelayHook(pool, collector, memory, run_log, recipe.memory.local_during_warmup,
+                                     self.diagnostics)
         self.replay = GlobalReplayHook(pool, collector, memory, all_steps=coop.global_updates == "all_steps")
         self.scores = ScoreHook(pool, collector, memory, run_log, recipe.eval.episodes, self.bar, self.replay,
                                 eval_seed=recipe.seed + EVAL_SEED_OFFSET if recipe.eval.same_start_states else None,
-                                after_warmup=coop.transfer_after_warmup and len(pool.agents) > 1)
+                                after_warmup=coop.transfer_after_warmup and len(pool.agents) > 1,
+                                diagnostics=self.diagnostics)
         self.relay.register(trainer, "memory_relay")  # order matters: episodes reach memory before it is sampled
         DistinctiveUpdateHook(pool, collector, memory).register(trainer, "distinctive_update")
         self.replay.register(trainer, "global_replay")
@@ -86,7 +93,8 @@ class Run:
         self.transfer = None
         if coop.cooperative_exploration and coop.transfers:
             self.transfer = PolicyTransferHook(pool, coop.transfers, coop.gap, scores_ready=self.scores,
-                                               on_event=self._log_event)
+                                               on_event=self._log_event,
+                                               on_decision=self.diagnostics.on_decision if self.diagnostics else None)
             self.transfer.register(trainer, "policy_transfer")
         ck = recipe.checkpoint
         self.checkpoints = CheckpointHook(collector, run_log.dir, ck.every, ck.keep, self.state_dict)
@@ -101,6 +109,8 @@ class Run:
         hooks = {"relay": self.relay, "replay": self.replay, "scores": self.scores, "checkpoints": self.checkpoints}
         if self.transfer is not None:
             hooks["transfer"] = self.transfer
+        if self.diagnostics is not None:
+            hooks["diagnostics"] = self.diagnostics
         return hooks
 
     def state_dict(self) -> dict:
@@ -125,7 +135,8 @@ class Run:
         if self.memory is not None:
             self.memory.load_state_dict(state["memory"])
         for name, hook in self._hooks().items():
-            hook.load_state_dict(state["hooks"][name])
+            if name in state["hooks"]:  # (diagnostics switched on for a run saved without them: they start here)
+                hook.load_state_dict(state["hooks"][name])
         set_rng_state(state["rng"])
         self.trainer.collected_frames = pool.summed_steps
         self.run_log.resume_at(pool.summed_steps, state["elapsed_s"])

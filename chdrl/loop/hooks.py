@@ -42,9 +42,10 @@ class MemoryRelayHook(_Hook):
 
     stage = "batch_process"
 
-    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log, local_during_warmup: bool = False):
+    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log, local_during_warmup: bool = False,
+                 diagnostics=None):
         self.pool, self.collector, self.memory, self.run_log = pool, collector, memory, run_log
-        self.local_during_warmup = local_during_warmup
+        self.local_during_warmup, self.diagnostics = local_during_warmup, diagnostics
         self.episodes = {name: 0 for name in pool.agents}
         self.local_episodes = {name: 0 for name in pool.agents}
 
@@ -60,10 +61,12 @@ class MemoryRelayHook(_Hook):
                 raise NonFiniteError(chunk.agent, "reward (episode return)")
             self.run_log.scalar(chunk.agent, "train_return", ret, step)
             self.episodes[chunk.agent] += 1
-            if self.memory is not None and self.memory.add_episode(
-                    episode, from_global_agent=pool.is_global(chunk.agent),
-                    accepted_transfer=agent.accepted_transfer, episode_return=ret, min_score=threshold):
-                self.local_episodes[chunk.agent] += 1
+            to_local = self.memory is not None and self.memory.add_episode(
+                episode, from_global_agent=pool.is_global(chunk.agent),
+                accepted_transfer=agent.accepted_transfer, episode_return=ret, min_score=threshold)
+            self.local_episodes[chunk.agent] += int(to_local)
+            if self.diagnostics is not None:
+                self.diagnostics.on_episode(chunk.agent, episode.shape[0], ret, to_local, step)
         partial = chunk.experience.partial  # cut at the end of the turn: global memory only (no full return)
         if self.memory is not None and partial is not None:
             self.memory.add_episode(partial, from_global_agent=pool.is_global(chunk.agent), min_score=math.inf)
@@ -187,9 +190,10 @@ class ScoreHook(_Hook):
     stage = "post_steps"
 
     def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log, episodes: int, bar,
-                 replay: GlobalReplayHook, eval_seed: int | None = None, after_warmup: bool = False):
+                 replay: GlobalReplayHook, eval_seed: int | None = None, after_warmup: bool = False,
+                 diagnostics=None):
         self.pool, self.collector, self.memory, self.run_log = pool, collector, memory, run_log
-        self.episodes, self.bar, self.replay = episodes, bar, replay
+        self.episodes, self.bar, self.replay, self.diagnostics = episodes, bar, replay, diagnostics
         self.eval_seed, self.after_warmup = eval_seed, after_warmup
         self.curves: dict[str, list[tuple[int, float]]] = {name: [] for name in pool.agents}
         self.fresh = False  # scores from this iteration, not yet acted on by the transfer hook
@@ -214,6 +218,8 @@ class ScoreHook(_Hook):
             self.run_log.scalar("memory", "len_local", self.memory.len_local, step)
             self.run_log.scalar("memory", "len_global", self.memory.len_global, step)
         self.run_log.scalar("coop", "global_updates", self.replay.updates, step)
+        if self.diagnostics is not None:
+            self.diagnostics.at_scoring(step)
         self.bar.set_postfix({n: f"{s:.0f}" for n, s in self.pool.scores.items()}, refresh=False)
 
     def __call__(self) -> None:

@@ -37,10 +37,12 @@ class TransferEvent:
 
 
 class PolicyTransferHook(TrainerHookBase):
-    def __init__(self, pool: Pool, edges: list[TransferEdge], gap: float, scores_ready=None, on_event=None):
+    def __init__(self, pool: Pool, edges: list[TransferEdge], gap: float, scores_ready=None, on_event=None,
+                 on_decision=None):
         self.pool, self.edges, self.gap = pool, list(edges), float(gap)
         self.scores_ready = scores_ready  # the ScoreHook whose ``fresh`` flag says an iteration was scored
         self.on_event = on_event
+        self.on_decision = on_decision  # (src, dst, S_src - S_dst, fired, summed step) for every arrow
         self.events: list[TransferEvent] = []
 
     def decide(self, scores: dict[str, float]) -> list[TransferEdge]:
@@ -50,6 +52,9 @@ class PolicyTransferHook(TrainerHookBase):
     def step(self, scores: dict[str, float] | None = None) -> list[TransferEvent]:
         scores = dict(self.pool.scores if scores is None else scores)
         chosen = self.decide(scores)
+        if self.on_decision is not None:
+            for e in self.edges:
+                self.on_decision(e.src, e.dst, scores[e.src] - scores[e.dst], e in chosen, self.pool.summed_steps)
         agents = self.pool.agents
         sources = {e.src for e in chosen}
         policies = {s: agents[s].get_mean_policy() for s in sources}
