@@ -1,5 +1,5 @@
 """``chdrl report`` on fixture run directories: table values computed here by hand, the equal-budget rule,
-CSPC against the best single agent, rliable's IQM, PNGs are images."""
+CSPC against the best single agent, rliable's IQM, PNGs are images, a cooperative run's diagnostics figure."""
 
 import csv
 import json
@@ -7,6 +7,7 @@ import statistics
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -184,6 +185,52 @@ def test_agents_plot_marks_each_transfer(runs, tmp_path, monkeypatch):
     monkeypatch.setattr(matplotlib.axes.Axes, "axvline", lambda ax, x, **kw: lines.append(x) or real(ax, x, **kw))
     plot_agents(load_run(runs / "cspc_0"), tmp_path)
     assert lines == [120]  # events.jsonl's one transfer, at its summed step
+
+
+def _write_scalars(run, rows: dict):
+    for key, values in rows.items():
+        (run / "scalars" / key).parent.mkdir(exist_ok=True)
+        (run / "scalars" / f"{key}.csv").write_text("".join(f"{s},{v}\n" for s, v in values))
+
+
+def test_diagnostics_figure_of_a_cooperative_run(runs, tmp_path, monkeypatch):
+    """cspc_0 wrote the diagnostics (by hand here): one figure of six panels, linked in the README; cspc_1 wrote
+    only what a run writes with ``diagnostics: false`` (eval scores, train returns, local fraction): no figure."""
+    from matplotlib.figure import Figure
+
+    run = runs / "cspc_0"
+    recipe = yaml.safe_load((run / "recipe.yaml").read_text())
+    (run / "recipe.yaml").write_text(yaml.safe_dump({**recipe, "coop": {"global_agent": "sac", "gap": 100}}))
+    _write_scalars(run, {**{f"{a}/train_length": [(60, 20), (110, 35)] for a in CSPC[0]},
+                         "sac/train_return": [(60, 1.0), (110, 3.0), (200, 2.0)],
+                         "sac/probe_v": [(0, 0.0), (120, 5.0)], "sac/probe_q": [(0, 0.1), (120, 4.0)],
+                         "memory/local_mean_return": [(120, 40.0), (240, 70.0)],
+                         **{f"memory/local_share_{a}": [(120, 1 / 3), (240, 1 / 3)] for a in CSPC[0]},
+                         "memory/local_batch_share": [(240, 0.3)], "memory/local_fraction": [(120, 0.1), (240, 0.2)],
+                         "coop/gap_sac_ppo": [(0, -1.0), (120, 70.0), (240, 150.0)],
+                         "coop/fired_sac_ppo": [(0, 0.0), (120, 0.0), (240, 1.0)],
+                         "coop/gap_ppo_cem": [(0, 1.0), (120, -20.0)], "coop/fired_ppo_cem": [(0, 0.0), (120, 0.0)]})
+    _write_scalars(runs / "cspc_1", {"sac/train_return": [(60, 1.0)], "memory/local_fraction": [(120, 0.1)]})
+    figures, real = {}, Figure.savefig
+
+    def savefig(fig, path, **kw):  # each figure's panels: title -> [(label, x, y)] of its lines
+        figures[Path(path).name] = {ax.get_title(): [(l.get_label(), list(l.get_xdata()), list(l.get_ydata()))
+                                                     for l in ax.get_lines()] for ax in fig.axes}
+        real(fig, path, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", savefig)
+    written = make_report([runs], tmp_path / "r")
+    assert "diagnostics_cspc_0.png" in written and "diagnostics_cspc_1.png" not in written
+    assert written["diagnostics_cspc_0.png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "![diagnostics_cspc_0](diagnostics_cspc_0.png)" in (tmp_path / "r" / "README.md").read_text()
+    panels = figures["diagnostics_cspc_0.png"]
+    assert list(panels) == ["global agent sac", "episode lengths", "local memory", "local memory shares",
+                            "global agent sac on the probe states", "transfer decisions"]
+    r_m = dict((l, (x, y)) for l, x, y in panels["local memory"])["R_m = min of the scores"]
+    assert r_m == ([0, 120, 240], [1.0, 10.0, 50.0])  # the lowest of the three agents' scores at each scoring
+    transfers = {l: (x, y) for l, x, y in panels["transfer decisions"]}
+    assert transfers["sac→ppo"] == ([0, 120, 240], [-1.0, 70.0, 150.0])
+    assert transfers["transfer fired"] == ([240], [150.0]) and transfers["gap f = 100"][1] == [100.0, 100.0]
 
 
 def test_run_without_scalars_is_a_one_line_error(tmp_path):

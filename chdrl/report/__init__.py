@@ -1,5 +1,6 @@
 """``chdrl report RUN_DIR... --out DIR``: the paper's Table 1 / Table 2, CSPC against the best single agent,
-rliable's IQM and performance profile, learning curves; every env's methods at one summed-step budget.
+rliable's IQM and performance profile, learning curves, each cooperative run's agents and diagnostics;
+every env's methods at one summed-step budget.
 
 Only finished runs (with a ``summary.json``) are reported unless ``include_unfinished``; unfinished ones
 are listed as left out, so the report of a study folder can be rendered at any time on what is done.
@@ -11,7 +12,7 @@ from __future__ import annotations
 import shlex
 from pathlib import Path
 
-from chdrl.report.plots import plot_agents, plot_methods, plot_profiles
+from chdrl.report.plots import plot_agents, plot_diagnostics, plot_methods, plot_profiles
 from chdrl.report.runs import ReportError, RunRecord, find_runs, load_run
 from chdrl.report.tables import (NORMALISATION, comparison, comparison_markdown, env_budgets, iqm, iqm_markdown,
                                  steps_label, table1, table1_markdown, table2, table2_markdown, to_csv)
@@ -52,8 +53,9 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
         written[path.name] = path
     for run in runs:
         if run.cooperative:
-            path = plot_agents(run, out)
-            written[path.name] = path
+            for path in (plot_agents(run, out), plot_diagnostics(run, out)):  # no diagnostics: None
+                if path is not None:
+                    written[path.name] = path
     path = plot_profiles(runs, out)
     written[path.name] = path
     command = command or "chdrl report " + " ".join(shlex.quote(str(p)) for p in paths) + f" --out {out}"
