@@ -59,7 +59,8 @@ def test_flush_denormal_recipe_key_flushes_this_process():
     from chdrl.loop.common import setup_torch
     from conftest import tiny_recipe
 
-    tiny = torch.tensor(1e-40)  # below float32's smallest normal, 1.18e-38
+    torch.set_flush_denormal(False)  # an earlier test of this process may have left it on: the constant below
+    tiny = torch.tensor(1e-40)  # would be stored as 0; below float32's smallest normal, 1.18e-38
     try:
         setup_torch(validate_recipe(tiny_recipe({"type": "sac"})))  # the default
         assert float(tiny * 1.0) == 0.0
