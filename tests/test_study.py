@@ -69,6 +69,12 @@ def reference(recipes):
     return result.out
 
 
+def _run_lines(log: Path) -> list[str]:
+    """A run's log lines, less multiprocessing's resource-tracker warning, which that run's tracker process
+    may append a moment after the run itself has ended (a race with reading the log, not a re-run)."""
+    return [l for l in log.read_text().splitlines() if "resource_tracker" not in l and "warnings.warn(" not in l]
+
+
 def _finished(out: Path) -> list[str]:
     return [r for r in RUNS if (out / r / "summary.json").is_file()]
 
@@ -95,7 +101,7 @@ def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, 
         time.sleep(0.1)
     assert not any(lock_holders(out / "logs" / f"{r}.lock") for r in RUNS), "a run outlived the killed study"
     finished = _finished(out)
-    kept = {r: ((out / r / "summary.json").stat().st_mtime_ns, (out / "logs" / f"{r}.log").read_text())
+    kept = {r: ((out / r / "summary.json").stat().st_mtime_ns, _run_lines(out / "logs" / f"{r}.log"))
             for r in finished}
 
     again = run_study(path, jobs=2, checkpoint_dir=ck, progress=False)  # the same study, run again
@@ -108,7 +114,7 @@ def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, 
         assert checkpoint_dir(out / run) == (ck / run).absolute()  # recorded in the run's checkpoints.txt
     for run, (mtime, log) in kept.items():  # finished runs were not re-run
         assert (out / run / "summary.json").stat().st_mtime_ns == mtime
-        assert (out / "logs" / f"{run}.log").read_text() == log
+        assert _run_lines(out / "logs" / f"{run}.log") == log
     assert not list(out.rglob("checkpoint_*.pt")) and len(list(ck.rglob("checkpoint_*.pt"))) == 8
     assert not list((out / "logs").glob("*.lock"))
     readme = (out / "report" / "README.md").read_text()
