@@ -23,10 +23,13 @@ CSPC = {0: {"sac": [(0, 1.0), (120, 80.0), (240, 60.0)], "ppo": [(0, 2.0), (120,
             "cem": [(0, 3.0), (120, 110.0), (240, 95.0)]}}
 
 
-def _write_run(root, name, method, seed, curves, events=(), env="Hopper-v5", finished=True):
+def _write_run(root, name, method, seed, curves, events=(), env="Hopper-v5", finished=True, total_steps=None):
     run = root / name
     (run / "scalars").mkdir(parents=True)
-    (run / "recipe.yaml").write_text(yaml.safe_dump({"name": name, "method": method, "env": env, "seed": seed}))
+    recipe = {"name": name, "method": method, "env": env, "seed": seed}
+    if total_steps is not None:
+        recipe["total_steps"] = total_steps
+    (run / "recipe.yaml").write_text(yaml.safe_dump(recipe))
     for agent, rows in curves.items():
         (run / "scalars" / agent).mkdir()
         (run / "scalars" / agent / "eval_score.csv").write_text("".join(f"{s},{v}\n" for s, v in rows))
@@ -243,3 +246,20 @@ def test_run_without_scalars_is_a_one_line_error(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "empty_run" in out.stderr and "Traceback" not in out.stderr
     assert out.stderr.strip().count("\n") == 0
+
+
+def test_a_run_that_ends_a_unit_past_its_budget_keeps_its_last_scoring(tmp_path):
+    """CSPC's PPO rollouts and CEM episodes are whole units, so a 3e5 run may end at 300239: with the same
+    total_steps as SAC's 300000, its end-of-run scoring still counts at the common budget."""
+    root = tmp_path / "runs"
+    _write_run(root, "sac", "SAC", 0, {"sac": [(0, 0.0), (300_000, 1000.0)]}, total_steps=300_000)
+    _write_run(root, "cspc", "CSPC", 0, {"sac": [(0, 0.0), (280_120, 900.0), (300_239, 1500.0)],
+                                         "ppo": [(0, 0.0), (280_120, 800.0), (300_239, 1200.0)]},
+               total_steps=300_000)
+    _write_run(root, "long", "SAC-long", 0, {"sac": [(0, 0.0), (300_000, 700.0), (300_500, 5000.0)]},
+               total_steps=400_000)  # a larger budget: scored only up to the common 3e5
+    make_report([root], tmp_path / "report")
+    t1 = {r["method"]: r for r in _csv(tmp_path / "report" / "table1.csv")}
+    assert t1["SAC"]["budget"] == t1["CSPC"]["budget"] == "300000"
+    assert float(t1["CSPC"]["mean"]) == pytest.approx(1500.0)
+    assert float(t1["SAC-long"]["mean"]) == pytest.approx(700.0)

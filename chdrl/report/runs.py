@@ -25,6 +25,7 @@ class RunRecord:
     curves: dict[str, list[tuple[int, float]]]  # agent -> [(summed_step, eval score)]
     events: list[dict] = field(default_factory=list)
     summary: dict | None = None  # summary.json; None: the run did not finish
+    total_steps: int | None = None  # the recipe's budget
 
     @property
     def finished(self) -> bool:
@@ -32,13 +33,18 @@ class RunRecord:
 
     @property
     def budget(self) -> int:
-        """The summed steps the run reached: its summary's, else its last evaluation's."""
+        """The budget the run met: its recipe's ``total_steps`` when it finished (an agent that explores in whole
+        units, a PPO rollout or a CEM episode, may end a little past it), else the summed steps it reached."""
         if self.summary is not None and "summed_steps" in self.summary:
-            return int(self.summary["summed_steps"])
+            reached = int(self.summary["summed_steps"])
+            return min(reached, self.total_steps) if self.total_steps else reached
         return max(s for c in self.curves.values() for s, _ in c)
 
     def pool_curve_to(self, budget: int) -> list[tuple[int, float]]:
-        """The pool curve up to ``budget`` summed steps (evaluations after it are not looked at)."""
+        """The pool curve up to ``budget`` summed steps (evaluations after it are not looked at), the end-of-run
+        scoring of a run whose own budget it is included (it may lie a whole unit past it)."""
+        if self.finished and self.budget <= budget:
+            return list(self.pool_curve)
         return [(s, v) for s, v in self.pool_curve if s <= budget]
 
     def max_average_return_at(self, budget: int) -> float:
@@ -111,7 +117,7 @@ def load_run(path: str | Path) -> RunRecord:
         raise ReportError(f"'{summary_file}' is not valid JSON ({exc.msg}, line {exc.lineno})") from None
     return RunRecord(path=path, method=recipe.get("method") or recipe.get("name", path.name),
                      env=recipe.get("env", "?"), seed=int(recipe.get("seed", 0)), curves=curves, events=events,
-                     summary=summary)
+                     summary=summary, total_steps=recipe.get("total_steps"))
 
 
 def find_runs(paths) -> list[RunRecord]:
