@@ -10,7 +10,6 @@ can be kept (or committed) without them and ``--resume RUN_DIR`` still finds the
 
 from __future__ import annotations
 
-import os
 import random
 import re
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from chdrl.atomic import atomic_write
 from chdrl.errors import ChdrlError
 
 FORMAT_VERSION = 1
@@ -64,23 +64,12 @@ def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int =
     folder = checkpoint_dir(run_dir, folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"checkpoint_{step:012d}.pt"
-    tmp = folder / f".{path.name}.tmp"
-    try:
-        with open(tmp, "wb") as fh:
-            torch.save({"format": FORMAT_VERSION, **state}, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
+    try:  # a reader sees the old set of checkpoints or the new one, never half a file
+        atomic_write(path, lambda fh: torch.save({"format": FORMAT_VERSION, **state}, fh), binary=True)
     except (OSError, RuntimeError) as exc:  # a full or failing disk (torch.save wraps some OSErrors in RuntimeError)
-        tmp.unlink(missing_ok=True)
         raise CheckpointError(f"cannot write checkpoint '{path}' ({getattr(exc, 'strerror', None) or exc}); free "
                               f"space there or move checkpoints with --checkpoint-dir; earlier checkpoints are "
                               f"intact") from None
-    os.replace(tmp, path)  # atomic: a reader sees the old set of checkpoints or the new one, never half a file
-    dir_fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
     for old in list_checkpoints(run_dir, folder)[:-keep]:
         old.unlink()
     return path

@@ -11,29 +11,24 @@ Layout (``<run_dir>/<name>_seed<seed>_<timestamp>/``)::
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 
 import yaml
 from torchrl.record.loggers import CSVLogger
 
+from chdrl.atomic import atomic_write
+
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``path`` whole or not at all (temporary file, fsync, rename); a failed write leaves no file behind."""
-    tmp = path.with_name(path.name + ".tmp")
+    """Write ``path`` whole or not at all (chdrl.atomic); a failed write leaves no file behind."""
     try:
-        with open(tmp, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
+        atomic_write(path, lambda fh: fh.write(text))
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         from chdrl.errors import ChdrlError
 
         raise ChdrlError(f"cannot write '{path}' ({exc.strerror or exc}); choose a writable --run-dir "
                          f"or free space there") from None
-    os.replace(tmp, path)
 
 
 _LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb"}

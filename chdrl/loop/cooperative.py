@@ -16,6 +16,7 @@ from torchrl.trainers import Trainer
 from chdrl.checkpoint import rng_state, set_rng_state
 from chdrl.config import recipe_differences
 from chdrl.config.schema import CoopConfig
+from chdrl.curves import pool_curve
 from chdrl.errors import ChdrlError
 from chdrl.loop.common import agent_context, build_agents, progress_bar, setup_torch
 from chdrl.loop.diagnostics import Diagnostics, probe_states
@@ -178,20 +179,10 @@ class Run:
         return self.run_log.summary(
             method=recipe.method, env=recipe.env, seed=recipe.seed, summed_steps=pool.summed_steps,
             iterations=pool.iteration, final_score=final[elite], best_score=max(best.values()), elite_agent=elite,
-            final_scores=final, best_scores=best, curve=_pool_curve(curves), curves=curves,
+            final_scores=final, best_scores=best, curve=pool_curve(curves), curves=curves,
             transfers=len(self.transfer.events) if self.transfer else 0, global_updates=self.replay.updates,
             local_fraction=self.memory.local_fraction if self.memory is not None else None,
             episodes=self.relay.episodes, local_episodes=self.relay.local_episodes,
             agent_steps={n: a.env_steps for n, a in pool.agents.items()},
             wall_time_s=round(wall, 2), steps_per_s=round(pool.summed_steps / max(wall, 1e-9), 2))
 
-
-def _pool_curve(curves) -> list[tuple[int, float]]:
-    """The pool's score at each scoring step: the best agent's latest score (the paper's CSPC curve)."""
-    latest, out = {}, []
-    events = sorted((s, n, v) for n, c in curves.items() for s, v in c)
-    for i, (step, name, value) in enumerate(events):
-        latest[name] = value
-        if i + 1 == len(events) or events[i + 1][0] != step:
-            out.append((step, max(latest.values())))
-    return out

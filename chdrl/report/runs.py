@@ -9,6 +9,7 @@ from pathlib import Path
 
 import yaml
 
+from chdrl.curves import pool_curve as _pool_curve
 from chdrl.errors import ChdrlError
 
 
@@ -58,13 +59,7 @@ class RunRecord:
     @property
     def pool_curve(self) -> list[tuple[int, float]]:
         """The best agent's latest score at each scoring step (a single agent: its own curve)."""
-        latest, out = {}, []
-        rows = sorted((s, a, v) for a, c in self.curves.items() for s, v in c)
-        for i, (step, agent, value) in enumerate(rows):
-            latest[agent] = value
-            if i + 1 == len(rows) or rows[i + 1][0] != step:
-                out.append((step, max(latest.values())))
-        return out
+        return _pool_curve(self.curves)
 
     @property
     def max_average_return(self) -> float:
