@@ -21,5 +21,7 @@ run sac_vs_sb3 bench/bench_sac.py --steps 2000 --rounds 3 --sb3-ftz \
     --config "bf16c-t2-ftz:threads=2,flush_denormal=true,precision=bfloat16,compile=default" \
     --config "c-t2-ftz-fpb10:threads=2,flush_denormal=true,compile=default,frames_per_batch=10" \
     --config "bf16c-t2-ftz-fpb10:threads=2,flush_denormal=true,precision=bfloat16,compile=default,frames_per_batch=10"
+run sac_vs_sb3_shipped bench/bench_sac.py --steps 2000 --rounds 3 \
+    --config "shipped-paper:recipe=recipes/sac_hopper.yaml" --config "shipped-sb3-sizes:compile=default"
 run cspc_vs_sac bench/bench_cspc.py --steps 8000 --rounds 2
 run memory bench/bench_memory.py
