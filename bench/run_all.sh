@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The benchmark runs behind bench/RESULTS.md, one after the other on a quiet machine (`make bench`).
-# Each prints its machine/date header; the output goes to bench/results/<name>.txt.
+# Each prints its machine/date header; the output goes to bench/results/<name>.txt. (The sac_vs_sb3 configs
+# name threads and flush_denormal: the defaults have been threads auto and flush_denormal true since issue 11.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -13,10 +14,10 @@ run update_t1 bench/bench_update.py --threads 1 --rounds 3 \
 run update_t2 bench/bench_update.py --threads 2 --rounds 3 \
     --modes torchrl+fused,lean,lean+compile-nofix,lean+compile,lean+compile+bf16-nofix,lean+compile+bf16
 run sac_vs_sb3 bench/bench_sac.py --steps 2000 --rounds 3 --sb3-ftz \
-    --config "unoptimised:impl=torchrl,fused_adam=false" \
-    --config "lean:" \
-    --config "lean-t2:threads=2" \
-    --config "c-t2:threads=2,compile=default" \
+    --config "unoptimised:threads=1,flush_denormal=false,impl=torchrl,fused_adam=false" \
+    --config "lean:threads=1,flush_denormal=false" \
+    --config "lean-t2:threads=2,flush_denormal=false" \
+    --config "c-t2:threads=2,flush_denormal=false,compile=default" \
     --config "c-t2-ftz:threads=2,flush_denormal=true,compile=default" \
     --config "bf16c-t2-ftz:threads=2,flush_denormal=true,precision=bfloat16,compile=default" \
     --config "c-t2-ftz-fpb10:threads=2,flush_denormal=true,compile=default,frames_per_batch=10" \
