@@ -90,16 +90,12 @@ def _str_list(path: Path, raw: dict, key: str, allow_empty: bool = False) -> lis
 def load_study(path: str | Path) -> Study:
     """Read and validate a study file and every recipe it names (with the study's overrides, seeds, budget)."""
     from chdrl.config import load_recipe
+    from chdrl.config.recipe import read_yaml_file
 
     path = Path(path)
     if not path.is_file():
         raise StudyError(f"study file '{path}' not found")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, "problem_mark", None), "line", None)
-        where = f" line {line + 1}" if line is not None else ""
-        raise StudyError(f"study file '{path}'{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    raw = read_yaml_file(path, "study file", StudyError)
     if not isinstance(raw, dict):
         raise StudyError(f"study file '{path}': must be a YAML mapping with keys {', '.join(KEYS)}")
     for key in raw:

@@ -188,6 +188,22 @@ def _deep_merge(base: dict, child: dict, top: bool = True) -> dict:
     return out
 
 
+def read_yaml_file(path: Path, what: str, error: type[RecipeError] = RecipeError):
+    """A YAML file's content; a file that is not UTF-8, unreadable or not YAML is one ``error`` line naming it."""
+    try:
+        return yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} '{path}': not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+                    f"{exc.start}); save it as UTF-8 YAML") from None
+    except OSError as exc:
+        raise error(f"{what} '{path}': cannot be read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        line = getattr(getattr(exc, "problem_mark", None), "line", None)
+        where = f" line {line + 1}" if line is not None else ""
+        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())  # one line
+        raise error(f"{what} '{path}'{where}: not valid YAML ({problem})") from None
+
+
 def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> Any:
     """Read a recipe; ``extends: other.yaml`` (relative to this file) deep-merges this one onto it."""
     if not path.is_file():
@@ -195,18 +211,7 @@ def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> Any:
         raise RecipeError(f"{what} not found; recipes live in recipes/*.yaml")
     if path.resolve() in chain:
         raise RecipeError(f"recipe file '{path}': 'extends' loops back to itself")
-    try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    except UnicodeDecodeError as exc:
-        raise RecipeError(f"recipe file '{path}': not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
-                          f"{exc.start}); a recipe is a YAML file saved as UTF-8") from None
-    except OSError as exc:
-        raise RecipeError(f"recipe file '{path}': cannot be read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, "problem_mark", None), "line", None)
-        where = f" line {line + 1}" if line is not None else ""
-        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())  # one line
-        raise RecipeError(f"recipe file '{path}'{where}: not valid YAML ({problem})") from None
+    raw = read_yaml_file(path, "recipe file") or {}
     if isinstance(raw, dict) and "extends" in raw:
         parent = raw.pop("extends")
         if not isinstance(parent, str):
