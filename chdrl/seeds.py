@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from chdrl.loop.common import progress_bar
+from chdrl.progress import progress_bar
 
 
 def _latest_step(run_dir: Path | None) -> int:
@@ -38,7 +38,7 @@ def run_seeds_parallel(recipe_path: str, overrides: list[str], seeds: list[int],
     run_root.mkdir(parents=True, exist_ok=True)
     pending, running, done = list(seeds), {}, {}
     bar = progress_bar(total_steps * len(seeds), progress, f"{len(seeds)} seeds, {jobs} at once")
-    from chdrl.loop.common import available_cores
+    from chdrl.cores import available_cores
 
     env = {**os.environ, "CHDRL_CORES": str(max(1, available_cores() // jobs))}
     shown = 0

@@ -398,7 +398,7 @@ class StudyResult:
 
 def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None = None, progress: bool = True,
               poll_s: float = 0.5) -> StudyResult:
-    from chdrl.loop.common import progress_bar
+    from chdrl.progress import progress_bar
     from chdrl.report import make_report
 
     if jobs < 1:

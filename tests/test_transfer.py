@@ -8,7 +8,8 @@ from tensordict import TensorDict
 
 from chdrl.config import load_recipe
 from chdrl.loop.common import build_agents
-from chdrl.loop.pool import Pool
+from chdrl.pool import Pool
+from chdrl.trainer_hook import ITERATION_SCORES
 from chdrl.transfer import PolicyTransferHook
 
 RECIPE = "recipes/cspc_hopper.yaml"
@@ -25,13 +26,9 @@ def pool():
         a.close()
 
 
-class _Scores:
-    fresh = False
-
-
 def _hook(pool_recipe, gap=None):
     pool, recipe = pool_recipe
-    return PolicyTransferHook(pool, recipe.coop.transfers, recipe.coop.gap if gap is None else gap, _Scores())
+    return PolicyTransferHook(pool, recipe.coop.transfers, recipe.coop.gap if gap is None else gap)
 
 
 def _vec(module):
@@ -89,22 +86,27 @@ def test_ppo_to_cem_alone_does_not_open_local_memory(pool):
     assert not p.agents["cem"].accepted_transfer  # A_c is set only by the global agent's transfer
 
 
-def test_transfer_not_repeated_when_later_scores_do_not_call_for_it(pool):
+def _batch(scores=None):
+    """A batch as the Trainer hands it to the post_steps_log hooks; ``scores``: the iteration's, to act on."""
+    batch = TensorDict(batch_size=[1])
+    if scores is not None:
+        batch.set_non_tensor(ITERATION_SCORES, dict(scores))
+    return batch
+
+
+def test_transfer_acts_only_on_a_batch_that_carries_an_iterations_scores(pool):
     p, _ = pool
-    ready = _Scores()
-    hook = PolicyTransferHook(p, pool[1].coop.transfers, 100.0, ready)
+    hook = PolicyTransferHook(p, pool[1].coop.transfers, 100.0)
     p.scores = {"sac": 500.0, "ppo": 100.0, "cem": 450.0}
-    hook()  # scores not fresh: nothing
+    hook(_batch())  # no iteration scored in this batch: nothing, whatever the pool's scores
     assert hook.events == []
-    ready.fresh = True
-    hook()
-    assert [(e.src, e.dst) for e in hook.events] == [("sac", "ppo")] and not ready.fresh
-    hook()  # same iteration again: flag consumed, no repeat
+    hook(_batch(p.scores))
+    assert [(e.src, e.dst) for e in hook.events] == [("sac", "ppo")]
+    hook(_batch())  # the next batch of the same iteration: no repeat
     p.scores = {"sac": 520.0, "ppo": 480.0, "cem": 470.0}  # next iteration: no gap > f
-    ready.fresh = True
     marker = torch.full_like(p.agents["cem"].population[0], 0.123)
     p.agents["cem"].population[0] = marker
-    hook()
+    hook(_batch(p.scores))
     assert len(hook.events) == 1
     torch.testing.assert_close(p.agents["cem"].population[0], marker)  # no stale SAC push into CEM
 

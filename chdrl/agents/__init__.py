@@ -4,7 +4,8 @@ Add an agent (TD3, A2C, CMA-ES) with :func:`register_agent` and a config class r
 :func:`chdrl.config.register_agent_config`; the loops need no change.
 """
 
-from chdrl.agents.base import Agent, AgentContext, EpisodeAssembler, Experience, episode_return
+from chdrl.agents.base import (Agent, AgentContext, AgentKind, CollectorAgent, EnvAgent, EpisodeAssembler, Experience,
+                               episode_return)
 from chdrl.agents.cem import CEMAgent
 from chdrl.agents.ppo import PPOAgent
 from chdrl.agents.sac import SACAgent
@@ -16,9 +17,13 @@ def register_agent(type_name: str, agent_cls: type[Agent]) -> None:
     AGENTS[type_name] = agent_cls
 
 
+def agent_class(type_name: str) -> type[Agent]:
+    return AGENTS[type_name]
+
+
 def build_agent(name: str, config, ctx: AgentContext) -> Agent:
     return AGENTS[config.type](name, config, ctx)
 
 
-__all__ = ["Agent", "AgentContext", "Experience", "EpisodeAssembler", "episode_return", "SACAgent",
-           "PPOAgent", "CEMAgent", "AGENTS", "register_agent", "build_agent"]
+__all__ = ["Agent", "AgentKind", "EnvAgent", "CollectorAgent", "AgentContext", "Experience", "EpisodeAssembler", "episode_return", "SACAgent",
+           "PPOAgent", "CEMAgent", "AGENTS", "register_agent", "agent_class", "build_agent"]

@@ -11,12 +11,19 @@ The cooperative loop treats agents alike through this interface:
   with a ``seed`` the evaluation env is reseeded first, so every agent scored with that seed meets the
   same ``k`` start states.
 * ``get_mean_policy`` / ``set_mean_policy`` move mu_phi (paper: "what to transfer").
+
+:class:`Agent` declares every method the loops call, with a default where a kind of agent has nothing
+to do; an agent class declares its :class:`AgentKind`, which is all the loops and the recipe checks read
+(a new agent in its own file, registered with its config class, needs no edit anywhere else).
+:class:`EnvAgent` is the base of the agents that hold their own envs (the worker's ``RemoteAgent``
+implements :class:`Agent` by messages instead).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any, ClassVar, Iterator
 
 import torch
@@ -47,8 +54,93 @@ class AgentContext:
     max_episode_steps: int | None = None
 
 
+class AgentKind(str, Enum):
+    """How an agent learns, which decides its place in the loop (paper Section 4)."""
+
+    OFF_POLICY = "off_policy"  # replays the memory (Algorithm 3 lines 1-10); may be the global agent
+    ON_POLICY = "on_policy"  # learns from its own rollouts (Algorithm 3 lines 14-15)
+    POPULATION = "population"  # evolves a population of mean policies (Algorithm 3 lines 16-17)
+
+
 class Agent(ABC):
-    kind: ClassVar[str]  # "off_policy" | "on_policy" | "population"
+    """The interface: everything the cooperative loop, the transfer hook and the worker call."""
+
+    kind: ClassVar[AgentKind]
+    name: str
+    config: Any
+    env_steps: int  # env steps this agent made (its share of the summed steps)
+    accepted_transfer: bool  # set by the transfer hook; drives the memory's gating rule
+
+    # -- acting and learning ------------------------------------------------------------------
+    @abstractmethod
+    def explore(self, n_steps: int) -> Iterator[Experience]:
+        """Experience chunks until at least ``n_steps`` env steps are made (own updates inside: DU)."""
+
+    def updates_due(self, new_steps: int, summed_steps: int, memory_len: int) -> int:
+        """Gradient steps owed for ``new_steps`` env steps ending at ``summed_steps``: off-policy agents only."""
+        return 0
+
+    def learn(self, batch: TensorDictBase) -> None:
+        """One gradient step on a memory batch: off-policy agents only."""
+        raise TypeError(f"agent '{self.name}' ({self.kind.value}) does not learn from memory batches")
+
+    def train(self, n_updates: int, memory, summed_steps: int | None = None) -> dict[str, float]:
+        """Gradient steps from a replay memory; only off-policy agents learn this way."""
+        return {}
+
+    def start_evaluate(self, episodes: int, seed: int | None = None) -> None:
+        """Begin an evaluation that :meth:`evaluate` completes (agents elsewhere start it early; here: nothing)."""
+
+    @abstractmethod
+    def evaluate(self, episodes: int, seed: int | None = None) -> float:
+        """Mean return of ``episodes`` deterministic episodes on the evaluation env (not counted)."""
+
+    def losses(self) -> dict[str, float]:
+        """The last own update's losses, for logging."""
+        return {}
+
+    def value_estimates(self, obs: torch.Tensor) -> dict[str, float]:
+        """Mean value estimates on a batch of states (diagnostics); agents without a critic: none."""
+        return {}
+
+    # -- transfer -----------------------------------------------------------------------------
+    @abstractmethod
+    def get_mean_policy(self) -> TensorDict:
+        """A detached copy of mu_phi's parameters (paper: "what to transfer")."""
+
+    @abstractmethod
+    def set_mean_policy(self, params: TensorDictBase, member: int | None = None) -> None:
+        """Re-initialise mu_phi (a population agent: member ``member``) from transferred parameters."""
+
+    @property
+    def has_value(self) -> bool:
+        """Whether this agent has a V(s) to give (:meth:`value_params`) or receive (:meth:`set_value`)."""
+        return False
+
+    def value_params(self) -> TensorDict | None:
+        return None
+
+    def set_value(self, params: TensorDictBase) -> None:
+        raise TypeError(f"agent '{self.name}' has no critic to receive a V(s)")
+
+    def reset_optimizers(self) -> None:
+        """After receiving new weights: fresh optimizer moments (agents with optimizers)."""
+
+    # -- checkpoints --------------------------------------------------------------------------
+    @abstractmethod
+    def state_dict(self) -> dict[str, Any]:
+        ...
+
+    @abstractmethod
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        ...
+
+    def close(self) -> None:
+        pass
+
+
+class EnvAgent(Agent):
+    """An agent that holds its own training and evaluation envs."""
 
     def __init__(self, name: str, config, ctx: AgentContext):
         self.name, self.config, self.ctx = name, config, ctx
@@ -60,20 +152,11 @@ class Agent(ABC):
                                  device=ctx.device)
         self.obs_dim, self.act_dim = env_dims(self.env)
         self.action_spec = self.env.action_spec
-        self.accepted_transfer = False  # set by the transfer hook; drives the memory's gating rule
+        self.accepted_transfer = False
         self.env_steps = 0
 
     def new_mean_policy(self) -> MeanPolicy:
         return MeanPolicy(self.obs_dim, self.act_dim, self.hidden, self.ctx.activation).to(self.device)
-
-    # -- acting and learning ------------------------------------------------------------------
-    @abstractmethod
-    def explore(self, n_steps: int) -> Iterator[Experience]:
-        ...
-
-    def train(self, n_updates: int, memory) -> dict[str, float]:
-        """Gradient steps from a replay memory; only off-policy agents learn this way."""
-        return {}
 
     @property
     @abstractmethod
@@ -85,7 +168,6 @@ class Agent(ABC):
             self.eval_env.set_seed(seed)
         return evaluate_policy(self.eval_env, deterministic_actor(self.mean_policy, self.action_spec), episodes)
 
-    # -- transfer -----------------------------------------------------------------------------
     def get_mean_policy(self) -> TensorDict:
         return TensorDict.from_module(self.mean_policy).detach().clone()
 
@@ -97,10 +179,10 @@ class Agent(ABC):
         """V(s) as a TensorDictModule, or None (twin-Q SAC, CEM)."""
         return None
 
-    def set_value(self, params: TensorDictBase) -> None:
-        raise TypeError(f"agent '{self.name}' has no critic to receive a V(s)")
+    @property
+    def has_value(self) -> bool:
+        return self.value_network is not None
 
-    # -- checkpoints --------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         return {"env_steps": self.env_steps, "accepted_transfer": self.accepted_transfer,
                 "env_rng": env_rng_state(self.env), "eval_env_rng": env_rng_state(self.eval_env)}
@@ -117,7 +199,7 @@ class Agent(ABC):
                 env.close()
 
 
-class CollectorAgent(Agent):
+class CollectorAgent(EnvAgent):
     """An agent whose experience comes from a TorchRL collector (any ``BaseCollector``: swappable).
 
     Each ``explore(n)`` call is Algorithm 2's TRAIN(a, T): it starts fresh episodes (R = 0, M_e = [])

@@ -18,7 +18,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
-from chdrl.agents.base import Agent, AgentContext, Experience, episode_return
+from chdrl.agents.base import AgentContext, AgentKind, EnvAgent, Experience, episode_return
 from chdrl.config.schema import CEMConfig
 from chdrl.errors import ChdrlError
 from chdrl.evaluation import MAX_ROLLOUT
@@ -26,8 +26,8 @@ from chdrl.nets import deterministic_actor
 from chdrl.safety import NonFiniteError
 
 
-class CEMAgent(Agent):
-    kind = "population"
+class CEMAgent(EnvAgent):
+    kind = AgentKind.POPULATION
 
     def __init__(self, name: str, config: CEMConfig, ctx: AgentContext):
         # A population of tiny deterministic MLPs rolled out one step at a time: always on the CPU, whatever

@@ -19,14 +19,14 @@ from torchrl.collectors import Collector
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE, TD1Estimator
 
-from chdrl.agents.base import AgentContext, CollectorAgent, Experience
+from chdrl.agents.base import AgentContext, AgentKind, CollectorAgent, Experience
 from chdrl.config.schema import PPOConfig
 from chdrl.nets import PPOActorNet, state_value, tanh_gaussian_actor
 from chdrl.safety import check_finite, check_parameters
 
 
 class PPOAgent(CollectorAgent):
-    kind = "on_policy"
+    kind = AgentKind.ON_POLICY
 
     def __init__(self, name: str, config: PPOConfig, ctx: AgentContext):
         super().__init__(name, config, ctx)
@@ -109,6 +109,9 @@ class PPOAgent(CollectorAgent):
 
     def losses(self) -> dict[str, float]:
         return dict(self._last_info)
+
+    def value_params(self) -> TensorDict:
+        return TensorDict.from_module(self.critic).detach().clone()
 
     def set_value(self, params: TensorDictBase) -> None:
         TensorDict.from_module(self.critic).data.copy_(params)

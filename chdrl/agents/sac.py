@@ -21,7 +21,7 @@ from torchrl.collectors import Collector
 from torchrl.objectives import SACLoss, SoftUpdate
 from tqdm.auto import tqdm
 
-from chdrl.agents.base import AgentContext, CollectorAgent, Experience
+from chdrl.agents.base import AgentContext, AgentKind, CollectorAgent, Experience
 from chdrl.agents.sac_loss import LeanSACLoss, torchrl_style_ensemble
 from chdrl.compat import fast_inductor_bool_masks
 from chdrl.config.schema import SACConfig
@@ -41,7 +41,7 @@ def adam(params, lr: float, fused: bool) -> torch.optim.Adam:
 
 
 class SACAgent(CollectorAgent):
-    kind = "off_policy"
+    kind = AgentKind.OFF_POLICY
 
     def __init__(self, name: str, config: SACConfig, ctx: AgentContext):
         super().__init__(name, config, ctx)
@@ -183,8 +183,8 @@ class SACAgent(CollectorAgent):
     def set_value(self, params: TensorDictBase) -> None:
         raise TypeError("SAC does not receive a value function")
 
-    def value_params(self) -> TensorDict:
-        return TensorDict.from_module(self.value).detach().clone()
+    def value_params(self) -> TensorDict | None:
+        return None if self.value is None else TensorDict.from_module(self.value).detach().clone()
 
     def state_dict(self):
         return {**super().state_dict(), "loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict(),

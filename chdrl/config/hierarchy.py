@@ -5,7 +5,13 @@ from __future__ import annotations
 from chdrl.config.schema import AgentConfig, CoopConfig
 from chdrl.errors import RecipeError
 
-POPULATION_TYPES = {"cem"}
+
+def _is_population(type_name: str) -> bool:
+    """Read from the agent registry: an agent class declares its kind (no list of types to keep here)."""
+    from chdrl.agents import AGENTS, AgentKind  # the agent stack, only once a recipe has a hierarchy
+
+    cls = AGENTS.get(type_name)
+    return cls is not None and cls.kind is AgentKind.POPULATION
 
 
 def check_hierarchy(coop: CoopConfig, agents: dict[str, AgentConfig]) -> None:
@@ -30,7 +36,7 @@ def check_hierarchy(coop: CoopConfig, agents: dict[str, AgentConfig]) -> None:
             raise RecipeError(
                 f"recipe key 'coop.transfers.{i}': mean policies of '{edge.src}' (hidden {src.hidden}) and "
                 f"'{edge.dst}' (hidden {dst.hidden}) differ in shape; give both the same 'hidden'")
-        if dst.type in POPULATION_TYPES:
+        if _is_population(dst.type):
             pop = getattr(dst, "pop_size", None)
             if edge.member is None:
                 raise RecipeError(f"recipe key 'coop.transfers.{i}.member' is required for population agent '{edge.dst}'")

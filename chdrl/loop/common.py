@@ -1,15 +1,14 @@
-"""What every run needs: seeding, threads, the agents' context, a progress bar."""
+"""What every run needs: seeding, threads, the agents' context."""
 
 from __future__ import annotations
 
-import os
 import random
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from chdrl.agents import AgentContext, build_agent
+from chdrl.cores import available_cores, configure_threads
 from chdrl.errors import ChdrlError
 
 
@@ -24,28 +23,6 @@ def check_device(device: str) -> None:
     if torch.device(device).type == "cuda" and not torch.cuda.is_available():
         raise ChdrlError(f"device: {device} asked for, but this torch has no CUDA device "
                          f"(torch.cuda.is_available() is False); set device: cpu")
-
-
-def configure_threads(threads: int, flush_denormal: bool = False) -> None:
-    """Intra-op threads and denormal flushing for this process (the main one and the agent worker).
-
-    ``torch.set_flush_denormal`` sets the calling thread's FTZ/DAZ flags only; intra-op threads started
-    after it inherit them, so it comes first, before any parallel op of the process.
-    """
-    torch.set_flush_denormal(flush_denormal)
-    torch.set_num_threads(threads)
-
-
-def available_cores() -> int:
-    """Cores this process may use: ``CHDRL_CORES`` (set by a study or ``--jobs`` for each of its runs), else
-    the CPU affinity mask."""
-    share = os.environ.get("CHDRL_CORES", "").strip()
-    if share.isdigit() and int(share) > 0:
-        return int(share)
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def run_processes(recipe) -> int:
@@ -84,6 +61,3 @@ def agent_context(recipe, index: int = 0) -> AgentContext:
 def build_agents(recipe) -> dict:
     return {name: build_agent(name, cfg, agent_context(recipe, i)) for i, (name, cfg) in enumerate(recipe.agents.items())}
 
-
-def progress_bar(total: int, enabled: bool, desc: str):
-    return tqdm(total=total, disable=not enabled, desc=desc, unit="step", dynamic_ncols=True, mininterval=1.0)

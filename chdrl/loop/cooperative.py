@@ -13,19 +13,21 @@ from dataclasses import asdict
 
 from torchrl.trainers import Trainer
 
+from chdrl.agents import AgentKind
 from chdrl.checkpoint import rng_state, set_rng_state
 from chdrl.config import recipe_differences
 from chdrl.config.schema import CoopConfig
 from chdrl.curves import pool_curve
 from chdrl.errors import ChdrlError
-from chdrl.loop.common import agent_context, build_agents, progress_bar, setup_torch
+from chdrl.loop.common import agent_context, build_agents, setup_torch
 from chdrl.loop.diagnostics import Diagnostics, probe_states
 from chdrl.loop.hooks import (CheckpointHook, DistinctiveUpdateHook, GlobalLearnerStepper, GlobalReplayHook,
                               MemoryRelayHook, ScoreHook)
-from chdrl.loop.pool import Pool
 from chdrl.loop.schedule import CooperativeCollector
 from chdrl.loop.worker import start_worker
 from chdrl.memory import LocalGlobalMemory
+from chdrl.pool import Pool
+from chdrl.progress import progress_bar
 from chdrl.safety import NonFiniteError, StopSignals
 from chdrl.transfer import PolicyTransferHook
 
@@ -41,11 +43,11 @@ def coop_config(recipe) -> CoopConfig:
 
 
 def _memory(recipe, pool: Pool):
-    off_policy = [a for a in pool.agents.values() if a.kind == "off_policy"]
+    off_policy = [a for a in pool.agents.values() if a.kind is AgentKind.OFF_POLICY]
     if not off_policy:
         return None
     m = recipe.memory
-    learner = pool.global_agent if pool.global_agent.kind == "off_policy" else off_policy[0]
+    learner = pool.global_agent if pool.global_agent.kind is AgentKind.OFF_POLICY else off_policy[0]
     single = recipe.coop is None  # one agent alone: a plain FIFO replay (the global storage)
     return LocalGlobalMemory(global_capacity=m.global_capacity, local_capacity=m.local_capacity, p_local=m.p_local,
                              min_local=min(m.min_local, m.local_capacity), batch_size=learner.config.batch_size,
@@ -71,8 +73,8 @@ class Run:
         glob = pool.global_agent
         self.trainer = trainer = Trainer(
             collector=collector, total_frames=recipe.total_steps, frame_skip=1, optim_steps_per_batch=None,
-            loss_module=getattr(glob, "loss", None),
-            optimization_stepper=GlobalLearnerStepper(glob) if glob.kind == "off_policy" else None,
+            loss_module=None,  # the global agent steps itself (GlobalLearnerStepper)
+            optimization_stepper=GlobalLearnerStepper(glob) if glob.kind is AgentKind.OFF_POLICY else None,
             optimizer=None, logger=None, clip_grad_norm=False, progress_bar=False, save_trainer_file=None,
             auto_log_optim_steps=False)
         self.bar = progress_bar(recipe.total_steps, progress, f"{recipe.name} seed {recipe.seed}")
@@ -80,26 +82,27 @@ class Run:
         if recipe.diagnostics:
             probe = probe_states(recipe.env, recipe.seed, max_episode_steps=recipe.eval.max_episode_steps)
             self.diagnostics = Diagnostics(pool, memory, run_log, probe.to(recipe.device), recipe.memory.local_capacity)
-        self.relay = MemoryRelayHook(pool, collector, memory, run_log, recipe.memory.local_during_warmup,
-                                     self.diagnostics)
-        self.replay = GlobalReplayHook(pool, collector, memory, all_steps=coop.global_updates == "all_steps")
-        self.scores = ScoreHook(pool, collector, memory, run_log, recipe.eval.episodes, self.bar, self.replay,
+        self.relay = MemoryRelayHook(pool, memory, run_log, recipe.memory.local_during_warmup, self.diagnostics)
+        self.replay = GlobalReplayHook(pool, memory, all_steps=coop.global_updates == "all_steps")
+        self.scores = ScoreHook(pool, memory, run_log, recipe.eval.episodes, self.bar, self.replay,
                                 eval_seed=recipe.seed + EVAL_SEED_OFFSET if recipe.eval.same_start_states else None,
                                 after_warmup=coop.transfer_after_warmup and len(pool.agents) > 1,
                                 diagnostics=self.diagnostics)
-        self.relay.register(trainer, "memory_relay")  # order matters: episodes reach memory before it is sampled
-        DistinctiveUpdateHook(pool, collector, memory).register(trainer, "distinctive_update")
-        self.replay.register(trainer, "global_replay")
-        self.scores.register(trainer, "scores")
         self.transfer = None
         if coop.cooperative_exploration and coop.transfers:
-            self.transfer = PolicyTransferHook(pool, coop.transfers, coop.gap, scores_ready=self.scores,
-                                               on_event=self._log_event,
+            self.transfer = PolicyTransferHook(pool, coop.transfers, coop.gap, on_event=self._log_event,
                                                on_decision=self.diagnostics.on_decision if self.diagnostics else None)
-            self.transfer.register(trainer, "policy_transfer")
         ck = recipe.checkpoint
-        self.checkpoints = CheckpointHook(collector, run_log.dir, ck.every, ck.keep, self.state_dict)
-        self.checkpoints.register(trainer, "checkpoints")  # last: sees every row of this step logged
+        self.checkpoints = CheckpointHook(pool, run_log.dir, ck.every, ck.keep, self.state_dict)
+        # Within a stage, hooks run in the order registered: a batch's episodes reach memory (LGM) before a local
+        # off-policy agent replays it (DU); its scores exist before the transfer acts on them (CE); the
+        # checkpoint comes last.
+        hooks = {"memory_relay": self.relay, "distinctive_update": DistinctiveUpdateHook(pool, memory),
+                 "global_replay": self.replay, "scores": self.scores, "policy_transfer": self.transfer,
+                 "checkpoints": self.checkpoints}
+        for name, hook in hooks.items():
+            if hook is not None:
+                hook.register(trainer, name)
         self.started = False
 
     def _log_event(self, event) -> None:

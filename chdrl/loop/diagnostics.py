@@ -86,11 +86,8 @@ class Diagnostics:
                 log.scalar("memory", "local_batch_share", (n_local - self.batches_seen[1]) / (n - self.batches_seen[0]),
                            step)
             self.batches_seen = (n, n_local)
-        glob = self.pool.global_agent
-        estimates = getattr(glob, "value_estimates", None)
-        if estimates is not None:
-            for key, value in estimates(self.probe).items():
-                log.scalar(self.pool.global_name, key, value, step)
+        for key, value in self.pool.global_agent.value_estimates(self.probe).items():
+            log.scalar(self.pool.global_name, key, value, step)
 
     # -- checkpoints -----------------------------------------------------------------------------------
     def state_dict(self) -> dict:

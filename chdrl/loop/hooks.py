@@ -1,12 +1,16 @@
 """TorchRL trainer hooks of the cooperative loop, each one mechanism of the paper.
 
-* :class:`MemoryRelayHook` - local-global memory writes (LGM, Algorithm 2 lines 9-13).
-* :class:`GlobalReplayHook` - the global agent's replay, one Bernoulli-chosen batch per env step
-  (LGM, Algorithm 3 lines 3-8; Algorithm 1 line 6).
-* :class:`GlobalLearnerStepper` - one gradient step of the global agent (Algorithm 3 line 9).
-* :class:`DistinctiveUpdateHook` - local off-policy agents learn by their own rule (DU; C3SAC, 3SAC).
-* :class:`ScoreHook` - test scores after each iteration (Algorithm 1 line 10), logging, progress bar.
-The policy transfer hook (CE) lives in :mod:`chdrl.transfer`.
+Each hook takes what it needs from the batch the Trainer hands it: the schedule's chunk of experience
+(:func:`~chdrl.loop.schedule.chunk_of`). The Trainer stage says when a hook runs:
+
+* ``batch_process``: :class:`MemoryRelayHook` - local-global memory writes (LGM, Algorithm 2 lines 9-13);
+  then :class:`DistinctiveUpdateHook` - local off-policy agents learn by their own rule (DU; C3SAC, 3SAC).
+* ``pre_epoch`` / ``process_optim_batch``: :class:`GlobalReplayHook` - the global agent's replay, one
+  Bernoulli-chosen batch of the memory per env step (LGM, Algorithm 3 lines 3-8; Algorithm 1 line 6),
+  each a step of :class:`GlobalLearnerStepper` (Algorithm 3 line 9).
+* ``post_steps_log``: :class:`ScoreHook` - test scores after each iteration (Algorithm 1 line 10); it puts
+  an iteration's scores into the batch (:data:`ITERATION_SCORES`), where the policy transfer hook (CE,
+  :mod:`chdrl.transfer`) reads them; then :class:`CheckpointHook`.
 """
 
 from __future__ import annotations
@@ -14,43 +18,29 @@ from __future__ import annotations
 import math
 
 from tensordict import TensorDict, TensorDictBase
-from torchrl.trainers import OptimizationStepper, TrainerHookBase
+from torchrl.trainers import OptimizationStepper
 
-from chdrl.agents import episode_return
-from chdrl.loop.pool import Pool
-from chdrl.loop.schedule import CooperativeCollector
+from chdrl.agents import AgentKind, episode_return
+from chdrl.loop.schedule import chunk_of
+from chdrl.pool import Pool
 from chdrl.safety import NonFiniteError, RunStopped
+from chdrl.trainer_hook import ITERATION_SCORES, TrainerHook
 
 
-class _Hook(TrainerHookBase):
-    stage: str
 
-    def register(self, trainer, name: str | None = None):
-        name = name or type(self).__name__
-        trainer.register_op(self.stage, self)
-        trainer.register_module(name, self)
-
-    def state_dict(self):
-        return {}
-
-    def load_state_dict(self, state_dict):
-        pass
-
-
-class MemoryRelayHook(_Hook):
+class MemoryRelayHook(TrainerHook):
     """Every finished episode goes to global memory, and to local memory when the gating rule holds."""
 
     stage = "batch_process"
 
-    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log, local_during_warmup: bool = False,
-                 diagnostics=None):
-        self.pool, self.collector, self.memory, self.run_log = pool, collector, memory, run_log
+    def __init__(self, pool: Pool, memory, run_log, local_during_warmup: bool = False, diagnostics=None):
+        self.pool, self.memory, self.run_log = pool, memory, run_log
         self.local_during_warmup, self.diagnostics = local_during_warmup, diagnostics
         self.episodes = {name: 0 for name in pool.agents}
         self.local_episodes = {name: 0 for name in pool.agents}
 
     def __call__(self, batch: TensorDictBase) -> TensorDictBase:
-        chunk, pool = self.collector.current, self.pool
+        chunk, pool = chunk_of(batch), self.pool
         agent = pool.agents[chunk.agent]
         step = pool.summed_steps
         # R_m; during the warm-up the reference writes nothing to local memory (its threshold is unset then)
@@ -82,23 +72,25 @@ class MemoryRelayHook(_Hook):
         self.local_episodes.update(state_dict["local_episodes"])
 
 
-class GlobalReplayHook(_Hook):
-    """Owes the global agent one gradient step per env step, and serves one memory batch per step.
+class GlobalReplayHook(TrainerHook):
+    """Owes the global agent one gradient step per env step of the batch, and serves one memory batch per step.
 
     ``all_steps`` (Algorithm 1 line 6): the global agent updates for every agent's steps; ``own_steps``
-    (3SAC): only for its own.
+    (3SAC): only for its own. The debt is counted before the optimisation of the batch (``pre_epoch``), after
+    the batch's episodes reached the memory (``batch_process``).
     """
 
-    stage = "batch_process"
+    stage = "pre_epoch"
 
-    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, all_steps: bool = True):
-        self.pool, self.collector, self.memory, self.all_steps = pool, collector, memory, all_steps
+    def __init__(self, pool: Pool, memory, all_steps: bool = True):
+        self.pool, self.memory, self.all_steps = pool, memory, all_steps
         self.remaining = 0
         self.updates = 0
 
     def __call__(self, batch: TensorDictBase) -> TensorDictBase:
-        chunk, agent = self.collector.current, self.pool.global_agent
-        if self.memory is not None and agent.kind == "off_policy" and (
+        chunk, agent = chunk_of(batch), self.pool.global_agent
+        self.remaining = 0
+        if self.memory is not None and agent.kind is AgentKind.OFF_POLICY and (
                 self.all_steps or self.pool.is_global(chunk.agent)):
             self.remaining = agent.updates_due(chunk.experience.steps, self.pool.summed_steps, len(self.memory))
         return batch
@@ -148,70 +140,59 @@ class GlobalLearnerStepper(OptimizationStepper):
         pass
 
 
-class _GlobalOnly:
-    """Local off-policy agents replay the shared global memory uniformly (3SAC: "only shared global memory")."""
+class DistinctiveUpdateHook(TrainerHook):
+    """Local off-policy agents take their own gradient steps for their own env steps (DU, Algorithm 3 lines 2-10).
 
-    def __init__(self, memory):
-        self.memory = memory
-
-    def __len__(self):
-        return self.memory.len_global
-
-    def sample(self, batch_size=None):
-        return self.memory.sample_global(batch_size)
-
-
-class DistinctiveUpdateHook(_Hook):
-    """Local off-policy agents take their own gradient steps for their own env steps (DU)."""
+    They replay the shared global memory uniformly (3SAC: "only shared global memory"): its global storage
+    as a TorchRL buffer of its own (``memory.global_buffer``).
+    """
 
     stage = "batch_process"
 
-    def __init__(self, pool: Pool, collector: CooperativeCollector, memory):
-        self.pool, self.collector, self.view = pool, collector, _GlobalOnly(memory) if memory is not None else None
+    def __init__(self, pool: Pool, memory):
+        self.pool, self.replay = pool, memory.global_buffer if memory is not None else None
 
     def __call__(self, batch: TensorDictBase) -> TensorDictBase:
-        chunk = self.collector.current
+        chunk = chunk_of(batch)
         agent = self.pool.agents[chunk.agent]
-        if self.view is not None and agent.kind == "off_policy" and not self.pool.is_global(chunk.agent):
-            agent.train(chunk.experience.steps, self.view, summed_steps=agent.env_steps)
+        if self.replay is not None and agent.kind is AgentKind.OFF_POLICY and not self.pool.is_global(chunk.agent):
+            agent.train(chunk.experience.steps, self.replay, summed_steps=agent.env_steps)
         return batch
 
 
-class ScoreHook(_Hook):
+class ScoreHook(TrainerHook):
     """Scores every agent (K deterministic episodes, not counted) when an iteration ends (Algorithm 1 line 10).
 
     During the warm-up only the global agent is scored after each of its turns, except after the last one
-    when ``after_warmup`` (the reference): then every agent is scored and the scores are marked fresh, so
-    the transfer hook decides once before the first iteration. ``eval_seed`` (the reference: seed + 100)
+    when ``after_warmup`` (the reference): then every agent is scored and the scores are handed on for the
+    transfer hook to decide once before the first iteration. ``eval_seed`` (the reference: seed + 100)
     reseeds each agent's evaluation env before each scoring: all agents, at every scoring, meet the same K
-    start states; None: each agent's evaluation stream goes on from where it was.
+    start states; None: each agent's evaluation stream goes on from where it was. Scores to act on go into
+    the batch as its :data:`ITERATION_SCORES` entry.
     """
 
-    stage = "post_steps"
+    stage = "post_steps_log"  # TorchRL's stage for evaluation metrics, after the batch's optimisation
 
-    def __init__(self, pool: Pool, collector: CooperativeCollector, memory, run_log, episodes: int, bar,
-                 replay: GlobalReplayHook, eval_seed: int | None = None, after_warmup: bool = False,
-                 diagnostics=None):
-        self.pool, self.collector, self.memory, self.run_log = pool, collector, memory, run_log
+    def __init__(self, pool: Pool, memory, run_log, episodes: int, bar, replay: GlobalReplayHook,
+                 eval_seed: int | None = None, after_warmup: bool = False, diagnostics=None):
+        self.pool, self.memory, self.run_log = pool, memory, run_log
         self.episodes, self.bar, self.replay, self.diagnostics = episodes, bar, replay, diagnostics
         self.eval_seed, self.after_warmup = eval_seed, after_warmup
         self.curves: dict[str, list[tuple[int, float]]] = {name: [] for name in pool.agents}
-        self.fresh = False  # scores from this iteration, not yet acted on by the transfer hook
 
-    def score(self, names) -> None:
+    def score(self, names) -> dict[str, float]:
         step = self.pool.summed_steps
         self.run_log.scalar("coop", "wall_time_s", self.run_log.elapsed(), step)  # reached step, before scoring
         agents = self.pool.agents
         for name in names:  # agents in a worker process evaluate while the others do
-            if hasattr(agents[name], "start_evaluate"):
-                agents[name].start_evaluate(self.episodes, self.eval_seed)
+            agents[name].start_evaluate(self.episodes, self.eval_seed)
         scores = {name: agents[name].evaluate(self.episodes, self.eval_seed) for name in names}
         for name in names:
             agent, score = agents[name], scores[name]
             self.pool.scores[name] = score
             self.curves[name].append((step, score))
             self.run_log.scalar(name, "eval_score", score, step)
-            for key, value in (agent.losses() if hasattr(agent, "losses") else {}).items():
+            for key, value in agent.losses().items():
                 self.run_log.scalar(name, key, value, step)
         if self.memory is not None:
             self.run_log.scalar("memory", "local_fraction", self.memory.local_fraction, step)
@@ -221,19 +202,23 @@ class ScoreHook(_Hook):
         if self.diagnostics is not None:
             self.diagnostics.at_scoring(step)
         self.bar.set_postfix({n: f"{s:.0f}" for n, s in self.pool.scores.items()}, refresh=False)
+        return scores
 
-    def __call__(self) -> None:
-        chunk = self.collector.current
+    def __call__(self, batch: TensorDictBase) -> None:
+        chunk = chunk_of(batch)
         self.bar.update(chunk.experience.steps)
+        act_on = False
         if chunk.phase == "warmup" and chunk.last_of_turn:
-            if self.after_warmup and self.collector.warmup_done:  # T_g reached: score all, transfer once
+            if self.after_warmup and chunk.warmup_done:  # T_g reached: score all, transfer once
                 self.score(list(self.pool.agents))
-                self.fresh = True
+                act_on = True
             else:
                 self.score([self.pool.global_name])
-        elif self.collector.iteration_done or self.pool.summed_steps >= self.collector.total_steps:
+        elif chunk.iteration_done or chunk.budget_done:
             self.score(list(self.pool.agents))
-            self.fresh = self.collector.iteration_done
+            act_on = chunk.iteration_done
+        if act_on:
+            batch.set_non_tensor(ITERATION_SCORES, dict(self.pool.scores))
 
     def state_dict(self):
         return {"curves": self.curves}
@@ -242,36 +227,37 @@ class ScoreHook(_Hook):
         self.curves = state_dict["curves"]
 
 
-class CheckpointHook(_Hook):
+class CheckpointHook(TrainerHook):
     """Every ``every`` summed steps, at the end of the turn that crosses it, and at the end of the run.
 
     Into ``folder``, or where the run directory says (``chdrl.checkpoint.checkpoint_dir``: its
-    ``checkpoints.txt``, else ``<run_dir>/checkpoints``), resolved once here.
+    ``checkpoints.txt``, else ``<run_dir>/checkpoints``), resolved once here. Registered last: the
+    checkpoint sees every row of this step logged and every transfer of this step made.
     """
 
-    stage = "post_steps"
+    stage = "post_steps_log"
 
-    def __init__(self, collector: CooperativeCollector, run_dir, every: int | None, keep: int, capture, folder=None):
+    def __init__(self, pool: Pool, run_dir, every: int | None, keep: int, capture, folder=None):
         from chdrl.checkpoint import checkpoint_dir
 
-        self.collector, self.run_dir, self.every, self.keep, self.capture = collector, run_dir, every, keep, capture
+        self.pool, self.run_dir, self.every, self.keep, self.capture = pool, run_dir, every, keep, capture
         self.folder = checkpoint_dir(run_dir, folder)
         self.next_at = every
         self.signals = None  # a chdrl.safety.StopSignals while the run trains
 
-    def __call__(self) -> None:
+    def __call__(self, batch: TensorDictBase) -> None:
         from chdrl.checkpoint import save_checkpoint
 
-        chunk, steps = self.collector.current, self.collector.pool.summed_steps
+        chunk, steps = chunk_of(batch), self.pool.summed_steps
         if not chunk.last_of_turn:
             return
         due = self.every is not None and steps >= self.next_at
         stop = self.signals is not None and self.signals.signum is not None  # SIGTERM / SIGINT received
-        if due or stop or steps >= self.collector.total_steps:
+        if due or stop or chunk.budget_done:
             while self.every is not None and self.next_at <= steps:
                 self.next_at += self.every
             path = save_checkpoint(self.run_dir, steps, self.capture(), self.keep, folder=self.folder)
-            if stop and steps < self.collector.total_steps:
+            if stop and not chunk.budget_done:
                 raise RunStopped(self.signals.signum, steps, path)
 
     def state_dict(self):

@@ -2,10 +2,13 @@
 
 The :class:`~torchrl.trainers.Trainer` iterates it like a collector. It yields each chunk of env steps
 made by whichever agent explores now: first the global agent alone for T_g steps (line 2, in turns of
-at most T steps), then every iteration each agent in ``order`` for T steps (lines 3-9). ``current``
-tells the hooks who made the chunk and which episodes it finished; ``iteration_done`` is set on the
-last chunk of an iteration. The position (``warmup_done``, ``k``, ``pool.iteration``) already names
-the next turn while the hooks of a turn's last chunk run, so a checkpoint taken there resumes exactly.
+at most T steps), then every iteration each agent in ``order`` for T steps (lines 3-9). Each batch it
+yields is that chunk: a TensorDict of ``batch_size=[steps]`` (the Trainer counts its frames) whose
+``"chunk"`` entry (:func:`chunk_of`) is the :class:`Chunk`: who made it, its finished episodes, and
+where it stands in the schedule (last of a turn, of the warm-up, of an iteration, of the budget).
+The hooks take what they need from the batch they are handed. The position (``warmup_done``, ``k``,
+``pool.iteration``) already names the next turn while the hooks of a turn's last chunk run, so a
+checkpoint taken there resumes exactly.
 
 The summed step budget is met exactly by agents that step one frame at a time (SAC); an agent that
 explores in whole units (a PPO rollout, a CEM episode) completes its unit, so a run may end up to one
@@ -17,18 +20,29 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Iterator
 
-from tensordict import TensorDict
+from tensordict import TensorDict, TensorDictBase
 
 from chdrl.agents import Experience
-from chdrl.loop.pool import Pool
+from chdrl.pool import Pool
 
 
 @dataclass
 class Chunk:
-    agent: str
+    agent: str  # the agent that made these env steps
     phase: str  # "warmup" | "iteration"
-    experience: Experience
-    last_of_turn: bool
+    experience: Experience  # its steps, finished episodes, partial episode, own-update info
+    last_of_turn: bool  # the agent's turn of T (or the warm-up's) env steps ends with this chunk
+    warmup_done: bool = False  # T_g is reached (set from the warm-up's last chunk on)
+    iteration_done: bool = False  # every agent explored its T steps: the iteration is to be scored (line 10)
+    budget_done: bool = False  # the run's summed step budget is reached
+
+
+CHUNK_KEY = "chunk"
+
+
+def chunk_of(batch: TensorDictBase) -> Chunk:
+    """The :class:`Chunk` a batch of the cooperative schedule carries."""
+    return batch.get_non_tensor(CHUNK_KEY)
 
 
 class CooperativeCollector:
@@ -36,8 +50,6 @@ class CooperativeCollector:
 
     def __init__(self, pool: Pool, warmup_steps: int, iteration_steps: int, total_steps: int):
         self.pool, self.warmup_steps, self.iteration_steps, self.total_steps = pool, warmup_steps, iteration_steps, total_steps
-        self.current: Chunk | None = None
-        self.iteration_done = False
         self.warmup_done = warmup_steps == 0
         self.k = 0  # index in pool.order of the next agent to explore
 
@@ -68,11 +80,12 @@ class CooperativeCollector:
                 made += exp.steps
                 pool.summed_steps += exp.steps
                 last = made >= n_steps
-                self.current = Chunk(name, phase, exp, last_of_turn=last)
-                self.iteration_done = self._advance(phase) if last else False
-                # the Trainer counts frames by numel(); the transitions themselves travel in ``current``
-                yield TensorDict(batch_size=[exp.steps])
-            self.iteration_done = False
+                iteration_done = self._advance(phase) if last else False
+                chunk = Chunk(name, phase, exp, last_of_turn=last, warmup_done=self.warmup_done,
+                              iteration_done=iteration_done, budget_done=pool.summed_steps >= self.total_steps)
+                batch = TensorDict(batch_size=[exp.steps])  # the Trainer counts frames by numel()
+                batch.set_non_tensor(CHUNK_KEY, chunk)
+                yield batch
 
     def state_dict(self) -> dict:
         return {"warmup_done": self.warmup_done, "k": self.k}

@@ -12,7 +12,8 @@ The worker starts from the very agents the main process built (same initial weig
 and a checkpoint holds their full state and the worker's RNG, so a run resumes exactly.
 
 :class:`RemoteAgent` is the main process's stand-in: it implements the :class:`~chdrl.agents.Agent`
-interface by messages (``explore`` streams; everything else is a call).
+interface explicitly, by messages (``explore`` streams; everything else is a call). The worker builds
+each agent from its class (pickled by reference), so an agent registered anywhere runs there too.
 """
 
 from __future__ import annotations
@@ -23,18 +24,17 @@ import queue
 import traceback
 from typing import Any, Iterator
 
-from chdrl.agents import Experience
+from chdrl.agents import Agent, AgentKind, Experience
 
 _STOP = "__stop__"
 
 
-def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int, flush_denormal: bool) -> None:
+def _serve(requests, replies, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool) -> None:
     """Worker main loop: build the agents, then answer requests in order until told to close."""
     import signal
 
-    from chdrl.agents import build_agent
     from chdrl.checkpoint import rng_state, set_rng_state
-    from chdrl.loop.common import configure_threads
+    from chdrl.cores import configure_threads
     from chdrl.safety import NonFiniteError
 
     # SIGINT / SIGTERM go to the main process, which stops at a checkpoint and then closes this worker (a
@@ -45,9 +45,9 @@ def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int, f
     parent = mp.parent_process()
     agents = {}
     try:
-        for name, config, ctx in specs:
-            agents[name] = build_agent(name, config, ctx)
-        replies.put(("ready", {n: _public_methods(a) for n, a in agents.items()}))
+        for name, agent_cls, config, ctx in specs:
+            agents[name] = agent_cls(name, config, ctx)
+        replies.put(("ready", None))
     except Exception:  # noqa: BLE001 - reported to the main process, which raises it
         replies.put(("error", traceback.format_exc()))
         return
@@ -89,10 +89,6 @@ def _serve(requests, replies, specs: list[tuple[str, Any, Any]], threads: int, f
             replies.put(("error", traceback.format_exc()))
 
 
-def _public_methods(agent) -> list[str]:
-    return [m for m in dir(agent) if not m.startswith("_") and callable(getattr(type(agent), m, None))]
-
-
 class WorkerError(RuntimeError):
     """An agent raised inside the worker process (the message carries its traceback)."""
 
@@ -100,7 +96,7 @@ class WorkerError(RuntimeError):
 class AgentWorker:
     """One process hosting several agents; requests are answered strictly in order."""
 
-    def __init__(self, specs: list[tuple[str, Any, Any]], threads: int, flush_denormal: bool = False):
+    def __init__(self, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool = False):
         ctx = mp.get_context("spawn")  # no fork of a process that holds torch / MuJoCo state
         self.requests, self.replies = ctx.Queue(), ctx.Queue()
         self.process = ctx.Process(target=_serve, daemon=True, name="chdrl-agent-worker",
@@ -109,7 +105,7 @@ class AgentWorker:
         # The worker ignores SIGTERM (see _serve), so multiprocessing's exit-time terminate() could not stop it
         # if close() was never reached; this runs before that (atexit is last in, first out).
         atexit.register(self._kill_if_alive)
-        self.methods = self._reply()
+        self._reply()  # "ready": the agents are built
         self.pending = 0  # replies owed for requests sent with ``send`` (evaluations started early)
 
     @staticmethod
@@ -179,19 +175,21 @@ class AgentWorker:
             self.process.kill()
 
 
-class RemoteAgent:
-    """The main process's handle on an agent that lives in an :class:`AgentWorker`."""
+class RemoteAgent(Agent):
+    """The main process's handle on an agent that lives in an :class:`AgentWorker` (the same interface)."""
 
-    def __init__(self, worker: AgentWorker, name: str, local_agent):
+    def __init__(self, worker: AgentWorker, name: str, local_agent: Agent):
         self._worker, self.name = worker, name
         self.kind, self.config = local_agent.kind, local_agent.config
-        self._methods = set(worker.methods[name])
-        self._has_value = local_agent.value_network is not None
+        self._has_value = local_agent.has_value
         self.env_steps = local_agent.env_steps
         self._accepted = local_agent.accepted_transfer
         self._pending_eval = False
 
-    # -- the Agent interface ----------------------------------------------------------------------
+    def _call(self, op: str, *args):
+        return self._worker.call(op, self.name, *args)
+
+    # -- acting and learning (worker agents never replay the memory: the Agent defaults) ------------
     def explore(self, n_steps: int) -> Iterator[Experience]:
         for exp in self._worker.explore(self.name, n_steps):
             self.env_steps += exp.steps
@@ -206,7 +204,33 @@ class RemoteAgent:
         if self._pending_eval:
             self._pending_eval = False
             return self._worker.receive()
-        return self._worker.call("evaluate", self.name, episodes, seed)
+        return self._call("evaluate", episodes, seed)
+
+    def losses(self) -> dict[str, float]:
+        return self._call("losses")
+
+    def value_estimates(self, obs) -> dict[str, float]:
+        return self._call("value_estimates", obs)
+
+    # -- transfer -----------------------------------------------------------------------------------
+    def get_mean_policy(self):
+        return self._call("get_mean_policy")
+
+    def set_mean_policy(self, params, member: int | None = None) -> None:
+        self._call("set_mean_policy", params, member)
+
+    @property
+    def has_value(self) -> bool:
+        return self._has_value
+
+    def value_params(self):
+        return self._call("value_params")
+
+    def set_value(self, params) -> None:
+        self._call("set_value", params)
+
+    def reset_optimizers(self) -> None:
+        self._call("reset_optimizers")
 
     @property
     def accepted_transfer(self) -> bool:
@@ -217,34 +241,21 @@ class RemoteAgent:
         self._worker.call("setattr", self.name, "accepted_transfer", value)
         self._accepted = value
 
-    @property
-    def value_network(self):
-        return True if self._has_value else None  # a marker: the network itself lives in the worker
-
-    @property
-    def mean_policy(self):
-        raise AttributeError(f"agent '{self.name}' lives in the worker process; use get_mean_policy()")
-
+    # -- checkpoints --------------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {"agent": self._worker.call("state_dict", self.name), "worker_rng": self._worker.call("rng", None)}
+        return {"agent": self._call("state_dict"), "worker_rng": self._worker.call("rng", None)}
 
     def load_state_dict(self, state: dict) -> None:
-        self._worker.call("load_state_dict", self.name, state["agent"])
+        self._call("load_state_dict", state["agent"])
         self._worker.call("set_rng", None, state["worker_rng"])
         self.env_steps = state["agent"]["env_steps"]
         self._accepted = state["agent"]["accepted_transfer"]
 
     def close(self) -> None:
-        pass  # the worker closes all its agents (Pool.close -> close_workers)
-
-    def __getattr__(self, attr: str):
-        # other methods of the agent (get/set_mean_policy, set_value, reset_optimizers, losses, ...)
-        if attr.startswith("_") or attr not in self.__dict__.get("_methods", ()):
-            raise AttributeError(attr)
-        return lambda *args, **kwargs: self._worker.call(attr, self.name, *args, **kwargs)
+        pass  # the worker closes all its agents (Run.close -> AgentWorker.close)
 
 
-WORKER_KINDS = ("on_policy", "population")
+WORKER_KINDS = (AgentKind.ON_POLICY, AgentKind.POPULATION)
 
 
 def in_worker(agent) -> bool:
@@ -269,7 +280,8 @@ def start_worker(agents: dict, contexts: dict, threads: int, flush_denormal: boo
     moving = [n for n, a in agents.items() if in_worker(a)]
     if not moving:
         return None, agents
-    worker = AgentWorker([(n, agents[n].config, contexts[n]) for n in moving], threads, flush_denormal)
+    worker = AgentWorker([(n, type(agents[n]), agents[n].config, contexts[n]) for n in moving], threads,
+                         flush_denormal)
     out = dict(agents)
     for name in moving:
         local = agents[name]

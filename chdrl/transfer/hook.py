@@ -17,10 +17,12 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from torchrl.trainers import TrainerHookBase
+from tensordict import TensorDictBase
 
+from chdrl.agents import AgentKind
 from chdrl.config.schema import TransferEdge
-from chdrl.loop.pool import Pool
+from chdrl.pool import Pool
+from chdrl.trainer_hook import ITERATION_SCORES, TrainerHook
 
 
 @dataclass
@@ -36,11 +38,13 @@ class TransferEvent:
     value_copied: bool
 
 
-class PolicyTransferHook(TrainerHookBase):
-    def __init__(self, pool: Pool, edges: list[TransferEdge], gap: float, scores_ready=None, on_event=None,
-                 on_decision=None):
+class PolicyTransferHook(TrainerHook):
+    """Runs after the scores of each batch (``post_steps_log``): acts on the batch's :data:`ITERATION_SCORES`."""
+
+    stage = "post_steps_log"
+
+    def __init__(self, pool: Pool, edges: list[TransferEdge], gap: float, on_event=None, on_decision=None):
         self.pool, self.edges, self.gap = pool, list(edges), float(gap)
-        self.scores_ready = scores_ready  # the ScoreHook whose ``fresh`` flag says an iteration was scored
         self.on_event = on_event
         self.on_decision = on_decision  # (src, dst, S_src - S_dst, fired, summed step) for every arrow
         self.events: list[TransferEvent] = []
@@ -58,17 +62,16 @@ class PolicyTransferHook(TrainerHookBase):
         agents = self.pool.agents
         sources = {e.src for e in chosen}
         policies = {s: agents[s].get_mean_policy() for s in sources}
-        values = {s: agents[s].value_params() for s in sources
-                  if agents[s].value_network is not None and hasattr(agents[s], "value_params")}
+        values = {s: agents[s].value_params() for s in sources if agents[s].has_value}
+        values = {s: v for s, v in values.items() if v is not None}
         new = []
         for edge in chosen:
             dst = agents[edge.dst]
             dst.set_mean_policy(policies[edge.src], member=edge.member)
-            copy_value = edge.value and edge.src in values and dst.kind == "on_policy"
+            copy_value = edge.value and edge.src in values and dst.kind is AgentKind.ON_POLICY
             if copy_value:
                 dst.set_value(values[edge.src])
-            if hasattr(dst, "reset_optimizers"):
-                dst.reset_optimizers()
+            dst.reset_optimizers()
             if self.pool.is_global(edge.src):
                 dst.accepted_transfer = True
             event = TransferEvent(self.pool.summed_steps, self.pool.iteration, edge.src, edge.dst, edge.member,
@@ -79,14 +82,10 @@ class PolicyTransferHook(TrainerHookBase):
                 self.on_event(event)
         return new
 
-    def __call__(self) -> None:
-        if self.scores_ready is not None and self.scores_ready.fresh:
-            self.scores_ready.fresh = False
-            self.step()
-
-    def register(self, trainer, name: str = "policy_transfer"):
-        trainer.register_op("post_steps", self)
-        trainer.register_module(name, self)
+    def __call__(self, batch: TensorDictBase) -> None:
+        scores = batch.get_non_tensor(ITERATION_SCORES, None)
+        if scores is not None:
+            self.step(scores)
 
     def state_dict(self):
         return {"events": [asdict(e) for e in self.events]}

@@ -1,4 +1,7 @@
-"""The pool of agents of a cooperative run: who is global, their current scores, the summed step count."""
+"""The pool of agents of a run: who is global, their current scores, the summed step count.
+
+Shared by the loop (:mod:`chdrl.loop`) and the policy transfer (:mod:`chdrl.transfer`), so it lives above both.
+"""
 
 from __future__ import annotations
 
