@@ -44,6 +44,9 @@ class MemoryConfig(Section):
     share_global: bool = True
     # reference: nothing goes to local memory during the warm-up T_g (its write threshold is -inf then)
     local_during_warmup: bool = False
+    # memmap: both memories in files (LazyMemmapStorage) under the run's memory folder; checkpoints then
+    # reference the files instead of holding the transitions (chdrl/memory/local_global.py)
+    storage: Literal["memory", "memmap"] = "memory"
 
 
 class CheckpointConfig(Section):

@@ -14,7 +14,7 @@ from dataclasses import asdict
 from torchrl.trainers import Trainer
 
 from chdrl.agents import AgentKind
-from chdrl.checkpoint import rng_state, set_rng_state
+from chdrl.checkpoint import checkpoint_dir, rng_state, set_rng_state
 from chdrl.config import recipe_differences
 from chdrl.config.schema import CoopConfig
 from chdrl.curves import pool_curve
@@ -42,17 +42,19 @@ def coop_config(recipe) -> CoopConfig:
     return CoopConfig(global_agent=name, order=[name], warmup_steps=0, iteration_steps=recipe.eval.every)
 
 
-def _memory(recipe, pool: Pool):
+def _memory(recipe, pool: Pool, run_dir):
     off_policy = [a for a in pool.agents.values() if a.kind is AgentKind.OFF_POLICY]
     if not off_policy:
         return None
     m = recipe.memory
     learner = pool.global_agent if pool.global_agent.kind is AgentKind.OFF_POLICY else off_policy[0]
     single = recipe.coop is None  # one agent alone: a plain FIFO replay (the global storage)
+    # memmap storage lives beside the checkpoints (a study keeps those out of its results folder)
+    path = checkpoint_dir(run_dir) / "memory" if m.storage == "memmap" else None
     return LocalGlobalMemory(global_capacity=m.global_capacity, local_capacity=m.local_capacity, p_local=m.p_local,
                              min_local=min(m.min_local, m.local_capacity), batch_size=learner.config.batch_size,
                              use_local=m.use_local and not single, share_global=m.share_global, seed=recipe.seed,
-                             device=recipe.device)
+                             device=recipe.device, storage=m.storage, path=path)
 
 
 class Run:
@@ -67,7 +69,7 @@ class Run:
             contexts = {name: agent_context(recipe, i) for i, name in enumerate(recipe.agents)}
             self.worker, agents = start_worker(agents, contexts, self.threads, recipe.flush_denormal, recipe.seed)
         self.pool = pool = Pool(agents, coop.global_agent, list(coop.order or recipe.agents))
-        self.memory = memory = _memory(recipe, pool)
+        self.memory = memory = _memory(recipe, pool, run_log.dir)
         self.collector = collector = CooperativeCollector(pool, coop.warmup_steps, coop.iteration_steps,
                                                           recipe.total_steps)
         glob = pool.global_agent

@@ -1,43 +1,80 @@
-"""Local-Global Memory Relay (LGM) for the CHDRL global off-policy agent.
+"""Local-Global Memory Relay (LGM) for the CHDRL global off-policy agent, as one TorchRL replay buffer.
 
-Writes: paper Algorithm 2, lines 9-13 (every episode -> global; qualified episodes -> local).
-Sampling: paper Algorithm 3, lines 3-8 (o ~ Bernoulli(p); o=1 -> whole batch from local, else global).
+Writes: paper Algorithm 2, lines 9-13 (every episode -> global; qualified episodes -> local), in
+:class:`~chdrl.memory.writer.LocalGlobalWriter`.
+Sampling: paper Algorithm 3, lines 3-8 (o ~ Bernoulli(p); o=1 -> whole batch from local, else global), in
+:class:`~chdrl.memory.sampler.BernoulliSampler`.
 REFERENCE_NOTES memory rule: local stores an episode only if it comes from the global agent (or a local
 agent that accepted a transfer) AND its return R > R_m = min of the agents' current scores.
 
-Both memories are plain TorchRL ``TensorDictReplayBuffer`` s over ``LazyTensorStorage`` with a FIFO
-``RoundRobinWriter``; the Bernoulli buffer choice is made here (see ``LocalGlobalMemory.sample``).
+:class:`LocalGlobalMemory` is a ``TensorDictReplayBuffer`` over a
+:class:`~chdrl.memory.storage.LocalGlobalStorage` (two ``LazyTensorStorage`` s, or two memmap storages). Not
+TorchRL's ``ReplayBufferEnsemble``: it splits every batch over its members (``num_buffer_sampled``), returns
+``[k, B/k]`` samples carrying ``("index", "buffer_ids")``, has no readiness rule (a fixed ``p`` raises on an empty
+member) and its ``len`` counts members.
 """
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 import torch
+from pydantic import NonNegativeInt, PositiveInt, TypeAdapter, ValidationError, model_validator
 from tensordict import TensorDictBase
-from torchrl.data import LazyTensorStorage, RoundRobinWriter, TensorDictReplayBuffer
+from torchrl.data import LazyTensorStorage, ReplayBuffer, RoundRobinWriter, TensorDictReplayBuffer
 
-__all__ = ["TRANSITION_KEYS", "LocalGlobalMemory", "bytes_per_transition"]
+from chdrl.config.schema import MemoryConfig
+from chdrl.memory.sampler import BernoulliSampler, check_batch_fits
+from chdrl.memory.storage import LocalGlobalStorage, MemmapFilesStorage
+from chdrl.memory.writer import TO_LOCAL, TRANSITION_KEYS, LocalGlobalWriter
 
-TRANSITION_KEYS = (
-    "observation",
-    "action",
-    ("next", "observation"),
-    ("next", "reward"),
-    ("next", "done"),
-    ("next", "terminated"),
-)
+__all__ = [
+    "TO_LOCAL", "TRANSITION_KEYS", "LocalGlobalMemory", "MemoryArgs", "TransitionBuffer", "bytes_per_transition",
+]
 
-_STATE_VERSION = 1
+_STATE_VERSION = 2  # 1: the two-buffer class before it became one TorchRL buffer (still loaded)
 
 
-def _check_int(name: str, value: Any, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    value = int(value)
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return value
+class MemoryArgs(MemoryConfig):
+    """The constructor arguments of :class:`LocalGlobalMemory`: the recipe's ``MemoryConfig`` rules (one place for
+    both) plus what the loop supplies."""
+
+    batch_size: PositiveInt = 256
+    seed: int | None = None
+    device: str = "cpu"
+    path: Path | None = None
+    prefetch: NonNegativeInt | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> MemoryArgs:
+        if self.min_local > self.local_capacity:
+            raise ValueError(f"min_local ({self.min_local}) must be <= local_capacity ({self.local_capacity})")
+        if self.storage == "memmap" and self.path is None:
+            raise ValueError("storage 'memmap' needs path (the folder of the memory files)")
+        if self.storage == "memmap" and torch.device(self.device).type != "cpu":
+            raise ValueError(f"storage 'memmap' keeps the memory on the CPU, got device {self.device!r}")
+        return self
+
+
+def _one_line(exc: ValidationError, name: str = "") -> ValueError | TypeError:
+    """pydantic's first error as one line naming the argument (TypeError for a wrong type)."""
+    err = exc.errors()[0]
+    field = ".".join(str(part) for part in err["loc"]) or name
+    msg = err["msg"].removeprefix("Value error, ")
+    text = f"{field}: {msg}, got {err['input']!r}" if field else msg
+    return (TypeError if err["type"].endswith("_type") else ValueError)(text)
+
+
+_POSITIVE_INT = TypeAdapter(PositiveInt)
+
+
+def _positive_int(name: str, value: Any) -> int:
+    try:
+        return _POSITIVE_INT.validate_python(value)
+    except ValidationError as exc:
+        raise _one_line(exc, name) from None
 
 
 def _key_name(key) -> str:
@@ -65,27 +102,60 @@ def _select(td: TensorDictBase, name: str, *, one_dim: bool) -> TensorDictBase:
     return out
 
 
-def _make_buffer(capacity: int, device, seed: int) -> TensorDictReplayBuffer:
-    # RoundRobinWriter (not the TensorDict default writer): the TensorDict writer would also store an
-    # int64 "index" entry per transition; we keep only the six TRANSITION_KEYS.
-    generator = torch.Generator(device=device)
-    generator.manual_seed(seed)
-    return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(capacity, device=device),
-        writer=RoundRobinWriter(),
-        generator=generator,  # seeds the buffer's index sampling (storage._rand_given_ndim)
-    )
-
-
-def _storage_nbytes(rb: TensorDictReplayBuffer) -> int:
-    storage = rb.storage
+def _storage_nbytes(storage) -> int:
     if not storage.initialized:
         return 0
     return int(sum(t.nbytes for t in storage._storage.values(True, True)))
 
 
-class LocalGlobalMemory:
+def _identity(batch):
+    return batch
+
+
+class TransitionBuffer(TensorDictReplayBuffer):
+    """A ``TensorDictReplayBuffer`` whose batches hold exactly the stored keys.
+
+    No ``"index"`` entry is added to samples nor written into the data given to ``extend`` / ``add``: no
+    sampler here uses priorities, and the memory's writer may store fewer rows than it is given (FIFO).
+    """
+
+    def sample(self, batch_size: int | None = None, return_info: bool = False):
+        return ReplayBuffer.sample(self, batch_size, return_info=return_info)
+
+    def _set_index_in_td(self, tensordict, index) -> None:
+        pass
+
+
+class LocalGlobalMemory(TransitionBuffer):
     """Paper mechanism LGM: Algorithm 2 lines 9-13 (writes), Algorithm 3 lines 3-8 (Bernoulli sampling).
+
+    One TorchRL replay buffer: storage :class:`~chdrl.memory.storage.LocalGlobalStorage` (global, local), sampler
+    :class:`~chdrl.memory.sampler.BernoulliSampler`, writer :class:`~chdrl.memory.writer.LocalGlobalWriter`.
+    ``len`` is the global memory's. TorchRL's ``extend`` / ``add`` write every transition to global (FIFO) and,
+    when ``use_local``, the ones whose boolean ``TO_LOCAL`` (``"to_local"``) entry is True to local too: that entry
+    is how :meth:`add_episode` hands its gate's decision to the writer; a collector or ``ReplayBufferTrainer``
+    feeding ``extend`` writes global only. Only ``TRANSITION_KEYS`` are stored. ``sample`` returns a flat batch
+    ``[B]`` of them (no ``"index"``), drawn from one memory; ``last_from_local`` says which (with ``return_info``
+    also ``info["from_local"]``). ``global_buffer`` / ``local_buffer`` are uniform TorchRL buffers over one
+    member (same storage, writer and index generator). A transform (``transform=`` or ``append_transform``)
+    applies to ``sample`` (not to ``sample_global``); ``prefetch=k`` draws k batches ahead (TorchRL's prefetch).
+
+    Seeding: ``seed`` derives three seeds: the Bernoulli draw (the buffer's generator), and the global and local
+    index sampling (each member storage's generator).
+
+    Checkpoints: ``state_dict`` is ``{"version": 2, "config", "buffer": TorchRL's ReplayBuffer.state_dict (storage,
+    writer cursors, generators, transforms, prefetch queue), "n_batches", "n_local_batches", "last_from_local"}``;
+    ``load_state_dict`` also reads version 1 (the former two-buffer class: ``global`` / ``local`` buffer state
+    dicts and ``rng``) and continues bitwise as that class would. ``dumps`` / ``loads`` (a folder) are TorchRL's,
+    plus ``local_global.json`` (config and counters).
+
+    With ``storage="memmap"`` both members are files under ``path/global`` and ``path/local``
+    (:class:`~chdrl.memory.storage.MemmapFilesStorage`): ``state_dict`` references them (kilobytes) and
+    ``load_state_dict`` re-opens this memory's ``path``. Consistency limit: the files are live, so after a crash,
+    slots written after the checkpoint hold newer transitions than the checkpoint had. The restore is exact
+    when those writes only filled slots past the checkpoint's length (a memory not yet full, not wrapped since);
+    otherwise load_state_dict says so with a ``RuntimeWarning`` (a full memory always: its oldest slots are the
+    ones overwritten). Only the newest state of the files can be restored exactly.
 
     Args:
         global_capacity: FIFO capacity of the global memory (all episodes of all agents).
@@ -96,8 +166,12 @@ class LocalGlobalMemory:
         batch_size: default batch size of :meth:`sample`.
         use_local: ``False`` is ablation CSPC-LM (uniform replay from global only; nothing stored locally).
         share_global: ``False`` is ablation CSPC-GM (episodes of local agents are dropped entirely).
-        seed: seeds the Bernoulli draw and both buffers' index sampling (``None``: non-deterministic).
+        seed: seeds the Bernoulli draw and both memories' index sampling (``None``: non-deterministic).
         device: storage device.
+        storage: ``"memory"`` (``LazyTensorStorage``) or ``"memmap"`` (files under ``path``).
+        path: the folder of the memmap files (required with ``storage="memmap"``, unused otherwise).
+        prefetch: batches sampled ahead in a thread (TorchRL ``prefetch``; None: off).
+        transform: a TorchRL transform applied to sampled batches.
     """
 
     def __init__(
@@ -111,53 +185,90 @@ class LocalGlobalMemory:
         share_global: bool = True,
         seed: int | None = None,
         device: str = "cpu",
+        *,
+        storage: str = "memory",
+        path: str | Path | None = None,
+        prefetch: int | None = None,
+        transform=None,
     ):
-        self.global_capacity = _check_int("global_capacity", global_capacity, minimum=1)
-        self.local_capacity = _check_int("local_capacity", local_capacity, minimum=1)
         try:
-            p = float(p_local)
-        except (TypeError, ValueError):
-            raise ValueError(f"p_local must be a float in [0, 1], got {p_local!r}") from None
-        if not 0.0 <= p <= 1.0:
-            raise ValueError(f"p_local must be in [0, 1], got {p_local!r}")
-        self.p_local = p
-        self.min_local = _check_int("min_local", min_local, minimum=0)
-        if self.min_local > self.local_capacity:
-            raise ValueError(
-                f"min_local ({self.min_local}) must be <= local_capacity ({self.local_capacity})"
-            )
-        self.batch_size = _check_int("batch_size", batch_size, minimum=1)
-        self.use_local = bool(use_local)
-        self.share_global = bool(share_global)
-        self.device = torch.device(device)
-        self.seed = seed
-
-        if seed is None:
-            seed = torch.Generator().seed()
-        seeds = torch.randint(
-            2**62, (3,), generator=torch.Generator().manual_seed(int(seed))
-        ).tolist()
-        self._rng = torch.Generator().manual_seed(seeds[0])  # Bernoulli draw o ~ B(p)
-        self._global = _make_buffer(self.global_capacity, self.device, seeds[1])
-        self._local = _make_buffer(self.local_capacity, self.device, seeds[2])
-
-        self.n_batches = 0
-        self.n_local_batches = 0
+            args = MemoryArgs(global_capacity=global_capacity, local_capacity=local_capacity, p_local=p_local,
+                              min_local=min_local, batch_size=batch_size, use_local=use_local,
+                              share_global=share_global, seed=seed, device=str(device), storage=storage,
+                              path=path, prefetch=prefetch)
+        except ValidationError as exc:
+            raise _one_line(exc) from None
+        self.global_capacity, self.local_capacity = args.global_capacity, args.local_capacity
+        self.seed, self.device = seed, torch.device(args.device)
+        self.storage_type = args.storage
+        self.path = None if args.path is None else args.path.absolute()
+        self.n_batches = self.n_local_batches = 0
         self.last_from_local = False
-        self._refresh_lengths()
+
+        root = torch.Generator().seed() if args.seed is None else args.seed
+        seeds = torch.randint(2**62, (3,), generator=torch.Generator().manual_seed(root)).tolist()
+        self._global = self._member_buffer("global", self.global_capacity, seeds[1])
+        self._local = self._member_buffer("local", self.local_capacity, seeds[2])
+        super().__init__(
+            storage=LocalGlobalStorage(self._global.storage, self._local.storage),
+            sampler=BernoulliSampler(args.p_local, args.min_local, args.use_local),
+            writer=LocalGlobalWriter(self._global.writer, self._local.writer, use_local=args.use_local,
+                                     share_global=args.share_global),
+            collate_fn=_identity,  # torchrl 0.14 gap: no default collate_fn for a Storage subclass
+            batch_size=args.batch_size,
+            prefetch=args.prefetch,
+            transform=transform,
+            generator=torch.Generator().manual_seed(seeds[0]),  # Bernoulli draw o ~ B(p)
+        )
+        # sample(batch_size) with another size than the default is this API's (as in sample_global):
+        # silence TorchRL's one-time "conflicting batch_sizes" warning
+        self._warned_batch_size_conflict = True
+
+    def _member_buffer(self, name: str, capacity: int, seed: int) -> TransitionBuffer:
+        if self.storage_type == "memmap":
+            storage = MemmapFilesStorage(capacity, scratch_dir=self.path / name)
+        else:
+            storage = LazyTensorStorage(capacity, device=self.device)
+        generator = torch.Generator(device=self.device)
+        generator.manual_seed(seed)
+        # RoundRobinWriter (not the TensorDict default writer): that one would also store an int64 "index"
+        # entry per transition; we keep only the six TRANSITION_KEYS.
+        return TransitionBuffer(storage=storage, writer=RoundRobinWriter(), generator=generator)
+
+    # ------------------------------------------------------------------ settings (live in sampler / writer)
+    @property
+    def p_local(self) -> float:
+        return self._sampler.p_local
+
+    @p_local.setter
+    def p_local(self, value: float) -> None:
+        self._sampler.p_local = value
+
+    @property
+    def min_local(self) -> int:
+        return self._sampler.min_local
+
+    @min_local.setter
+    def min_local(self, value: int) -> None:
+        self._sampler.min_local = value
+
+    @property
+    def use_local(self) -> bool:
+        return self._writer.use_local
+
+    @use_local.setter
+    def use_local(self, value: bool) -> None:
+        self._writer.use_local = self._sampler.use_local = value
+
+    @property
+    def share_global(self) -> bool:
+        return self._writer.share_global
+
+    @share_global.setter
+    def share_global(self, value: bool) -> None:
+        self._writer.share_global = value
 
     # ------------------------------------------------------------------ writes
-    def _refresh_lengths(self) -> None:
-        self._len_global = len(self._global.storage)
-        self._len_local = len(self._local.storage)
-        self._local_ready = self.use_local and self._len_local >= max(self.min_local, 1)
-
-    @staticmethod
-    def _write(rb: TensorDictReplayBuffer, data: TensorDictBase, capacity: int) -> None:
-        if data.shape[0] > capacity:  # FIFO: only the newest `capacity` transitions survive
-            data = data[-capacity:]
-        rb.extend(data)
-
     def add_episode(
         self,
         episode: TensorDictBase,
@@ -169,76 +280,47 @@ class LocalGlobalMemory:
     ) -> bool:
         """Store one episode (Algorithm 2, lines 9-13). Returns ``True`` when it also went to local.
 
-        Global: always, except with ``share_global=False`` where local-agent episodes are dropped.
-        Local: when ``use_local`` and (``from_global_agent`` or ``accepted_transfer``) and
-        ``episode_return > min_score`` (``min_score`` = R_m, the minimum of the agents' current scores).
-        ``episode_return`` defaults to the sum of ``("next", "reward")``.
+        The gate is :meth:`LocalGlobalWriter.route <chdrl.memory.writer.LocalGlobalWriter.route>`: global always,
+        except with ``share_global=False`` where local-agent episodes are dropped; local when ``use_local`` and
+        (``from_global_agent`` or ``accepted_transfer``) and ``episode_return > min_score`` (``min_score`` = R_m,
+        the minimum of the agents' current scores). ``episode_return`` defaults to the sum of ``("next", "reward")``.
         """
         data = _select(episode, "episode", one_dim=True)
-        if not self.share_global and not from_global_agent:
-            return False
-        if episode_return is None:
-            episode_return = float(data.get(("next", "reward")).sum().item())
-        to_local = (
-            self.use_local
-            and (bool(from_global_agent) or bool(accepted_transfer))
-            and float(episode_return) > float(min_score)
-        )
-        self._write(self._global, data, self.global_capacity)
-        if to_local:
-            # fresh selection: extend() writes an "index" entry into the td it is given
-            self._write(self._local, episode.select(*TRANSITION_KEYS), self.local_capacity)
-        self._refresh_lengths()
+        to_global, to_local = self._writer.route(data, from_global_agent=from_global_agent,
+                                                 accepted_transfer=accepted_transfer,
+                                                 episode_return=episode_return, min_score=min_score)
+        if to_global:
+            data.set(TO_LOCAL, torch.full(data.batch_size, to_local, device=data.device))
+            self.extend(data)
         return to_local
 
     def add_transitions(self, td: TensorDictBase) -> None:
         """Plain write to global memory only (SAC warm-up / single-agent SAC). Any batch shape."""
-        data = _select(td, "td", one_dim=False)
-        self._write(self._global, data, self.global_capacity)
-        self._refresh_lengths()
+        self.extend(_select(td, "td", one_dim=False))
 
     # ---------------------------------------------------------------- sampling
-    def sample(self, batch_size: int | None = None) -> TensorDictBase:
+    def sample(self, batch_size: int | None = None, return_info: bool = False):
         """One batch for one SAC gradient step (Algorithm 3, lines 3-8): never mixed.
 
-        Sets ``self.last_from_local``. Returns a flat TensorDict [B] with exactly ``TRANSITION_KEYS``.
+        Sets ``self.last_from_local``. Returns a flat TensorDict [B] with exactly ``TRANSITION_KEYS`` (plus what
+        a transform adds), and with ``return_info`` the sampler's info too.
         """
         if batch_size is None:
-            batch_size = self.batch_size
+            batch_size = self._batch_size
         elif type(batch_size) is not int or batch_size <= 0:
-            batch_size = _check_int("batch_size", batch_size, minimum=1)
-        # torchrl 0.14 gap: ReplayBufferEnsemble splits a batch over num_buffer_sampled members
-        # (default = all), returns [k, B/k] samples carrying ("index", "buffer_ids"), has no
-        # min_local readiness rule (a fixed p raises on an empty member) and costs ~3x a plain
-        # sample. So the Bernoulli choice is made here, over the two TorchRL buffers.
-        from_local = self._local_ready and (
-            torch.rand((), generator=self._rng).item() < self.p_local
-        )
-        if from_local:
-            rb, n, name = self._local, self._len_local, "local"
-        else:
-            rb, n, name = self._global, self._len_global, "global"
-        td = self._draw(rb, n, name, batch_size)
+            batch_size = _positive_int("batch_size", batch_size)
+        data, info = ReplayBuffer.sample(self, batch_size, return_info=True)
+        from_local = info["from_local"]
         self.n_batches += 1
-        if from_local:
-            self.n_local_batches += 1
+        self.n_local_batches += from_local
         self.last_from_local = from_local
-        return td
+        return (data, info) if return_info else data
 
     def sample_global(self, batch_size: int | None = None) -> TensorDictBase:
         """A uniform batch from global memory alone (local off-policy agents, e.g. C3SAC / 3SAC); not counted."""
-        batch_size = self.batch_size if batch_size is None else _check_int("batch_size", batch_size, minimum=1)
-        return self._draw(self._global, self._len_global, "global", batch_size)
-
-    @staticmethod
-    def _draw(rb, n: int, name: str, batch_size: int) -> TensorDictBase:
-        if batch_size > n:
-            raise ValueError(
-                f"batch_size ({batch_size}) is larger than the {n} transitions stored in {name} memory"
-            )
-        td = rb.sample(batch_size)
-        td.pop("index", None)  # sampler metadata added by TensorDictReplayBuffer.sample
-        return td
+        batch_size = self._batch_size if batch_size is None else _positive_int("batch_size", batch_size)
+        check_batch_fits(batch_size, self.len_global, "global")
+        return self._global.sample(batch_size)
 
     @property
     def local_fraction(self) -> float:
@@ -247,35 +329,32 @@ class LocalGlobalMemory:
 
     @property
     def local_ready(self) -> bool:
-        return self._local_ready
+        return self._sampler.local_ready(self._storage)
 
     # ------------------------------------------------------------------- sizes
-    def __len__(self) -> int:
-        return self._len_global
-
     @property
     def len_global(self) -> int:
-        return self._len_global
+        return len(self._storage.global_storage)
 
     @property
     def len_local(self) -> int:
-        return self._len_local
+        return len(self._storage.local_storage)
 
     @property
-    def global_buffer(self) -> TensorDictReplayBuffer:
+    def global_buffer(self) -> TransitionBuffer:
         return self._global
 
     @property
-    def local_buffer(self) -> TensorDictReplayBuffer:
+    def local_buffer(self) -> TransitionBuffer:
         return self._local
 
     def storage_nbytes(self) -> dict[str, int]:
         """Bytes held by the allocated storage tensors (0 for a not-yet-allocated memory)."""
-        return {"global": _storage_nbytes(self._global), "local": _storage_nbytes(self._local)}
+        return {name: _storage_nbytes(member) for name, member in self._storage.members().items()}
 
     def bytes_per_transition(self) -> float:
         """Global storage bytes / global capacity (the storage is allocated at full capacity)."""
-        nbytes = _storage_nbytes(self._global)
+        nbytes = _storage_nbytes(self._storage.global_storage)
         if nbytes == 0:
             raise RuntimeError("global memory is not allocated yet (write data first)")
         return nbytes / self.global_capacity
@@ -287,52 +366,74 @@ class LocalGlobalMemory:
             "local_capacity": self.local_capacity,
             "p_local": self.p_local,
             "min_local": self.min_local,
-            "batch_size": self.batch_size,
+            "batch_size": self._batch_size,
             "use_local": self.use_local,
             "share_global": self.share_global,
+            "storage": self.storage_type,
         }
 
-    def state_dict(self) -> dict[str, Any]:
-        """Storage contents, write cursors, all RNG states and counters.
+    def _counters(self) -> dict[str, Any]:
+        return {"n_batches": self.n_batches, "n_local_batches": self.n_local_batches,
+                "last_from_local": self.last_from_local}
 
-        Like ``nn.Module.state_dict``, storage tensors are shared with the live memory (not copied).
-        """
-        return {
-            "version": _STATE_VERSION,
-            "config": self._config(),
-            "global": self._global.state_dict(),
-            "local": self._local.state_dict(),
-            "rng": self._rng.get_state(),
-            "n_batches": self.n_batches,
-            "n_local_batches": self.n_local_batches,
-            "last_from_local": self.last_from_local,
-        }
-
-    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        if state_dict.get("version") != _STATE_VERSION:
-            raise ValueError(f"state_dict version {state_dict.get('version')!r} is not supported")
-        cfg = state_dict["config"]
+    def _check_capacities(self, cfg: dict[str, Any]) -> None:
         for key in ("global_capacity", "local_capacity"):
             if cfg[key] != getattr(self, key):
                 raise ValueError(
                     f"state_dict {key} ({cfg[key]}) does not match this memory ({getattr(self, key)})"
                 )
-        for key in ("p_local", "min_local", "batch_size", "use_local", "share_global"):
-            setattr(self, key, cfg[key])
-        self._global.load_state_dict(state_dict["global"])
-        self._local.load_state_dict(state_dict["local"])
-        self._rng.set_state(state_dict["rng"])
-        self.n_batches = int(state_dict["n_batches"])
-        self.n_local_batches = int(state_dict["n_local_batches"])
-        self.last_from_local = bool(state_dict["last_from_local"])
-        self._refresh_lengths()
+
+    def _restore(self, cfg: dict[str, Any], counters: dict[str, Any]) -> None:
+        self.p_local, self.min_local, self._batch_size = cfg["p_local"], cfg["min_local"], cfg["batch_size"]
+        self.use_local, self.share_global = cfg["use_local"], cfg["share_global"]
+        self.n_batches = int(counters["n_batches"])
+        self.n_local_batches = int(counters["n_local_batches"])
+        self.last_from_local = bool(counters["last_from_local"])
+
+    def state_dict(self) -> dict[str, Any]:
+        """Storage contents (memmap: a reference to the files), write cursors, all RNG states and counters.
+
+        Like ``nn.Module.state_dict``, in-RAM storage tensors are shared with the live memory (not copied).
+        """
+        return {"version": _STATE_VERSION, "config": self._config(), "buffer": super().state_dict(),
+                **self._counters()}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        version = state_dict.get("version")
+        if version not in (1, _STATE_VERSION):
+            raise ValueError(f"state_dict version {version!r} is not supported")
+        cfg = state_dict["config"]
+        self._check_capacities(cfg)
+        if cfg.get("storage") == "memmap" and self.storage_type != "memmap":
+            raise ValueError("state_dict references memmap files (storage 'memmap'); this memory's storage is "
+                             f"{self.storage_type!r}")
+        if version == 1:  # the former class: one TensorDictReplayBuffer per member, the Bernoulli generator apart
+            self._global.load_state_dict(state_dict["global"])
+            self._local.load_state_dict(state_dict["local"])
+            self._rng.set_state(state_dict["rng"])
+        else:
+            super().load_state_dict(state_dict["buffer"])
+        self._restore(cfg, state_dict)
+
+    def dumps(self, path) -> None:
+        """TorchRL's ``dumps`` (a full copy of the storage, memmap or not) plus ``local_global.json``."""
+        super().dumps(path)
+        meta = {"version": _STATE_VERSION, "config": self._config(), **self._counters()}
+        (Path(path).absolute() / "local_global.json").write_text(json.dumps(meta))
+
+    def loads(self, path) -> None:
+        meta = json.loads((Path(path).absolute() / "local_global.json").read_text())
+        self._check_capacities(meta["config"])
+        super().loads(path)
+        self._restore(meta["config"], meta)
 
     def __repr__(self) -> str:
         return (
-            f"{type(self).__name__}(global={self._len_global}/{self.global_capacity}, "
-            f"local={self._len_local}/{self.local_capacity}, p_local={self.p_local}, "
-            f"min_local={self.min_local}, batch_size={self.batch_size}, use_local={self.use_local}, "
-            f"share_global={self.share_global}, local_fraction={self.local_fraction:.3f})"
+            f"{type(self).__name__}(global={self.len_global}/{self.global_capacity}, "
+            f"local={self.len_local}/{self.local_capacity}, p_local={self.p_local}, "
+            f"min_local={self.min_local}, batch_size={self._batch_size}, use_local={self.use_local}, "
+            f"share_global={self.share_global}, storage={self.storage_type!r}, "
+            f"local_fraction={self.local_fraction:.3f})"
         )
 
 
@@ -343,8 +444,8 @@ def bytes_per_transition(obs_dim: int, act_dim: int) -> float:
     """
     from tensordict import TensorDict
 
-    obs_dim = _check_int("obs_dim", obs_dim, minimum=1)
-    act_dim = _check_int("act_dim", act_dim, minimum=1)
+    obs_dim = _positive_int("obs_dim", obs_dim)
+    act_dim = _positive_int("act_dim", act_dim)
     capacity = 8
     mem = LocalGlobalMemory(global_capacity=capacity, local_capacity=1, min_local=0, batch_size=1, seed=0)
     mem.add_transitions(
@@ -361,4 +462,3 @@ def bytes_per_transition(obs_dim: int, act_dim: int) -> float:
         )
     )
     return mem.bytes_per_transition()
-

@@ -1,0 +1,121 @@
+"""The LGM writer: paper Algorithm 2 lines 9-13 (every episode -> global; qualified episodes -> local).
+
+REFERENCE_NOTES memory rule: local stores an episode only if it comes from the global agent (or a local
+agent that accepted a transfer) AND its return R > R_m = min of the agents' current scores.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from tensordict import TensorDictBase
+from torchrl.data.replay_buffers.writers import RoundRobinWriter, Writer
+
+__all__ = ["TO_LOCAL", "TRANSITION_KEYS", "LocalGlobalWriter"]
+
+TRANSITION_KEYS = (
+    "observation",
+    "action",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+)
+
+# Boolean entry (shape: the batch) of the data given to ``extend``: the transitions where it is True also go
+# to local memory.
+TO_LOCAL = "to_local"
+
+
+def _fifo(writer: RoundRobinWriter, data: TensorDictBase):
+    """Round-robin write; of data longer than the capacity only its newest transitions survive."""
+    capacity = writer._storage.max_size
+    if data.shape[0] > capacity:
+        data = data[-capacity:]
+    return writer.extend(data)
+
+
+class LocalGlobalWriter(Writer):
+    """Writes the global and the local FIFO memory (two ``RoundRobinWriter`` s, one per storage).
+
+    :meth:`route` is the gating rule; :meth:`extend` writes every transition of its data to global and
+    the ones whose ``TO_LOCAL`` entry is True to local as well (nothing with ``use_local=False``). Only
+    ``TRANSITION_KEYS`` are stored; data of any batch shape is flattened. Indices returned are global slots.
+
+    Args:
+        global_writer, local_writer: the members' writers, each registered on its storage (they are the
+            writers of the memory's ``global_buffer`` / ``local_buffer`` views, so cursors are shared).
+        use_local: ``False`` is ablation CSPC-LM (nothing stored locally).
+        share_global: ``False`` is ablation CSPC-GM (episodes of local agents are dropped entirely).
+    """
+
+    def __init__(self, global_writer: RoundRobinWriter, local_writer: RoundRobinWriter, *,
+                 use_local: bool = True, share_global: bool = True):
+        super().__init__()
+        self.global_writer, self.local_writer = global_writer, local_writer
+        self.use_local, self.share_global = use_local, share_global
+
+    def route(self, episode: TensorDictBase, *, from_global_agent: bool, accepted_transfer: bool = False,
+              episode_return: float | None = None, min_score: float = float("-inf")) -> tuple[bool, bool]:
+        """``(to_global, to_local)`` for one episode (Algorithm 2, lines 9-13).
+
+        Global: always, except with ``share_global=False`` where local-agent episodes are dropped.
+        Local: when ``use_local`` and (``from_global_agent`` or ``accepted_transfer``) and
+        ``episode_return > min_score`` (``min_score`` = R_m); ``episode_return`` defaults to the sum of
+        ``("next", "reward")``.
+        """
+        if not self.share_global and not from_global_agent:
+            return False, False
+        if not (self.use_local and (from_global_agent or accepted_transfer)):
+            return True, False
+        if episode_return is None:
+            episode_return = episode.get(("next", "reward")).sum().item()
+        return True, float(episode_return) > float(min_score)
+
+    def extend(self, data: TensorDictBase):
+        to_local = data.get(TO_LOCAL, None)
+        data = data.select(*TRANSITION_KEYS)
+        if data.batch_dims != 1:
+            data = data.reshape(-1)
+            to_local = None if to_local is None else to_local.reshape(-1)
+        index = _fifo(self.global_writer, data)
+        if to_local is not None and self.use_local and to_local.any():
+            _fifo(self.local_writer, data if to_local.all() else data[to_local])
+        return index
+
+    def add(self, data: TensorDictBase) -> int:
+        return int(self.extend(data.unsqueeze(0))[0])
+
+    @property
+    def _write_count(self) -> int:
+        return self.global_writer._write_count
+
+    def _members(self) -> dict[str, RoundRobinWriter]:
+        return {"global": self.global_writer, "local": self.local_writer}
+
+    def _empty(self, empty_write_count: bool = True) -> None:
+        for writer in self._members().values():
+            writer._empty(empty_write_count)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {name: writer.state_dict() for name, writer in self._members().items()}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        for name, writer in self._members().items():
+            writer.load_state_dict(state_dict[name])
+
+    def dumps(self, path) -> None:
+        path = Path(path)
+        path.mkdir(parents=True, exist_ok=True)
+        for name, writer in self._members().items():
+            writer.dumps(path / name)
+
+    def loads(self, path) -> None:
+        path = Path(path)
+        for name, writer in self._members().items():
+            writer.loads(path / name)
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}(global={self.global_writer!r}, local={self.local_writer!r}, "
+                f"use_local={self.use_local}, share_global={self.share_global})")

@@ -1,0 +1,244 @@
+"""LocalGlobalMemory through TorchRL's replay-buffer API: extend / add / sample, dumps / loads, memmap storage,
+transforms, prefetch and a TorchRL trainer hook (paper Algorithm 2 l.9-13, Algorithm 3 l.3-8)."""
+
+import pickle
+import warnings
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import ReplayBuffer, TensorDictReplayBuffer
+from torchrl.trainers import ReplayBufferTrainer
+
+from chdrl.config.schema import MemoryConfig
+from chdrl.memory import (
+    TO_LOCAL,
+    TRANSITION_KEYS,
+    BernoulliSampler,
+    LocalGlobalMemory,
+    LocalGlobalStorage,
+    LocalGlobalWriter,
+    MemmapFilesStorage,
+)
+
+torch.set_num_threads(1)
+
+OBS, ACT = 3, 2
+
+
+def transitions(T, mark=0.0, start_id=0, batch=None):
+    """observation[:, 0] is a marker, observation[:, 1] a unique transition id."""
+    obs = torch.full((T, OBS), float(mark))
+    obs[:, 1] = torch.arange(start_id, start_id + T, dtype=torch.float32)
+    done = torch.zeros(T, 1, dtype=torch.bool)
+    done[-1] = True
+    td = TensorDict({
+        "observation": obs,
+        "action": torch.zeros(T, ACT),
+        ("next", "observation"): obs + 0.5,
+        ("next", "reward"): torch.ones(T, 1),
+        ("next", "done"): done,
+        ("next", "terminated"): done.clone(),
+        "episode_reward": torch.zeros(T, 1),
+    }, batch_size=[T])
+    return td.reshape(*batch) if batch else td
+
+
+def ids(storage):
+    return storage.get(torch.arange(len(storage)))["observation"][:, 1].tolist()
+
+
+def marked(p_local=0.3, seed=0, **kw):
+    """Global holds only marker-0 data, local only marker-1 data; local is ready."""
+    mem = LocalGlobalMemory(global_capacity=400, local_capacity=100, p_local=p_local, min_local=100,
+                            batch_size=16, seed=seed, **kw)
+    for i in range(4):
+        mem.add_episode(transitions(25, mark=1.0, start_id=25 * i), from_global_agent=True)
+    mem.extend(transitions(400, mark=0.0, start_id=1000))
+    assert mem.local_ready and (mem.len_global, mem.len_local) == (400, 100)
+    return mem
+
+
+def assert_same_draws(a, b, n=40):
+    for _ in range(n):
+        x, y = a.sample(), b.sample()
+        assert a.last_from_local == b.last_from_local
+        assert (x == y).all()
+
+
+def test_is_one_torchrl_buffer():
+    mem = marked()
+    assert isinstance(mem, ReplayBuffer) and isinstance(mem, TensorDictReplayBuffer)
+    assert isinstance(mem.storage, LocalGlobalStorage) and isinstance(mem.sampler, BernoulliSampler)
+    assert isinstance(mem.writer, LocalGlobalWriter)
+    assert len(mem) == len(mem.storage) == mem.len_global == 400
+    assert mem.storage.global_storage is mem.global_buffer.storage
+    assert mem.storage.local_storage is mem.local_buffer.storage
+    # the views share the member storages' index generators (and writers: one cursor per memory)
+    assert mem.global_buffer._rng is mem.storage.global_storage._rng
+    assert mem.writer.global_writer is mem.global_buffer.writer
+    assert mem.stats()["size"] == 400 and mem.write_count == 500
+
+
+def test_extend_writes_global_and_routes_to_local_entry():
+    mem = LocalGlobalMemory(global_capacity=50, local_capacity=10, min_local=0, batch_size=4, seed=0)
+    td = transitions(12, batch=(3, 4))  # any batch shape, flattened
+    mem.extend(td)
+    assert (mem.len_global, mem.len_local) == (12, 0)
+    assert set(td.keys(True, True)) == set(transitions(1).keys(True, True))  # caller's data untouched
+    assert set(mem.global_buffer.storage._storage.keys(True, True)) == set(TRANSITION_KEYS)
+    flagged = transitions(6, start_id=100)
+    flagged[TO_LOCAL] = torch.tensor([True, False, True, False, False, True])
+    mem.extend(flagged)
+    assert (mem.len_global, mem.len_local) == (18, 3)
+    assert ids(mem.local_buffer.storage) == [100, 102, 105]
+    assert mem.add(transitions(1, start_id=200)[0]) == 18 and mem.len_global == 19
+    nolocal = LocalGlobalMemory(global_capacity=50, local_capacity=10, min_local=0, use_local=False, seed=0)
+    nolocal.extend(flagged)
+    assert (nolocal.len_global, nolocal.len_local) == (6, 0)
+
+
+def test_sample_info_and_iteration():
+    mem = marked(p_local=0.5, seed=1)
+    for _ in range(20):
+        batch, info = mem.sample(return_info=True)
+        assert set(batch.keys(True, True)) == set(TRANSITION_KEYS)
+        marks = batch["observation"][:, 0]
+        assert info["from_local"] == mem.last_from_local == bool(marks[0] == 1) and (marks == marks[0]).all()
+    for i, batch in enumerate(mem):  # TorchRL iteration: one sample() per step
+        assert batch.batch_size == torch.Size([16])
+        if i == 5:
+            break
+    assert mem.n_batches == 26
+
+
+def test_bernoulli_fraction_through_replay_buffer_trainer():
+    """TorchRL's trainer hook samples from the memory (Algorithm 3) and feeds its extend (global only)."""
+    mem = marked(p_local=0.3, seed=123)
+    hook = ReplayBufferTrainer(mem, batch_size=8)
+    n_local = 0
+    for _ in range(3000):
+        marks = hook.sample(None)["observation"][:, 0]
+        assert (marks == marks[0]).all() and marks.shape == (8,)
+        n_local += bool(marks[0] == 1)
+    assert abs(n_local / 3000 - 0.3) <= 0.03 and mem.n_local_batches == n_local
+    hook.extend(transitions(5, mark=2.0))
+    assert (mem.len_global, mem.len_local) == (400, 100)
+    newest = mem.global_buffer.storage.get(torch.arange(100, 105))["observation"][:, 0]
+    assert (newest == 2.0).all()  # the 5 oldest slots (at the write cursor) rewritten
+    copy = LocalGlobalMemory(global_capacity=400, local_capacity=100, p_local=0.3, min_local=100,
+                             batch_size=16, seed=9)
+    ReplayBufferTrainer(copy).load_state_dict(hook.state_dict())
+    assert_same_draws(mem, copy)
+
+
+@pytest.mark.parametrize("storage", ["memory", "memmap"])
+def test_dumps_loads_round_trip(tmp_path, storage):
+    kw = dict(storage=storage, path=tmp_path / "live") if storage == "memmap" else {}
+    mem = marked(p_local=0.5, seed=3, **kw)
+    for _ in range(7):
+        mem.sample()
+    mem.dumps(tmp_path / "dump")
+    kw2 = dict(storage=storage, path=tmp_path / "other") if storage == "memmap" else {}
+    back = LocalGlobalMemory(global_capacity=400, local_capacity=100, p_local=0.1, min_local=3, batch_size=2,
+                             seed=77, **kw2)
+    back.loads(tmp_path / "dump")
+    assert (back.p_local, back.min_local, back.batch_size) == (0.5, 100, 16)
+    assert (back.n_batches, back.n_local_batches) == (mem.n_batches, mem.n_local_batches)
+    assert ids(back.global_buffer.storage) == ids(mem.global_buffer.storage)
+    assert_same_draws(mem, back)
+    for m in (mem, back):  # write cursors restored
+        m.add_episode(transitions(30, mark=5.0, start_id=9000), from_global_agent=True)
+    assert ids(back.local_buffer.storage) == ids(mem.local_buffer.storage)
+    assert_same_draws(mem, back)
+
+
+def test_memmap_state_dict_references_files_and_restores_exactly(tmp_path):
+    kw = dict(global_capacity=400, local_capacity=100, p_local=0.5, min_local=10, batch_size=16)
+    ram = LocalGlobalMemory(seed=8, **kw)
+    mm = LocalGlobalMemory(seed=8, storage="memmap", path=tmp_path, **kw)
+    for m in (ram, mm):
+        m.add_episode(transitions(150, mark=1.0), from_global_agent=True)  # local full (FIFO), global not
+        m.add_transitions(transitions(50, start_id=500))
+    assert_same_draws(ram, mm)
+    assert isinstance(mm.storage.global_storage, MemmapFilesStorage)
+    saved_ram, saved_mm = ram.state_dict(), mm.state_dict()
+    assert len(pickle.dumps(saved_ram)) > sum(mm.storage_nbytes().values())
+    assert len(pickle.dumps(saved_mm)) < 20_000  # the files' folders, lengths, cursors and generator states
+    # the live memory goes on writing global only (slots past the checkpoint's length): still exact
+    mm.add_transitions(transitions(60, mark=9.0, start_id=700))
+    resumed = LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path, **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        resumed.load_state_dict(saved_mm)
+    assert resumed.len_global == 200
+    assert_same_draws(ram, resumed)
+    # a write into the full local memory after the checkpoint overwrote some of its transitions: said so
+    resumed.add_episode(transitions(4, mark=3.0), from_global_agent=True)
+    again = LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path, **kw)
+    with pytest.warns(RuntimeWarning, match=r"local.* 4 of its 100 transitions are newer"):
+        again.load_state_dict(saved_mm)
+
+
+def test_memmap_loads_an_in_ram_state_and_refuses_the_reverse(tmp_path):
+    kw = dict(global_capacity=100, local_capacity=20, p_local=0.5, min_local=5, batch_size=4)
+    ram = LocalGlobalMemory(seed=1, **kw)
+    ram.add_episode(transitions(30, mark=1.0), from_global_agent=True)
+    mm = LocalGlobalMemory(seed=2, storage="memmap", path=tmp_path, **kw)
+    mm.load_state_dict(ram.state_dict())  # tensors copied into the files
+    assert (tmp_path / "local" / "observation.memmap").exists()
+    assert_same_draws(ram, mm)
+    with pytest.raises(ValueError, match="memmap"):
+        LocalGlobalMemory(seed=0, **kw).load_state_dict(mm.state_dict())
+    with pytest.raises(FileNotFoundError, match="no memory files"):
+        LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path / "elsewhere", **kw).load_state_dict(
+            mm.state_dict())
+
+
+def test_transform_applies_to_sampled_batches():
+    mem = marked(p_local=0.5, seed=4)
+    mem.append_transform(lambda td: td.set("twice_mark", td["observation"][:, 0] * 2))
+    for _ in range(10):
+        batch = mem.sample()
+        assert torch.equal(batch["twice_mark"], batch["observation"][:, 0] * 2)
+    assert "twice_mark" not in mem.sample_global(4).keys()  # global_buffer has its own (no) transform
+    built = LocalGlobalMemory(global_capacity=50, local_capacity=10, min_local=0, batch_size=4, seed=0,
+                              transform=lambda td: td.exclude("action"))
+    built.extend(transitions(10))
+    assert "action" not in built.sample().keys()
+
+
+def test_prefetch_draws_the_same_batches_in_order():
+    ahead, plain = marked(p_local=0.5, seed=6, prefetch=1), marked(p_local=0.5, seed=6)
+    assert_same_draws(ahead, plain, n=60)
+    assert ahead.local_fraction == plain.local_fraction
+    two = marked(p_local=0.5, seed=6, prefetch=2)
+    for _ in range(30):  # threads may draw out of order, but each batch stays pure and attributed
+        marks = two.sample()["observation"][:, 0]
+        assert (marks == marks[0]).all() and two.last_from_local == bool(marks[0] == 1)
+    # the queued batch is part of the checkpoint (TorchRL's prefetch state)
+    state = ahead.state_dict()
+    assert len(state["buffer"]["_prefetch_state"]["queue"]) == 1
+    resumed = marked(p_local=0.1, seed=0, prefetch=1)
+    resumed.load_state_dict(state)
+    assert_same_draws(resumed, ahead)
+
+
+def test_arguments_validated_by_memory_config():
+    assert MemoryConfig().storage == "memory"
+    with pytest.raises(ValueError, match="storage"):
+        MemoryConfig(storage="disk")
+    with pytest.raises(ValueError, match="storage"):
+        LocalGlobalMemory(storage="disk")
+    with pytest.raises(ValueError, match="path"):
+        LocalGlobalMemory(storage="memmap")
+    with pytest.raises(ValueError, match="device"):
+        LocalGlobalMemory(storage="memmap", path="/tmp/x", device="cuda")
+    with pytest.raises(TypeError, match="global_capacity: .*valid integer"):
+        LocalGlobalMemory(global_capacity=None)
+    with pytest.raises(ValueError, match=r"^p_local: Input should be less than or equal to 1, got 1.5$"):
+        LocalGlobalMemory(p_local=1.5)
+    with pytest.raises(ValueError, match=r"^min_local \(11\) must be <= local_capacity \(10\)$"):
+        LocalGlobalMemory(local_capacity=10, min_local=11)
+    mem = LocalGlobalMemory(global_capacity=1e3, local_capacity=10, min_local=5)  # as recipes: 1e3 is an int
+    assert mem.global_capacity == 1000 and type(mem.global_capacity) is int
