@@ -43,6 +43,10 @@ def _parser() -> argparse.ArgumentParser:
     study.add_argument("--checkpoint-dir", default=None, metavar="DIR",
                        help="checkpoints in DIR/<run name>/, outside the results folder")
     study.add_argument("--no-progress", action="store_true", help="no progress bar")
+    study.add_argument("--backend", choices=["processes", "ray"], default="processes",
+                       help="processes: --jobs runs at once on this machine; ray: each run a Ray task (chdrl[ray])")
+    study.add_argument("--address", default=None, metavar="ADDR",
+                       help="with --backend ray: the Ray cluster (HOST:PORT or auto); default: a local Ray")
     return parser
 
 
@@ -142,7 +146,7 @@ def _study(args) -> None:
 
     try:
         result = run_study(args.study, jobs=args.jobs, checkpoint_dir=args.checkpoint_dir,
-                           progress=not args.no_progress)
+                           progress=not args.no_progress, backend=args.backend, address=args.address)
     except KeyboardInterrupt:  # the runs stopped with the study: say how to go on
         stopped = ChdrlError(f"study interrupted; continue it with: chdrl study {args.study} (finished runs are "
                              f"kept, the others resume from their latest checkpoints)")

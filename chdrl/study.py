@@ -1,4 +1,5 @@
-"""``chdrl study STUDY.yaml [--jobs N] [--checkpoint-dir DIR]``: every (recipe, seed) of a study, resumable.
+"""``chdrl study STUDY.yaml [--jobs N] [--checkpoint-dir DIR] [--backend ray [--address ADDR]]``: every (recipe,
+seed) of a study, resumable.
 
 A study file (paths relative to it)::
 
@@ -17,7 +18,8 @@ cleared first): the same command continues an interrupted study where it stopped
 divided by ``jobs``) in its environment, in its own process group; on Linux each dies with the study
 (``PR_SET_PDEATHSIG``). Ctrl-C stops every run at its next checkpoint (a second one: at once). A
 lock file ``<out>/logs/<run>.lock`` (the study's pid and the run's) keeps a second study off a run that
-a live one is running. At the end the report of the finished runs goes to ``<out>/report/``.
+a live one is running. At the end the report of the finished runs goes to ``<out>/report/``. With
+``--backend ray`` each run is a Ray task instead, on a local Ray or a cluster (:mod:`chdrl.study_ray`).
 """
 
 from __future__ import annotations
@@ -171,7 +173,7 @@ def lock_holders(lock: Path) -> list[int]:
     return [p for p in pids if p != os.getpid() and _pid_alive(p) and _runs_chdrl(p)]
 
 
-def _take_lock(run: StudyRun) -> None:
+def take_lock(run: StudyRun) -> None:
     for _ in range(2):
         try:
             fd = os.open(run.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
@@ -191,7 +193,7 @@ def _locked_message(run: StudyRun) -> str:
             f"'{run.lock}'); wait for that study to end or stop it (a lock whose processes are gone is ignored)")
 
 
-def _release_lock(run: StudyRun) -> None:
+def release_lock(run: StudyRun) -> None:
     try:
         if int(run.lock.read_text().split()[0]) == os.getpid():
             run.lock.unlink()
@@ -263,7 +265,7 @@ def _cores() -> int:
 _PR_SET_PDEATHSIG = 1
 
 
-def _child_setup():
+def child_setup():
     """A ``preexec_fn``: the run gets its own process group (a Ctrl-C reaches the study only, which then
     stops each run once, at its next checkpoint) and, on Linux, SIGKILL when the study dies, so that no run
     outlives it (``PR_SET_PDEATHSIG``)."""
@@ -319,12 +321,13 @@ def _stop(running: list[StudyRun], patient: bool) -> None:
             run.proc.wait()
     finally:
         for run in running:
-            _release_lock(run)
+            release_lock(run)
 
 
-def _command(run: StudyRun, study: Study, checkpoint_dir: Path | None) -> list[str]:
+def command(run: StudyRun, study: Study, checkpoint_dir: Path | None, status: str | None = None) -> list[str]:
+    """The ``chdrl train`` command of a run, for its status (or ``status``: "fresh" / "resume")."""
     cmd = [sys.executable, "-m", "chdrl.cli", "train"]
-    if run.status == "resume":
+    if (status or run.status) == "resume":
         cmd += ["--resume", str(run.dir.absolute())]
     else:
         cmd += [str(run.recipe.absolute()), *study.overrides, f"total_steps={study.total_steps}", f"seed={run.seed}",
@@ -335,10 +338,10 @@ def _command(run: StudyRun, study: Study, checkpoint_dir: Path | None) -> list[s
 
 
 def _launch(run: StudyRun, study: Study, checkpoint_dir: Path | None, env: dict, preexec) -> None:
-    _take_lock(run)
+    take_lock(run)
     if run.status == "fresh" and run.dir.exists():  # a killed run's start, before its first checkpoint
         shutil.rmtree(run.dir)
-    cmd = _command(run, study, checkpoint_dir)
+    cmd = command(run, study, checkpoint_dir)
     log = open(run.log, "a" if run.status == "resume" else "w")
     log.write(f"# chdrl study {study.source} ({run.status}) {time.strftime('%Y-%m-%d %H:%M:%S')}: "
               f"{' '.join(cmd)}\n")
@@ -396,13 +399,52 @@ class StudyResult:
         return f"study done: {', '.join(parts)} ({self.out}){where}"
 
 
+def _run_processes(pending: list[StudyRun], study: Study, checkpoint_dir: Path | None, jobs: int, on_poll,
+                   poll_s: float) -> list[str]:
+    """Each run a ``chdrl train`` process on this machine, ``jobs`` at once; returns the failed runs."""
+    env = {**os.environ, "CHDRL_CORES": str(max(1, _cores() // jobs))}
+    preexec = child_setup()
+    pending, running, ended, failed = list(pending), [], [], []
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                run = pending.pop(0)
+                _launch(run, study, checkpoint_dir, env, preexec)
+                running.append(run)
+            time.sleep(poll_s)
+            for run in list(running):
+                if run.proc.poll() is not None:
+                    running.remove(run)
+                    release_lock(run)
+                    ended.append(run)
+                    if run.proc.returncode != 0:
+                        failed.append(f"{run.name} (exit {run.proc.returncode}, see {run.log})")
+            on_poll(running, ended)
+    except BaseException as exc:  # Ctrl-C, SIGTERM (as an exception), a bug: no run goes on without the study
+        _stop(running, patient=isinstance(exc, KeyboardInterrupt))
+        raise
+    return failed
+
+
 def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None = None, progress: bool = True,
-              poll_s: float = 0.5) -> StudyResult:
+              poll_s: float = 0.5, backend: str = "processes", address: str | None = None) -> StudyResult:
+    """Every run of a study, then its report. ``backend``: "processes" (``jobs`` at once, here) or "ray" (Ray
+    tasks, on a local Ray or the cluster at ``address``: :mod:`chdrl.study_ray`)."""
     from chdrl.progress import progress_bar
     from chdrl.report import make_report
 
+    if backend not in ("processes", "ray"):
+        raise ChdrlError(f"--backend must be 'processes' or 'ray', got '{backend}'")
     if jobs < 1:
         raise ChdrlError(f"--jobs must be >= 1, got {jobs}")
+    if address is not None and backend != "ray":
+        raise ChdrlError("--address is the Ray cluster to run on; add --backend ray")
+    if backend == "ray":
+        from chdrl.study_ray import check_reachable, import_ray
+
+        import_ray()  # the extra missing, or nothing at --address: say so before anything starts
+        if address is not None:
+            check_reachable(address)
     study = load_study(path)
     checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
     runs = plan(study, checkpoint_dir)
@@ -413,8 +455,6 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
                   f"over (add e.g. checkpoint.every={max(1, study.total_steps // 10)} to the overrides)",
                   file=sys.stderr)
     (study.out / "logs").mkdir(parents=True, exist_ok=True)
-    env = {**os.environ, "CHDRL_CORES": str(max(1, _cores() // jobs))}
-    preexec = _child_setup()
     total = study.total_steps
     pending = [r for r in runs if r.status != "finished"]
     skipped = [r.name for r in runs if r.status == "finished"]
@@ -422,37 +462,30 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
     started = [r.name for r in pending if r.status == "fresh"]
     base = {r.name: total if r.status == "finished" else _checkpoint_step(r, checkpoint_dir) for r in runs}
     bar = progress_bar(total * len(runs), progress, "study")
-    running: list[StudyRun] = []
-    failed, done = [], len(skipped)
+
+    def on_poll(running: list[StudyRun], ended: list[StudyRun]) -> None:
+        """One progress display for the whole study: runs done / running / left, each running run's step and scores."""
+        postfix = {}
+        for run in ended:
+            base[run.name] = total
+        for run in running:
+            step, scores = run_progress(run.dir)
+            base[run.name] = max(base[run.name], step)
+            postfix[run.name] = f"{step} " + " ".join(f"{a}={s:.0f}" for a, s in sorted(scores.items()))
+        done = len(skipped) + len(ended)
+        bar.set_description(f"study: {done} done, {len(running)} running, {len(runs) - done - len(running)} left",
+                            refresh=False)
+        bar.set_postfix(postfix, refresh=False)
+        bar.update(max(0, sum(base.values()) - bar.n))
+
     previous = _on_sigterm_interrupt()
     try:
-        while pending or running:
-            while pending and len(running) < jobs:
-                run = pending.pop(0)
-                _launch(run, study, checkpoint_dir, env, preexec)
-                running.append(run)
-            time.sleep(poll_s)
-            postfix = {}
-            for run in list(running):
-                if run.proc.poll() is not None:
-                    running.remove(run)
-                    _release_lock(run)
-                    done += 1
-                    if run.proc.returncode == 0:
-                        base[run.name] = total
-                    else:
-                        failed.append(f"{run.name} (exit {run.proc.returncode}, see {run.log})")
-                    continue
-                step, scores = run_progress(run.dir)
-                base[run.name] = max(base[run.name], step)
-                postfix[run.name] = f"{step} " + " ".join(f"{a}={s:.0f}" for a, s in sorted(scores.items()))
-            bar.set_description(f"study: {done} done, {len(running)} running, {len(pending)} left", refresh=False)
-            bar.set_postfix(postfix, refresh=False)
-            bar.update(max(0, sum(base.values()) - bar.n))
-    except BaseException as exc:  # Ctrl-C, SIGTERM (as an exception), a bug: no run goes on without the study
-        bar.close()
-        _stop(running, patient=isinstance(exc, KeyboardInterrupt))
-        raise
+        if backend == "ray":
+            from chdrl.study_ray import run_on_ray
+
+            failed = run_on_ray(study, pending, checkpoint_dir, address, on_poll, poll_s, _cores())
+        else:
+            failed = _run_processes(pending, study, checkpoint_dir, jobs, on_poll, poll_s)
     finally:
         bar.close()
         if previous is not None:

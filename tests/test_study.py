@@ -194,3 +194,53 @@ def test_train_run_name_exists_is_an_error(recipes, tmp_path, capsys):
     assert "already exists" in err and "--resume" in err and err.strip().count("\n") == 0
     assert main(train + ["--run-name", "a/b"]) == 2 and "plain folder name" in capsys.readouterr().err
     assert main(train + ["--seeds", "0", "1", "--run-name", "x"]) == 2 and "--run-name" in capsys.readouterr().err
+
+
+# --- on Ray (chdrl[ray]; a local Ray with this machine's CPUs) -----------------------------------------------
+
+
+def test_ray_study_survives_a_killed_worker_and_matches_processes(recipes, reference, tmp_path):
+    """Each run a Ray task; one task's worker process is SIGKILLed once the run has a checkpoint: Ray retries the
+    task, which resumes the run from that checkpoint; the study ends with the eval curves of the process study."""
+    pytest.importorskip("ray")
+    path = _write_study(recipes.parent / "on_ray", "results")
+    out, ck = path.parent / "results", tmp_path / "ck"
+    proc = subprocess.Popen(_study_cmd(path, "--backend", "ray", "--checkpoint-dir", ck), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    victim, deadline = None, time.time() + 300
+    try:
+        while victim is None and time.time() < deadline and proc.poll() is None:
+            for run in RUNS:
+                pids = out / "logs" / f"{run}.ray"
+                if run not in _finished(out) and list_checkpoints(out / run, ck / run) and pids.is_file():
+                    victim = run
+                    os.kill(int(pids.read_text().split()[0]), signal.SIGKILL)  # the Ray worker running that task
+                    break
+            time.sleep(0.05)
+        assert victim is not None, "no run was caught part-way"
+        _, err = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:  # the study stops its runs and its local Ray
+            proc.terminate()
+            proc.wait(timeout=120)
+    assert proc.returncode == 0, err
+    assert _eval_curves(out) == _eval_curves(reference) and len(_eval_curves(out)) == 8
+    log = (out / "logs" / f"{victim}.log").read_text()
+    assert "(ray task, resume)" in log and "resuming" in log  # the retry went on from the checkpoint
+    for run in RUNS:
+        assert json.loads((out / run / "summary.json").read_text())["summed_steps"] == TOTAL
+    assert not list((out / "logs").glob("*.lock"))
+
+
+def test_ray_bad_input_is_one_line(recipes, tmp_path, monkeypatch, capsys):
+    path = _write_study(tmp_path / "s", "results", seeds=[0], recipes=[str(recipes / "sac.yaml")])
+    out = subprocess.run(_study_cmd(path, "--backend", "ray", "--address", "127.0.0.1:9"), capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 2 and "no Ray cluster answers there" in out.stderr and "Traceback" not in out.stderr
+    assert out.stderr.strip().count("\n") == 0
+    monkeypatch.setitem(sys.modules, "ray", None)  # the extra not installed: `import ray` fails
+    assert main(["study", str(path), "--backend", "ray", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'chdrl[ray]'" in err and err.strip().count("\n") == 0
+    assert main(["study", str(path), "--address", "10.0.0.1:6379", "--no-progress"]) == 2
+    assert "add --backend ray" in capsys.readouterr().err
