@@ -25,4 +25,4 @@ run sac_vs_sb3 bench/bench_sac.py --steps 2000 --rounds 3 --sb3-ftz \
 run sac_vs_sb3_shipped bench/bench_sac.py --steps 2000 --rounds 3 \
     --config "shipped-paper:recipe=recipes/sac_hopper.yaml" --config "shipped-sb3-sizes:compile=default"
 run cspc_vs_sac bench/bench_cspc.py --steps 8000 --rounds 2
-run memory bench/bench_memory.py
+run memory_torchrl_buffer bench/bench_memory.py
