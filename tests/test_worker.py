@@ -2,6 +2,8 @@
 
 import multiprocessing
 
+import pytest
+
 from chdrl.config import load_recipe
 from chdrl.loop.cooperative import Run
 from chdrl.loop.worker import RemoteAgent
@@ -11,8 +13,8 @@ from test_resume import OVERRIDES, ROOT
 TINY = [o for o in OVERRIDES if not o.startswith("checkpoint")] + ["checkpoint.every=null"]
 
 
-def _run(tmp_path, worker: bool, tag: str) -> tuple[dict, Run]:
-    recipe = load_recipe(ROOT / "recipes/cspc_hopper.yaml", TINY + [f"coop.worker={str(worker).lower()}"])
+def _run(tmp_path, worker: bool, tag: str, extra=()) -> tuple[dict, Run]:
+    recipe = load_recipe(ROOT / "recipes/cspc_hopper.yaml", TINY + [f"coop.worker={str(worker).lower()}", *extra])
     log = RunLog(recipe, root=tmp_path / tag)
     run = Run(recipe, log, progress=False)
     summary = run.train()
@@ -35,10 +37,24 @@ def test_worker_keeps_schedule_memory_traffic_and_transfers(tmp_path):
     assert run.worker is None and not multiprocessing.active_children()  # the worker process is gone
 
 
-def test_worker_runs_are_reproducible(tmp_path):
-    a, _ = _run(tmp_path, True, "a")
+def _events(run: Run) -> str:
+    return (run.run_log.dir / "events.jsonl").read_text()
+
+
+def test_worker_runs_are_reproducible_on_a_process_and_on_ray(tmp_path):
+    """Twice in a worker process, once in a Ray actor (coop.backend: ray, a local Ray): the same eval curves and
+    the same transfer events."""
+    a, run_a = _run(tmp_path, True, "a")
     b, _ = _run(tmp_path, True, "b")
     assert a["curves"] == b["curves"] and a["final_scores"] == b["final_scores"]
+    pytest.importorskip("ray")
+    import ray
+
+    try:
+        on_ray, run_ray = _run(tmp_path, True, "ray", ["coop.backend=ray"])
+    finally:
+        ray.shutdown()
+    assert on_ray["curves"] == a["curves"] and _events(run_ray) == _events(run_a) and a["transfers"] > 0
 
 
 def test_worker_draws_its_own_random_stream_derived_from_the_seed(tmp_path):

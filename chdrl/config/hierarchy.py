@@ -21,6 +21,8 @@ def check_hierarchy(coop: CoopConfig, agents: dict[str, AgentConfig]) -> None:
         if name not in agents:
             raise RecipeError(f"recipe key '{key}': unknown agent '{name}'; agents of this recipe: {names}")
 
+    if coop.backend == "ray" and not coop.worker:
+        raise RecipeError("recipe key 'coop.backend': ray places the agent worker on Ray; set coop.worker: true")
     known("coop.global_agent", coop.global_agent)
     for i, name in enumerate(coop.order or []):
         known(f"coop.order.{i}", name)

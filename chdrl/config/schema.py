@@ -153,6 +153,9 @@ class CoopConfig(Section):
     # the second core: on-policy / population agents explore, update and are evaluated in a worker
     # process, pipelined with the global agent's updates (chdrl/loop/worker.py)
     worker: bool = False
+    # where that worker runs: a local process, or a Ray actor (chdrl/loop/ray_worker.py; chdrl[ray]) on this
+    # machine or the cluster at RAY_ADDRESS; the same seed gives the same curves either way
+    backend: Literal["process", "ray"] = "process"
 
 
 class RecipeModel(Section):

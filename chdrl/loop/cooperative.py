@@ -67,7 +67,8 @@ class Run:
         agents, self.worker = build_agents(recipe), None
         if recipe.coop is not None and recipe.coop.worker:  # the second core (chdrl/loop/worker.py)
             contexts = {name: agent_context(recipe, i) for i, name in enumerate(recipe.agents)}
-            self.worker, agents = start_worker(agents, contexts, self.threads, recipe.flush_denormal, recipe.seed)
+            self.worker, agents = start_worker(agents, contexts, self.threads, recipe.flush_denormal, recipe.seed,
+                                               backend=recipe.coop.backend)
         self.pool = pool = Pool(agents, coop.global_agent, list(coop.order or recipe.agents))
         self.memory = memory = _memory(recipe, pool, run_log.dir)
         self.collector = collector = CooperativeCollector(pool, coop.warmup_steps, coop.iteration_steps,

@@ -29,24 +29,69 @@ from chdrl.agents import Agent, AgentKind, Experience
 _STOP = "__stop__"
 
 
-def _serve(requests, replies, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool) -> None:
-    """Worker main loop: build the agents, then answer requests in order until told to close."""
-    import signal
-
-    from chdrl.checkpoint import rng_state, set_rng_state
+def build_host(specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool) -> dict:
+    """In the worker (a process or a Ray actor): threads, then the agents, each from its class."""
     from chdrl.cores import configure_threads
+
+    configure_threads(threads, flush_denormal)
+    return {name: agent_cls(name, config, ctx) for name, agent_cls, config, ctx in specs}
+
+
+def handle(agents: dict, op: str, name: str | None, args, kwargs) -> tuple[str, Any]:
+    """One request (anything but ``explore``) to the agents of a worker: ("ok", result) or what went wrong."""
+    from chdrl.checkpoint import rng_state, set_rng_state
     from chdrl.safety import NonFiniteError
+
+    try:
+        if op == "close":
+            for agent in agents.values():
+                agent.close()
+            return "ok", None
+        if op == "rng":
+            return "ok", rng_state()
+        if op == "set_rng":
+            set_rng_state(args[0])
+            return "ok", None
+        if op == "seed":
+            from chdrl.loop.common import seed_everything
+
+            seed_everything(args[0])
+            return "ok", None
+        if op == "setattr":
+            setattr(agents[name], args[0], args[1])
+            return "ok", None
+        return "ok", getattr(agents[name], op)(*args, **kwargs)  # a method of the agent interface
+    except NonFiniteError as exc:  # a user-facing stop (exit 3), not a crash
+        return "nonfinite", (exc.agent, exc.quantity)
+    except Exception:  # noqa: BLE001 - reported to the main process, which raises it
+        return "error", traceback.format_exc()
+
+
+def explore_replies(agents: dict, name: str, n_steps: int) -> Iterator[tuple[str, Any]]:
+    """``explore`` in the worker: ("chunk", Experience) replies, then ("ok", _STOP), or what went wrong."""
+    from chdrl.safety import NonFiniteError
+
+    try:
+        for exp in agents[name].explore(n_steps):
+            yield "chunk", exp
+        yield "ok", _STOP
+    except NonFiniteError as exc:
+        yield "nonfinite", (exc.agent, exc.quantity)
+    except Exception:  # noqa: BLE001
+        yield "error", traceback.format_exc()
+
+
+def _serve(requests, replies, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool) -> None:
+    """Worker process main loop: build the agents, then answer requests in order until told to close."""
+    import signal
 
     # SIGINT / SIGTERM go to the main process, which stops at a checkpoint and then closes this worker (a
     # Ctrl-C in a terminal reaches the whole process group)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_IGN)
-    configure_threads(threads, flush_denormal)
     parent = mp.parent_process()
-    agents = {}
     try:
-        for name, agent_cls, config, ctx in specs:
-            agents[name] = agent_cls(name, config, ctx)
+        agents = build_host(specs, threads, flush_denormal)
         replies.put(("ready", None))
     except Exception:  # noqa: BLE001 - reported to the main process, which raises it
         replies.put(("error", traceback.format_exc()))
@@ -58,39 +103,49 @@ def _serve(requests, replies, specs: list[tuple[str, type, Any, Any]], threads: 
             if parent is not None and not parent.is_alive():  # the main process died (e.g. SIGKILL)
                 return
             continue
-        try:
-            if op == "close":
-                for agent in agents.values():
-                    agent.close()
-                replies.put(("ok", None))
-                return
-            if op == "explore":
-                for exp in agents[name].explore(*args):
-                    replies.put(("chunk", exp))
-                replies.put(("ok", _STOP))
-            elif op == "rng":
-                replies.put(("ok", rng_state()))
-            elif op == "set_rng":
-                set_rng_state(args[0])
-                replies.put(("ok", None))
-            elif op == "seed":
-                from chdrl.loop.common import seed_everything
-
-                seed_everything(args[0])
-                replies.put(("ok", None))
-            elif op == "setattr":
-                setattr(agents[name], args[0], args[1])
-                replies.put(("ok", None))
-            else:  # a method call
-                replies.put(("ok", getattr(agents[name], op)(*args, **kwargs)))
-        except NonFiniteError as exc:  # a user-facing stop (exit 3), not a crash
-            replies.put(("nonfinite", (exc.agent, exc.quantity)))
-        except Exception:  # noqa: BLE001
-            replies.put(("error", traceback.format_exc()))
+        if op == "explore":
+            for reply in explore_replies(agents, name, *args):
+                replies.put(reply)
+            continue
+        replies.put(handle(agents, op, name, args, kwargs))
+        if op == "close":
+            return
 
 
 class WorkerError(RuntimeError):
     """An agent raised inside the worker process (the message carries its traceback)."""
+
+
+def raise_reply(kind: str, value):
+    """A worker's reply that says something went wrong, raised here: NonFiniteError (exit 3) or WorkerError."""
+    if kind == "nonfinite":
+        from chdrl.safety import NonFiniteError
+
+        raise NonFiniteError(*value)
+    raise WorkerError(f"agent worker failed:\n{value}")
+
+
+def stream_chunks(replies: Iterator[tuple[str, Any]], n_steps: int) -> Iterator[Experience]:
+    """The chunks of one ``explore`` from a worker's replies, up to and including its end marker.
+
+    The end marker is read together with the chunk that completes ``n_steps`` (explore's contract), so
+    the stream is finished, and the worker free for the next request, by the time that chunk reaches the
+    caller's hooks (which may evaluate this agent right away).
+    """
+    made = 0
+    for kind, value in replies:
+        if kind in ("error", "nonfinite"):
+            raise_reply(kind, value)
+        if kind == "ok":  # the end marker without a last chunk: explore(0)
+            return
+        made += value.steps
+        if made >= n_steps:
+            end = next(replies)  # the end marker (or what went wrong after the last chunk)
+            if end[0] != "ok":
+                raise_reply(*end)
+            yield value
+            return
+        yield value
 
 
 class AgentWorker:
@@ -108,18 +163,10 @@ class AgentWorker:
         self._reply()  # "ready": the agents are built
         self.pending = 0  # replies owed for requests sent with ``send`` (evaluations started early)
 
-    @staticmethod
-    def _raise(kind: str, value):
-        if kind == "nonfinite":
-            from chdrl.safety import NonFiniteError
-
-            raise NonFiniteError(*value)
-        raise WorkerError(f"agent worker failed:\n{value}")
-
     def _reply(self):
         kind, value = self.replies.get()
         if kind in ("error", "nonfinite"):
-            self._raise(kind, value)
+            raise_reply(kind, value)
         return value
 
     def send(self, op: str, name: str | None, *args, **kwargs) -> None:
@@ -135,28 +182,13 @@ class AgentWorker:
         return self.receive()
 
     def explore(self, name: str, n_steps: int) -> Iterator[Experience]:
-        """The agent's chunks as the worker makes them (it runs ahead while the caller works on one).
-
-        The end marker is read together with the chunk that completes ``n_steps`` (explore's
-        contract), so the stream is finished, and the reply queue free for the next request, by the
-        time that chunk reaches the caller's hooks (which may evaluate this agent right away).
-        """
+        """The agent's chunks as the worker makes them (it runs ahead while the caller works on one)."""
         self.send("explore", name, n_steps)
-        made = 0
-        while True:
-            kind, value = self.replies.get()
-            if kind in ("error", "nonfinite"):
-                self.pending -= 1
-                self._raise(kind, value)
-            if kind == "ok":  # the end marker without a last chunk: explore(0)
-                self.pending -= 1
-                return
-            made += value.steps
-            if made >= n_steps:
-                self.receive()  # the end marker
-                yield value
-                return
-            yield value
+        replies = iter(self.replies.get, None)
+        try:
+            yield from stream_chunks(replies, n_steps)
+        finally:
+            self.pending -= 1
 
     def _kill_if_alive(self) -> None:
         if self.process.is_alive():
@@ -270,18 +302,25 @@ def worker_seed(seed: int) -> int:
     return int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
 
 
-def start_worker(agents: dict, contexts: dict, threads: int, flush_denormal: bool = False, seed: int = 0
-                 ) -> tuple[AgentWorker | None, dict]:
+def start_worker(agents: dict, contexts: dict, threads: int, flush_denormal: bool = False, seed: int = 0,
+                 backend: str = "process"):
     """Move the agents that may run in a worker there, in the state built here (weights, env RNG, ...).
 
-    The worker's global random streams (torch, numpy, random) are seeded with :func:`worker_seed`.
+    ``backend``: a local process (:class:`AgentWorker`) or a Ray actor (``chdrl.loop.ray_worker``); all of them
+    in one worker, whose global random streams (torch, numpy, random) are seeded with :func:`worker_seed`.
     Returns the worker (None when no agent moves) and the pool's new name -> agent map.
     """
     moving = [n for n, a in agents.items() if in_worker(a)]
     if not moving:
         return None, agents
-    worker = AgentWorker([(n, type(agents[n]), agents[n].config, contexts[n]) for n in moving], threads,
-                         flush_denormal)
+    specs = [(n, type(agents[n]), agents[n].config, contexts[n]) for n in moving]
+    if backend == "ray":
+        from chdrl.cores import available_cores
+        from chdrl.loop.ray_worker import RayAgentWorker
+
+        worker = RayAgentWorker(specs, threads, flush_denormal, cores=max(threads, available_cores()))
+    else:
+        worker = AgentWorker(specs, threads, flush_denormal)
     out = dict(agents)
     for name in moving:
         local = agents[name]

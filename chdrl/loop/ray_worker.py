@@ -1,0 +1,86 @@
+"""``coop.backend: ray``: a pool's local agents in a Ray actor instead of a local worker process.
+
+The same host as :mod:`chdrl.loop.worker` (agents built from their classes, requests answered strictly in
+order by :func:`~chdrl.loop.worker.handle`), placed by Ray: on this machine, or on any node of the cluster
+the run is connected to (``RAY_ADDRESS``). ``explore`` is a Ray streaming generator, so the actor explores
+chunk k+1 while the main process relays chunk k to the memories and makes the global agent's updates for
+it, as the process worker does. The main process keeps the pool's ``RemoteAgent`` handles, the schedule and
+the memory: the finished episodes come back with their chunk and are written by the memory relay under
+the same gating rule, so the same seed gives the same eval curves as ``coop.backend: process``.
+
+The memory stays with the learner rather than behind a TorchRL Ray replay-buffer client: the global agent
+samples one batch per gradient step, and a round trip per batch would cost more than the update itself.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Iterator
+
+from chdrl.agents import Experience
+from chdrl.errors import ChdrlError
+from chdrl.loop.worker import build_host, explore_replies, handle, raise_reply, stream_chunks
+
+
+class AgentHost:
+    """The Ray actor: a pool's local agents, one request at a time."""
+
+    def __init__(self, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool):
+        self.agents = build_host(specs, threads, flush_denormal)
+
+    def call(self, op: str, name: str | None, args, kwargs) -> tuple[str, Any]:
+        return handle(self.agents, op, name, args, kwargs)
+
+    def explore(self, name: str, n_steps: int) -> Iterator[tuple[str, Any]]:
+        yield from explore_replies(self.agents, name, n_steps)
+
+
+def connect_ray(cores: int):
+    """This run's Ray: the cluster at ``RAY_ADDRESS`` if set, else a local one with ``cores`` CPUs."""
+    try:
+        import ray
+    except ImportError:
+        raise ChdrlError("coop.backend: ray needs Ray, which is not installed; install the extra: "
+                         "pip install 'chdrl[ray]', or set coop.backend: process") from None
+    if not ray.is_initialized():
+        address = os.environ.get("RAY_ADDRESS")
+        if address is None:
+            os.environ.setdefault("RAY_worker_niceness", "0")  # Ray's nice 15 would starve the actor
+            ray.init(num_cpus=cores, log_to_driver=False, include_dashboard=False)
+        else:
+            ray.init(address=address, log_to_driver=False, include_dashboard=False)
+    return ray
+
+
+class RayAgentWorker:
+    """The main process's side of an :class:`AgentHost` actor: the interface of ``AgentWorker``."""
+
+    def __init__(self, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool = False,
+                 cores: int = 2):
+        self.ray = ray = connect_ray(cores)
+        self.actor = ray.remote(num_cpus=threads)(AgentHost).remote(specs, threads, flush_denormal)
+        self._pending: list = []  # replies owed for requests sent with ``send`` (evaluations started early)
+
+    def send(self, op: str, name: str | None, *args, **kwargs) -> None:
+        self._pending.append(self.actor.call.remote(op, name, args, kwargs))
+
+    def receive(self):
+        kind, value = self.ray.get(self._pending.pop(0))
+        if kind != "ok":
+            raise_reply(kind, value)
+        return value
+
+    def call(self, op: str, name: str | None, *args, **kwargs):
+        self.send(op, name, *args, **kwargs)
+        return self.receive()
+
+    def explore(self, name: str, n_steps: int) -> Iterator[Experience]:
+        stream = self.actor.explore.options(num_returns="streaming").remote(name, n_steps)
+        yield from stream_chunks((self.ray.get(ref) for ref in stream), n_steps)
+
+    def close(self) -> None:
+        try:
+            self.call("close", None)
+        except Exception:  # noqa: BLE001 - closing: the actor goes either way
+            pass
+        self.ray.kill(self.actor)
