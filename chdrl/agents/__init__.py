@@ -6,9 +6,12 @@ Add an agent (TD3, A2C, CMA-ES) with :func:`register_agent` and a config class r
 
 from chdrl.agents.base import (Agent, AgentContext, AgentKind, CollectorAgent, EnvAgent, EpisodeAssembler, Experience,
                                episode_return)
+from chdrl.agents.a2c import A2CAgent
 from chdrl.agents.cem import CEMAgent
+from chdrl.agents.cmaes import CMAESAgent
 from chdrl.agents.ppo import PPOAgent
 from chdrl.agents.sac import SACAgent
+from chdrl.agents.td3 import TD3Agent
 
 AGENTS: dict[str, type[Agent]] = {"sac": SACAgent, "ppo": PPOAgent, "cem": CEMAgent}
 
@@ -25,5 +28,10 @@ def build_agent(name: str, config, ctx: AgentContext) -> Agent:
     return AGENTS[config.type](name, config, ctx)
 
 
+# added through the registry, as any agent in its own file is (each module registers its config class)
+register_agent("td3", TD3Agent)
+register_agent("a2c", A2CAgent)
+register_agent("cmaes", CMAESAgent)
+
 __all__ = ["Agent", "AgentKind", "EnvAgent", "CollectorAgent", "AgentContext", "Experience", "EpisodeAssembler", "episode_return", "SACAgent",
-           "PPOAgent", "CEMAgent", "AGENTS", "register_agent", "agent_class", "build_agent"]
+           "PPOAgent", "CEMAgent", "TD3Agent", "A2CAgent", "CMAESAgent", "AGENTS", "register_agent", "agent_class", "build_agent"]

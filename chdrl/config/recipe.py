@@ -120,6 +120,18 @@ def _check_agent_fields(agents: dict[str, AgentConfig]) -> None:
             raise RecipeError(f"recipe key 'agents.{name}.log_std_min': {low} must be below log_std_max {high}")
 
 
+def _agent_configs(kind: str | None = None) -> dict[str, type[AgentConfig]]:
+    """The registered agent config classes, with every built-in agent's among them when ``kind`` is not (yet).
+
+    Each agent module registers its config class on import (``chdrl/agents/td3.py`` ...), and a recipe is
+    validated before the agent stack is needed: it is imported here, the one place, the first time a type
+    is missing or unknown (a recipe of SAC / PPO / CEM alone never imports it).
+    """
+    if kind is None or kind not in AGENT_CONFIGS:
+        import chdrl.agents  # noqa: F401 - registers td3, a2c, cmaes
+    return AGENT_CONFIGS
+
+
 def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
     if not isinstance(raw, dict):
         raise RecipeError(f"{source}: a recipe must be a YAML mapping, got {type(raw).__name__}")
@@ -130,11 +142,12 @@ def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
     for name, section in model.agents.items():
         where = f"agents.{name}"
         if not isinstance(section, dict) or "type" not in section:
-            raise RecipeError(f"recipe key '{where}.type' is required; choose one of: {', '.join(AGENT_CONFIGS)}")
+            raise RecipeError(f"recipe key '{where}.type' is required; choose one of: {', '.join(_agent_configs())}")
         kind = section["type"]
-        if kind not in AGENT_CONFIGS:
-            raise RecipeError(f"recipe key '{where}.type': unknown agent '{kind}'; choose one of: {', '.join(AGENT_CONFIGS)}")
-        agents[name] = _validate(AGENT_CONFIGS[kind], section, where)
+        configs = _agent_configs(kind)
+        if kind not in configs:
+            raise RecipeError(f"recipe key '{where}.type': unknown agent '{kind}'; choose one of: {', '.join(configs)}")
+        agents[name] = _validate(configs[kind], section, where)
     _check_env(model.env)
     _check_device_options(model.device, agents)
     _check_agent_fields(agents)

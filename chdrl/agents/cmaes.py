@@ -1,0 +1,193 @@
+"""CMA-ES, a local population agent over mu_phi's flat parameters, on pycma (``cma.CMAEvolutionStrategy``).
+
+Each generation pycma's ``ask`` draws ``pop_size`` members; each member's fitness is the return of one
+deterministic episode (``squash(mu_phi(s))``), its steps counted; once all are evaluated, ``tell`` updates
+the mean, the covariance and the step size (pycma minimises: it is told minus the returns), and a new
+generation is asked (paper: distinctive update, Algorithm 3 lines 16-17). The reported policy is the best
+member of the last generation (before the first: the initial mean), as for CEM.
+
+Choices made on pycma (4.x):
+
+* ``diagonal: true`` (default) is sep-CMA-ES (Ros & Hansen, 2008; pycma's ``CMA_diagonal``), linear in
+  time and memory: mu_phi has ~1e5 parameters on MuJoCo, where a full covariance cannot be stored.
+* Step size by CSA. pycma's default for 300+ dimensions is TPA, which makes members 0 and 1 of each
+  generation a mirrored pair of mean-shift probes, exactly the members the hierarchy's transfers replace.
+* Transfers: ``set_mean_policy(params, member)`` replaces member ``member`` of the *current* generation
+  (not the mean); it is (re-)evaluated, and ``tell`` receives that very vector in that slot. pycma's
+  ``inject`` could not do this: it only shapes the next ``ask``, while a transfer arrives mid-generation.
+  A solution ``ask`` did not hand out is clipped by ``tell`` (pycma's default ``check_points=None``:
+  ``repair_genotype``) to a Mahalanobis length of sqrt(n) + 2 before it moves the distribution, so a
+  far-away transferred member moves the mean and covariance no further than a sampled one could. Unlike an
+  ``inject``-ed one it may take a negative (active CMA) weight when it ranks low; pycma normalises such
+  vectors (full covariance) or updates multiplicatively (diagonal), so the covariance stays positive definite.
+* Seeding: pycma seeds and draws from numpy's *global* RNG (its ``seed`` option calls ``np.random.seed``).
+  The agent owns that stream: seeded once by pycma with ``seed + 7919`` (pycma reads a seed of 0 as "seed
+  from the clock"), swapped into ``np.random`` around every pycma call and out again, so no other user
+  of ``np.random`` perturbs the draws, and the draws perturb no one. The pickled strategy, the current
+  generation and that RNG state make the checkpoint, so a resumed run asks the very same members
+  (pickled by :func:`_dumps`, which keeps pycma bound to ``np.random``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import math
+import pickle
+from contextlib import contextmanager
+from typing import Iterator, Literal
+
+import cma
+import numpy as np
+import torch
+from pydantic import Field, PositiveFloat
+from tensordict import TensorDict, TensorDictBase
+from torch.nn.utils import parameters_to_vector, vector_to_parameters
+
+from chdrl.agents.base import AgentContext, AgentKind, EnvAgent, Experience, episode_return
+from chdrl.config.schema import AgentConfig, register_agent_config
+from chdrl.errors import ChdrlError
+from chdrl.evaluation import MAX_ROLLOUT
+from chdrl.nets import deterministic_actor
+from chdrl.safety import NonFiniteError
+
+FULL_COVARIANCE_MAX_PARAMS = 10_000  # diagonal: false stores n x n matrices (10k: ~2.4 GB)
+_NUMPY_GLOBAL = np.random.randn.__self__  # the RandomState behind np.random's functions
+_NUMPY_GLOBAL_ID = "numpy-global-random-state"
+
+
+class _Pickler(pickle.Pickler):
+    def persistent_id(self, obj):
+        return _NUMPY_GLOBAL_ID if obj is _NUMPY_GLOBAL else None
+
+
+class _Unpickler(pickle.Unpickler):
+    def persistent_load(self, pid):
+        if pid != _NUMPY_GLOBAL_ID:
+            raise pickle.UnpicklingError(f"unknown persistent id {pid!r}")
+        return _NUMPY_GLOBAL
+
+
+def _dumps(obj) -> bytes:
+    """pickle, with numpy's global RandomState by reference.
+
+    The one place chdrl works around a pycma / numpy gap: pycma holds ``np.random.randn`` (its ``randn``
+    option, its sampler's), and a pickled bound method carries a *copy* of its RandomState, so an unpickled
+    strategy would draw from a private copy, not from ``np.random`` whose state this agent keeps and swaps.
+    """
+    buffer = io.BytesIO()
+    _Pickler(buffer).dump(obj)
+    return buffer.getvalue()
+
+
+def _loads(data: bytes):
+    return _Unpickler(io.BytesIO(data)).load()
+
+
+class CMAESConfig(AgentConfig):
+    type: Literal["cmaes"] = "cmaes"
+    pop_size: int = Field(10, ge=4)  # pycma's popsize (its own default: 4 + 3 ln n)
+    sigma_init: PositiveFloat = 1e-3  # pycma's sigma0: the initial step size around mu_phi's initial weights
+    diagonal: bool = True  # sep-CMA-ES (linear memory); false: full covariance, small mu_phi only
+
+
+class CMAESAgent(EnvAgent):
+    kind = AgentKind.POPULATION
+
+    def __init__(self, name: str, config: CMAESConfig, ctx: AgentContext):
+        # tiny deterministic MLPs rolled out one step at a time: always on the CPU, as CEM
+        super().__init__(name, config, dataclasses.replace(ctx, device="cpu"))
+        self._worker = self.new_mean_policy()  # the module a member's parameters are loaded into to act
+        self._best_module = self.new_mean_policy()  # the reported policy
+        TensorDict.from_module(self._best_module).data.copy_(TensorDict.from_module(self._worker).data)
+        self.policy = deterministic_actor(self._worker, self.action_spec)
+        x0 = parameters_to_vector(self._worker.parameters()).detach().double().numpy()
+        if not config.diagonal and x0.size > FULL_COVARIANCE_MAX_PARAMS:
+            raise ChdrlError(f"agents.{name}.diagonal: false keeps a full covariance of mu_phi's {x0.size} parameters "
+                             f"(n x n); use diagonal: true above {FULL_COVARIANCE_MAX_PARAMS} parameters")
+        self._np_state = None  # this agent's numpy RNG state (pycma draws from np.random)
+        with self._own_numpy_rng():
+            self.es = cma.CMAEvolutionStrategy(x0, config.sigma_init, {
+                "popsize": config.pop_size, "seed": ctx.seed + 7_919, "CMA_diagonal": config.diagonal,
+                "AdaptSigma": cma.sigma_adaptation.CMAAdaptSigmaCSA, "verbose": -9})
+            self.population: list[np.ndarray] = self.es.ask()
+        self.fitness: list[float | None] = [None] * config.pop_size
+        self.best_fitness = -math.inf
+        self.generations = 0
+
+    @contextmanager
+    def _own_numpy_rng(self):
+        """numpy's global RNG holds this agent's stream while pycma runs (see the module docstring)."""
+        outer = np.random.get_state()
+        if self._np_state is not None:
+            np.random.set_state(self._np_state)
+        try:
+            yield
+        finally:
+            self._np_state = np.random.get_state()
+            np.random.set_state(outer)
+
+    def _tell(self) -> None:
+        best = int(np.argmax(self.fitness))
+        self.best_fitness = float(self.fitness[best])
+        vector_to_parameters(torch.from_numpy(self.population[best]).float(), self._best_module.parameters())
+        with self._own_numpy_rng():
+            self.es.tell(self.population, [-f for f in self.fitness], copy=True)
+            self.population = self.es.ask()
+        self.fitness = [None] * self.config.pop_size
+        self.generations += 1
+
+    def _next_member(self) -> int | None:
+        return next((i for i, f in enumerate(self.fitness) if f is None), None)
+
+    @torch.no_grad()
+    def explore(self, n_steps: int) -> Iterator[Experience]:
+        """One deterministic episode per member until >= n_steps (whole episodes)."""
+        made = 0
+        while made < n_steps:
+            i = self._next_member()
+            vector_to_parameters(torch.from_numpy(self.population[i]).float(), self._worker.parameters())
+            episode = self.env.rollout(MAX_ROLLOUT, self.policy, break_when_any_done=True, auto_reset=True)
+            self.fitness[i] = episode_return(episode)
+            if not math.isfinite(self.fitness[i]):
+                raise NonFiniteError(self.name, f"return of population member {i}")
+            steps = episode.shape[0]
+            made += steps
+            self.env_steps += steps
+            info = {}
+            if self._next_member() is None:  # generation complete: tell, ask anew
+                self._tell()
+                info = {"best_fitness": self.best_fitness, "sigma": float(self.es.sigma)}
+            yield Experience(steps, [episode], info)
+
+    @property
+    def mean_policy(self):
+        return self._best_module
+
+    def member_policy(self, i: int):
+        module = self.new_mean_policy()
+        vector_to_parameters(torch.from_numpy(self.population[i]).float(), module.parameters())
+        return module
+
+    def set_mean_policy(self, params: TensorDictBase, member: int | None = None) -> None:
+        """Replace member ``member`` of the current generation (not the mean); it is (re-)evaluated and told."""
+        if member is None:
+            raise ValueError(f"agent '{self.name}' is a population: a transfer into it names a member")
+        TensorDict.from_module(self._worker).data.copy_(params)  # the scratch module: flattened in its order
+        self.population[member] = parameters_to_vector(self._worker.parameters()).detach().double().numpy()
+        self.fitness[member] = None
+
+    def state_dict(self):
+        return {**super().state_dict(), "cma": _dumps((self.es, self.population, self._np_state)),
+                "fitness": list(self.fitness), "best_fitness": self.best_fitness, "generations": self.generations,
+                "best": self._best_module.state_dict()}
+
+    def load_state_dict(self, state):
+        super().load_state_dict(state)
+        self.es, self.population, self._np_state = _loads(state["cma"])
+        self.fitness = list(state["fitness"])
+        self.best_fitness, self.generations = state["best_fitness"], state["generations"]
+        self._best_module.load_state_dict(state["best"])
+
+
+register_agent_config("cmaes", CMAESConfig)

@@ -1,0 +1,113 @@
+"""A2C: it learns InvertedPendulum, takes mu_phi and V(s) from SAC, gives mu_phi to CMA-ES, and resumes exactly.
+
+Random policy, seed 0: InvertedPendulum-v5 eval return 7; this test's run (torch 2.13 CPU): 7 -> 297 at 4000 steps,
+49 at 8000 (seed 1, 3 evaluation episodes: 208 at 4000). A2C is noisy: the test asserts the best score, as the PPO and CEM learning tests
+do. Its settings are tuned for this budget (rollouts of 16, log-std -1), not TorchRL's (recipes/a2c_hopper.yaml).
+"""
+
+import io
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from chdrl.agents import AgentContext
+from chdrl.agents.a2c import A2CAgent, A2CConfig
+from chdrl.config import load_recipe, validate_recipe
+from chdrl.loop import train
+from chdrl.loop.common import build_agents
+from chdrl.pool import Pool
+from chdrl.runlog import RunLog
+from chdrl.transfer import PolicyTransferHook
+from conftest import tiny_recipe
+
+
+def _roundtrip(state):
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    buffer.seek(0)
+    return torch.load(buffer, weights_only=False)
+
+
+def test_a2c_learns_inverted_pendulum(tmp_path):
+    raw = tiny_recipe({"type": "a2c", "rollout_steps": 16, "pi_lr": 0.001, "vf_lr": 0.003, "log_std_init": -1.0},
+                      env="InvertedPendulum-v5", steps=8000, hidden=(64, 64), every=4000, episodes=5)
+    recipe = validate_recipe(raw)
+    summary = train(recipe, RunLog(recipe, root=tmp_path), progress=False)
+    print([(s, round(v, 1)) for s, v in summary["curve"]])  # pytest -s shows the curve
+    assert summary["summed_steps"] == 8000  # 500 rollouts of 16 steps
+    assert summary["curve"][0][1] < 20  # untrained
+    assert summary["best_score"] > 100, summary["curve"]
+
+
+@pytest.fixture
+def sac_a2c_cmaes():
+    """The SAC-A2C-CMAES instance on Hopper with small networks."""
+    recipe = load_recipe("recipes/chdrl_sac_a2c_cmaes_hopper.yaml", [
+        "network.hidden=[32,24]", "agents.a2c.rollout_steps=64", "agents.cmaes.pop_size=4"])
+    torch.manual_seed(0)
+    agents = build_agents(recipe)
+    yield Pool(agents, "sac", ["cmaes", "a2c", "sac"]), recipe
+    for a in agents.values():
+        a.close()
+
+
+def _vec(module) -> torch.Tensor:
+    return torch.nn.utils.parameters_to_vector(module.parameters()).detach().clone()
+
+
+def test_sac_to_a2c_moves_mu_phi_and_value_and_resets_a2c_optimizers(sac_a2c_cmaes):
+    pool, recipe = sac_a2c_cmaes
+    sac, a2c, cmaes = pool.agents["sac"], pool.agents["a2c"], pool.agents["cmaes"]
+    for _ in a2c.explore(64):  # one rollout + update: A2C's Adam now has moments
+        pass
+    assert a2c.pi_optimizer.state and a2c.vf_optimizer.state
+    log_std_before = a2c.actor.module[0].module.log_std.detach().clone()
+    a2c_scored = _vec(a2c.mean_policy)
+    events = PolicyTransferHook(pool, recipe.coop.transfers, recipe.coop.gap).step({"sac": 500.0, "a2c": 300.0,
+                                                                                   "cmaes": 100.0})
+    assert [(e.src, e.dst, e.member, e.value_copied) for e in events] == [
+        ("sac", "a2c", None, True), ("sac", "cmaes", 0, False), ("a2c", "cmaes", 1, False)]
+    obs = torch.randn(64, 11)
+    td = TensorDict({"observation": obs}, [64])
+    with torch.no_grad():
+        torch.testing.assert_close(a2c.mean_policy(obs), sac.mean_policy(obs), rtol=0, atol=0)
+        torch.testing.assert_close(a2c.critic(td.clone())["state_value"], sac.value(td.clone())["state_value"],
+                                   rtol=0, atol=0)
+    assert not a2c.pi_optimizer.state and not a2c.vf_optimizer.state
+    torch.testing.assert_close(a2c.actor.module[0].module.log_std, log_std_before)  # log-std stays with A2C
+    # A2C's own scored policy reached CMA-ES's member 1 (sources are snapshotted before any transfer)
+    torch.testing.assert_close(torch.from_numpy(cmaes.population[1]).float(), a2c_scored, rtol=0, atol=0)
+    assert a2c.accepted_transfer and cmaes.accepted_transfer
+
+
+def test_a2c_resumes_exactly():
+    """state_dict -> a fresh agent (other initial weights) -> the same next actions and the same next update."""
+    ctx = AgentContext(env_id="Pendulum-v1", seed=0, hidden=[16, 16])
+    config = A2CConfig(rollout_steps=32)
+    torch.manual_seed(0)
+    a = A2CAgent("a2c", config, ctx)
+    for _ in a.explore(64):  # two rollouts, two updates
+        pass
+    state = _roundtrip(a.state_dict())
+    torch.manual_seed(1)
+    b = A2CAgent("a2c", config, ctx)
+    b.load_state_dict(state)
+    rng = torch.get_rng_state()
+
+    def next_rollout(agent):
+        torch.set_rng_state(rng)
+        exps = list(agent.explore(32))  # one rollout and its update
+        return exps[0].partial["action"], exps[0].info, agent.state_dict()
+
+    (acts_a, info_a, after_a), (acts_b, info_b, after_b) = next_rollout(a), next_rollout(b)
+    torch.testing.assert_close(acts_a, acts_b, rtol=0, atol=0)
+    assert info_a == info_b and a.updates == b.updates == 3
+    for part in ("actor", "critic"):
+        for key in after_a[part]:
+            torch.testing.assert_close(after_a[part][key], after_b[part][key], rtol=0, atol=0, msg=f"{part}.{key}")
+    assert after_a["pi_optimizer"]["state"].keys() == after_b["pi_optimizer"]["state"].keys()
+    for a_state, b_state in zip(after_a["pi_optimizer"]["state"].values(), after_b["pi_optimizer"]["state"].values()):
+        torch.testing.assert_close(a_state["exp_avg_sq"], b_state["exp_avg_sq"], rtol=0, atol=0)
+    for agent in (a, b):
+        agent.close()
