@@ -12,22 +12,19 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Iterator
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
-from chdrl.agents.base import AgentContext, AgentKind, EnvAgent, Experience, episode_return
+from chdrl.agents.base import AgentContext
+from chdrl.agents.population import PopulationAgent
 from chdrl.config.schema import CEMConfig
 from chdrl.errors import ChdrlError
-from chdrl.evaluation import MAX_ROLLOUT
 from chdrl.nets import deterministic_actor
-from chdrl.safety import NonFiniteError
 
 
-class CEMAgent(EnvAgent):
-    kind = AgentKind.POPULATION
+class CEMAgent(PopulationAgent):
 
     def __init__(self, name: str, config: CEMConfig, ctx: AgentContext):
         # A population of tiny deterministic MLPs rolled out one step at a time: always on the CPU, whatever
@@ -80,34 +77,16 @@ class CEMAgent(EnvAgent):
         vector_to_parameters(self.best, self._best_module.parameters())
         self.generations += 1
 
-    # -- acting ----------------------------------------------------------------------------------
-    def _next_member(self) -> int | None:
-        for i, f in enumerate(self.fitness):
-            if f is None:
-                return i
-        return None
+    # -- acting (PopulationAgent.explore) ----------------------------------------------------------
+    def _member_vector(self, i: int) -> torch.Tensor:
+        return self.population[i]
 
-    @torch.no_grad()
-    def explore(self, n_steps: int) -> Iterator[Experience]:
-        """One deterministic episode per member until >= n_steps (whole episodes)."""
-        made = 0
-        while made < n_steps:
-            i = self._next_member()
-            vector_to_parameters(self.population[i], self._worker.parameters())
-            episode = self.env.rollout(MAX_ROLLOUT, self.policy, break_when_any_done=True, auto_reset=True)
-            self.fitness[i] = episode_return(episode)
-            if not math.isfinite(self.fitness[i]):
-                raise NonFiniteError(self.name, f"return of population member {i}")
-            steps = episode.shape[0]
-            made += steps
-            self.env_steps += steps
-            info = {}
-            if self._next_member() is None:  # generation complete: update the distribution, sample anew
-                self._tell()
-                info = {"best_fitness": self.best_fitness, "sigma_mean": float(self.cov.sqrt().mean())}
-                self.population = self._ask()
-                self.fitness = [None] * self.config.pop_size
-            yield Experience(steps, [episode], info)
+    def _end_generation(self) -> dict[str, float]:
+        self._tell()
+        info = {"best_fitness": self.best_fitness, "sigma_mean": float(self.cov.sqrt().mean())}
+        self.population = self._ask()
+        self.fitness = [None] * self.config.pop_size
+        return info
 
     @property
     def mean_policy(self):

@@ -35,7 +35,7 @@ import io
 import math
 import pickle
 from contextlib import contextmanager
-from typing import Iterator, Literal
+from typing import Literal
 
 import cma
 import numpy as np
@@ -44,12 +44,11 @@ from pydantic import Field, PositiveFloat
 from tensordict import TensorDict, TensorDictBase
 from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
-from chdrl.agents.base import AgentContext, AgentKind, EnvAgent, Experience, episode_return
+from chdrl.agents.base import AgentContext
+from chdrl.agents.population import PopulationAgent
 from chdrl.config.schema import AgentConfig, register_agent_config
 from chdrl.errors import ChdrlError
-from chdrl.evaluation import MAX_ROLLOUT
 from chdrl.nets import deterministic_actor
-from chdrl.safety import NonFiniteError
 
 FULL_COVARIANCE_MAX_PARAMS = 10_000  # diagonal: false stores n x n matrices (10k: ~2.4 GB)
 _NUMPY_GLOBAL = np.random.randn.__self__  # the RandomState behind np.random's functions
@@ -91,8 +90,7 @@ class CMAESConfig(AgentConfig):
     diagonal: bool = True  # sep-CMA-ES (linear memory); false: full covariance, small mu_phi only
 
 
-class CMAESAgent(EnvAgent):
-    kind = AgentKind.POPULATION
+class CMAESAgent(PopulationAgent):
 
     def __init__(self, name: str, config: CMAESConfig, ctx: AgentContext):
         # tiny deterministic MLPs rolled out one step at a time: always on the CPU, as CEM
@@ -137,28 +135,13 @@ class CMAESAgent(EnvAgent):
         self.fitness = [None] * self.config.pop_size
         self.generations += 1
 
-    def _next_member(self) -> int | None:
-        return next((i for i, f in enumerate(self.fitness) if f is None), None)
+    # -- acting (PopulationAgent.explore) ----------------------------------------------------------
+    def _member_vector(self, i: int) -> torch.Tensor:
+        return torch.from_numpy(self.population[i]).float()
 
-    @torch.no_grad()
-    def explore(self, n_steps: int) -> Iterator[Experience]:
-        """One deterministic episode per member until >= n_steps (whole episodes)."""
-        made = 0
-        while made < n_steps:
-            i = self._next_member()
-            vector_to_parameters(torch.from_numpy(self.population[i]).float(), self._worker.parameters())
-            episode = self.env.rollout(MAX_ROLLOUT, self.policy, break_when_any_done=True, auto_reset=True)
-            self.fitness[i] = episode_return(episode)
-            if not math.isfinite(self.fitness[i]):
-                raise NonFiniteError(self.name, f"return of population member {i}")
-            steps = episode.shape[0]
-            made += steps
-            self.env_steps += steps
-            info = {}
-            if self._next_member() is None:  # generation complete: tell, ask anew
-                self._tell()
-                info = {"best_fitness": self.best_fitness, "sigma": float(self.es.sigma)}
-            yield Experience(steps, [episode], info)
+    def _end_generation(self) -> dict[str, float]:
+        self._tell()  # and ask anew
+        return {"best_fitness": self.best_fitness, "sigma": float(self.es.sigma)}
 
     @property
     def mean_policy(self):

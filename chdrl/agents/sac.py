@@ -13,7 +13,6 @@ on one half of the batch (its ``qvalue_v1_loss``): ``impl: torchrl`` therefore n
 from __future__ import annotations
 
 import sys
-from typing import Iterator
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -21,7 +20,8 @@ from torchrl.collectors import Collector
 from torchrl.objectives import SACLoss, SoftUpdate
 from tqdm.auto import tqdm
 
-from chdrl.agents.base import AgentContext, AgentKind, CollectorAgent, Experience
+from chdrl.agents.base import AgentContext
+from chdrl.agents.off_policy import OffPolicyAgent
 from chdrl.agents.sac_loss import LeanSACLoss, torchrl_style_ensemble
 from chdrl.compat import fast_inductor_bool_masks
 from chdrl.config.schema import SACConfig
@@ -40,8 +40,7 @@ def adam(params, lr: float, fused: bool) -> torch.optim.Adam:
     return torch.optim.Adam(params, lr=lr, foreach=True)
 
 
-class SACAgent(CollectorAgent):
-    kind = AgentKind.OFF_POLICY
+class SACAgent(OffPolicyAgent):
 
     def __init__(self, name: str, config: SACConfig, ctx: AgentContext):
         super().__init__(name, config, ctx)
@@ -82,47 +81,11 @@ class SACAgent(CollectorAgent):
             frames_per_batch=config.frames_per_batch, total_frames=-1,
             init_random_frames=config.random_steps, device=ctx.device, auto_register_policy_transforms=False)
         self.updates = 0
-        self._update_credit = 0.0
         self._last_losses: TensorDictBase | None = None
-
-    @property
-    def mean_policy(self):
-        return self._mu_phi
 
     @property
     def value_network(self):
         return self.value
-
-    def explore(self, n_steps: int) -> Iterator[Experience]:
-        try:
-            for batch, episodes, partial in self._batches(n_steps):
-                yield Experience(batch.numel(), episodes, partial=partial)
-        except NonFiniteError as exc:  # the sampling policy met a non-finite mean or std
-            exc.agent = exc.agent or self.name
-            raise
-
-    def updates_due(self, new_steps: int, summed_steps: int, memory_len: int) -> int:
-        """Gradient steps owed for ``new_steps`` env steps ending at ``summed_steps`` (any agent's steps).
-
-        One update per env step (``updates_per_step``), counted only for steps past ``update_after``
-        and once the memory holds a batch; steps before that owe nothing.
-        """
-        if memory_len < self.config.batch_size:
-            return 0
-        counted = min(new_steps, summed_steps - self.config.update_after)
-        if counted <= 0:
-            return 0
-        self._update_credit += counted * self.config.updates_per_step
-        todo = int(self._update_credit)
-        self._update_credit -= todo
-        return todo
-
-    def train(self, n_updates: int, memory, summed_steps: int | None = None) -> dict[str, float]:
-        """Gradient steps for ``n_updates`` new env steps, one memory batch each (Algorithm 3 lines 2-10)."""
-        summed = self.env_steps if summed_steps is None else summed_steps
-        for _ in range(self.updates_due(n_updates, summed, len(memory))):
-            self.learn(memory.sample(self.config.batch_size))
-        return {}
 
     def _loss(self, batch: TensorDictBase) -> tuple[TensorDictBase, torch.Tensor]:
         out = self._forward(batch)

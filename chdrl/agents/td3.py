@@ -15,7 +15,7 @@ step of any agent past ``update_after``.
 
 from __future__ import annotations
 
-from typing import Iterator, Literal
+from typing import Literal
 
 import torch
 from pydantic import Field, NonNegativeInt, PositiveFloat, PositiveInt
@@ -25,7 +25,8 @@ from torchrl.collectors import Collector
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss
 
-from chdrl.agents.base import AgentContext, AgentKind, CollectorAgent, Experience
+from chdrl.agents.base import AgentContext
+from chdrl.agents.off_policy import OffPolicyAgent
 from chdrl.agents.sac import adam
 from chdrl.config.schema import AgentConfig, register_agent_config
 from chdrl.nets import action_value, deterministic_actor
@@ -52,8 +53,7 @@ class TD3Config(AgentConfig):
     fused_adam: bool = True  # one fused Adam kernel where the device supports it (else foreach)
 
 
-class TD3Agent(CollectorAgent):
-    kind = AgentKind.OFF_POLICY
+class TD3Agent(OffPolicyAgent):
 
     def __init__(self, name: str, config: TD3Config, ctx: AgentContext):
         super().__init__(name, config, ctx)
@@ -79,35 +79,7 @@ class TD3Agent(CollectorAgent):
             self.env, explore, frames_per_batch=config.frames_per_batch, total_frames=-1,
             init_random_frames=config.random_steps, device=ctx.device, auto_register_policy_transforms=False)
         self.updates = 0  # critic updates; the actor's are every policy_delay-th
-        self._update_credit = 0.0
         self._last_losses: dict[str, torch.Tensor] = {}
-
-    @property
-    def mean_policy(self):
-        return self._mu_phi
-
-    def explore(self, n_steps: int) -> Iterator[Experience]:
-        for batch, episodes, partial in self._batches(n_steps):
-            yield Experience(batch.numel(), episodes, partial=partial)
-
-    def updates_due(self, new_steps: int, summed_steps: int, memory_len: int) -> int:
-        """Gradient steps owed for ``new_steps`` env steps ending at ``summed_steps`` (SAC's schedule)."""
-        if memory_len < self.config.batch_size:
-            return 0
-        counted = min(new_steps, summed_steps - self.config.update_after)
-        if counted <= 0:
-            return 0
-        self._update_credit += counted * self.config.updates_per_step
-        todo = int(self._update_credit)
-        self._update_credit -= todo
-        return todo
-
-    def train(self, n_updates: int, memory, summed_steps: int | None = None) -> dict[str, float]:
-        """Gradient steps for ``n_updates`` new env steps, one memory batch each (Algorithm 3 lines 2-10)."""
-        summed = self.env_steps if summed_steps is None else summed_steps
-        for _ in range(self.updates_due(n_updates, summed, len(memory))):
-            self.learn(memory.sample(self.config.batch_size))
-        return {}
 
     def _step(self, loss: torch.Tensor, optimizer: torch.optim.Optimizer, what: str) -> None:
         if not bool(torch.isfinite(loss)):  # the step is not taken
