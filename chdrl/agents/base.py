@@ -52,6 +52,7 @@ class AgentContext:
     activation: str = "relu"
     device: str = "cpu"
     max_episode_steps: int | None = None
+    flush_denormal: bool = True  # the run's setting (a population's parallel episodes apply it too)
 
 
 class AgentKind(str, Enum):

@@ -30,6 +30,7 @@ class CEMAgent(PopulationAgent):
         # A population of tiny deterministic MLPs rolled out one step at a time: always on the CPU, whatever
         # the recipe's device (transfers copy mu_phi across devices; the memory moves its episodes).
         super().__init__(name, config, dataclasses.replace(ctx, device="cpu"))
+        self.eval_workers = config.eval_workers
         self.parents = config.parents or config.pop_size // 2
         if self.parents > config.pop_size:
             raise ChdrlError(f"agents.{name}.parents ({self.parents}) exceeds pop_size ({config.pop_size})")

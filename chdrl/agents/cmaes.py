@@ -40,7 +40,7 @@ from typing import Literal
 import cma
 import numpy as np
 import torch
-from pydantic import Field, PositiveFloat
+from pydantic import Field, PositiveFloat, PositiveInt
 from tensordict import TensorDict, TensorDictBase
 from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
@@ -88,6 +88,7 @@ class CMAESConfig(AgentConfig):
     pop_size: int = Field(10, ge=4)  # pycma's popsize (its own default: 4 + 3 ln n)
     sigma_init: PositiveFloat = 1e-3  # pycma's sigma0: the initial step size around mu_phi's initial weights
     diagonal: bool = True  # sep-CMA-ES (linear memory); false: full covariance, small mu_phi only
+    eval_workers: PositiveInt = 1  # > 1: member episodes in parallel on Ray workers (as agents.cem.eval_workers)
 
 
 class CMAESAgent(PopulationAgent):
@@ -95,6 +96,7 @@ class CMAESAgent(PopulationAgent):
     def __init__(self, name: str, config: CMAESConfig, ctx: AgentContext):
         # tiny deterministic MLPs rolled out one step at a time: always on the CPU, as CEM
         super().__init__(name, config, dataclasses.replace(ctx, device="cpu"))
+        self.eval_workers = config.eval_workers
         self._worker = self.new_mean_policy()  # the module a member's parameters are loaded into to act
         self._best_module = self.new_mean_policy()  # the reported policy
         TensorDict.from_module(self._best_module).data.copy_(TensorDict.from_module(self._worker).data)

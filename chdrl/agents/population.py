@@ -23,6 +23,8 @@ from chdrl.safety import NonFiniteError
 class PopulationAgent(EnvAgent):
     kind = AgentKind.POPULATION
     fitness: list[float | None]
+    eval_workers = 1  # > 1: member episodes in parallel on Ray workers (chdrl/agents/parallel_episodes.py)
+    _parallel = None
 
     def _member_vector(self, i: int) -> torch.Tensor:
         """Member ``i``'s flat parameters (float32, mu_phi's order)."""
@@ -35,14 +37,24 @@ class PopulationAgent(EnvAgent):
     def _next_member(self) -> int | None:
         return next((i for i, f in enumerate(self.fitness) if f is None), None)
 
+    def _play(self, i: int):
+        """Member ``i``'s deterministic episode on the training env (its steps are counted)."""
+        if self.eval_workers > 1:
+            if self._parallel is None:
+                from chdrl.agents.parallel_episodes import ParallelEpisodes
+
+                self._parallel = ParallelEpisodes(self, self.eval_workers)
+            return self._parallel.episode(i)
+        vector_to_parameters(self._member_vector(i), self._worker.parameters())
+        return self.env.rollout(MAX_ROLLOUT, self.policy, break_when_any_done=True, auto_reset=True)
+
     @torch.no_grad()
     def explore(self, n_steps: int) -> Iterator[Experience]:
         """One deterministic episode per member until >= n_steps (whole episodes)."""
         made = 0
         while made < n_steps:
             i = self._next_member()
-            vector_to_parameters(self._member_vector(i), self._worker.parameters())
-            episode = self.env.rollout(MAX_ROLLOUT, self.policy, break_when_any_done=True, auto_reset=True)
+            episode = self._play(i)
             self.fitness[i] = episode_return(episode)
             if not math.isfinite(self.fitness[i]):
                 raise NonFiniteError(self.name, f"return of population member {i}")

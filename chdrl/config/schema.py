@@ -118,6 +118,9 @@ class CEMConfig(AgentConfig):
     damp_tau: float = Field(0.95, ge=0.0, le=1.0)
     antithetic: bool = True
     elitism: bool = False
+    # > 1: a generation's members play their episodes in parallel on Ray workers (chdrl[ray];
+    # chdrl/agents/parallel_episodes.py), the very episodes they would play one after another
+    eval_workers: PositiveInt = 1
 
 
 AGENT_CONFIGS: dict[str, type[AgentConfig]] = {"sac": SACConfig, "ppo": PPOConfig, "cem": CEMConfig}
