@@ -1,3 +1,4 @@
+import io
 import os
 
 import pytest
@@ -20,3 +21,11 @@ def tiny_recipe(agent: dict, *, env="Pendulum-v1", steps=2000, hidden=(32, 32), 
 @pytest.fixture
 def make_tiny_recipe():
     return tiny_recipe
+
+
+def checkpoint_roundtrip(state):
+    """A checkpoint's way: through torch.save / torch.load, so no tensor is shared with the live agent."""
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    buffer.seek(0)
+    return torch.load(buffer, weights_only=False)

@@ -5,7 +5,6 @@ Random policy, seed 0: InvertedPendulum-v5 eval return 7; this test's run (torch
 do. Its settings are tuned for this budget (rollouts of 16, log-std -1), not TorchRL's (recipes/a2c_hopper.yaml).
 """
 
-import io
 
 import pytest
 import torch
@@ -19,14 +18,7 @@ from chdrl.loop.common import build_agents
 from chdrl.pool import Pool
 from chdrl.runlog import RunLog
 from chdrl.transfer import PolicyTransferHook
-from conftest import tiny_recipe
-
-
-def _roundtrip(state):
-    buffer = io.BytesIO()
-    torch.save(state, buffer)
-    buffer.seek(0)
-    return torch.load(buffer, weights_only=False)
+from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe
 
 
 def test_a2c_learns_inverted_pendulum(tmp_path):

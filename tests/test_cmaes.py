@@ -6,7 +6,6 @@ Random policy, seed 0: InvertedPendulum-v5 eval return 6; this test's run (torch
 """
 
 import dataclasses
-import io
 
 import numpy as np
 import pytest
@@ -22,7 +21,7 @@ from chdrl.loop.common import build_agents
 from chdrl.pool import Pool
 from chdrl.runlog import RunLog
 from chdrl.transfer import PolicyTransferHook
-from conftest import tiny_recipe
+from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe
 
 CTX = AgentContext(env_id="Pendulum-v1", seed=0, hidden=[8])  # 200-step episodes: one per member
 
@@ -34,13 +33,6 @@ def _agent(seed: int = 0, torch_seed: int = 0, **config) -> CMAESAgent:
 
 def _play(agent, steps: int) -> list:
     return list(agent.explore(steps))
-
-
-def _roundtrip(state):
-    buffer = io.BytesIO()
-    torch.save(state, buffer)
-    buffer.seek(0)
-    return torch.load(buffer, weights_only=False)
 
 
 def test_cmaes_learns_inverted_pendulum(tmp_path):

@@ -4,7 +4,6 @@ Random policy, seed 0: Pendulum-v1 eval return -1456 (the initial actor); this t
 -1456 -> -199 at 4000 steps (seeds 1 and 2: -195, -222).
 """
 
-import io
 
 import pytest
 import torch
@@ -20,7 +19,7 @@ from chdrl.nets import squash
 from chdrl.pool import Pool
 from chdrl.runlog import RunLog
 from chdrl.transfer import PolicyTransferHook
-from conftest import tiny_recipe
+from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe
 
 KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "done"), ("next", "terminated"))
 
@@ -35,14 +34,6 @@ def _transitions(agent, n: int):
     for exp in agent.explore(n):
         parts += exp.episodes + ([exp.partial] if exp.partial is not None else [])
     return torch.cat([p.select(*KEYS) for p in parts])
-
-
-def _roundtrip(state):
-    """A checkpoint's way: through torch.save / torch.load, so no tensor is shared with the live agent."""
-    buffer = io.BytesIO()
-    torch.save(state, buffer)
-    buffer.seek(0)
-    return torch.load(buffer, weights_only=False)
 
 
 def test_td3_learns_pendulum(tmp_path):
