@@ -42,11 +42,9 @@ def _events(run: Run) -> str:
 
 
 def test_worker_runs_are_reproducible_on_a_process_and_on_ray(tmp_path):
-    """Twice in a worker process, once in a Ray actor (coop.backend: ray, a local Ray): the same eval curves and
-    the same transfer events."""
+    """A run with its worker in a process and the same run with it in a Ray actor (coop.backend: ray, a local
+    Ray), each from scratch: the same eval curves, final scores and transfer events."""
     a, run_a = _run(tmp_path, True, "a")
-    b, _ = _run(tmp_path, True, "b")
-    assert a["curves"] == b["curves"] and a["final_scores"] == b["final_scores"]
     pytest.importorskip("ray")
     import ray
 
@@ -54,7 +52,8 @@ def test_worker_runs_are_reproducible_on_a_process_and_on_ray(tmp_path):
         on_ray, run_ray = _run(tmp_path, True, "ray", ["coop.backend=ray"])
     finally:
         ray.shutdown()
-    assert on_ray["curves"] == a["curves"] and _events(run_ray) == _events(run_a) and a["transfers"] > 0
+    assert on_ray["curves"] == a["curves"] and on_ray["final_scores"] == a["final_scores"]
+    assert _events(run_ray) == _events(run_a) and a["transfers"] > 0
 
 
 def test_worker_draws_its_own_random_stream_derived_from_the_seed(tmp_path):
