@@ -1,10 +1,7 @@
 # A2C alone on Hopper-v5, with TorchRL's A2C MuJoCo settings (pytorch/rl sota-implementations/a2c/config_mujoco.yaml).
 # Differences from that script: the network is the one every chdrl recipe uses (400-300 ReLU, so mu_phi has the
 # shape the CHDRL instances transfer; TorchRL: 64-64 tanh, orthogonal init) and observations are not VecNorm-ed
-# (chdrl envs carry no normalisation, for any agent), and gradients are clipped to norm 0.5, the A2C default of
-# OpenAI Baselines and Stable-Baselines3 (TorchRL's script clips none). Without the clip, with these raw
-# observations, seed 0 diverged at 1e5 steps: the policy loss reached -1.9e7 by 25k steps and every evaluation
-# from 20k on scored the same 37.7 (saturated actions). docs/agents-1e5 has the runs.
+# (chdrl envs carry no normalisation, for any agent).
 name: a2c_hopper
 method: A2C
 env: Hopper-v5
@@ -23,4 +20,3 @@ agents:
     critic_coeff: 0.25     # TorchRL: critic_coef
     entropy_coeff: 0.0     # TorchRL: entropy_coef
     log_std_init: 0.0      # TorchRL: AddStateIndependentNormalScale starts at std 1
-    max_grad_norm: 0.5     # Baselines / SB3 A2C (TorchRL: none)

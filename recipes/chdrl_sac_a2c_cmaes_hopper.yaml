@@ -16,5 +16,5 @@ agents:  # an agents section replaces the parent's whole list
   sac: {type: sac, variant: value, lr: 0.001, batch_size: 100, polyak: 0.995, alpha: 0.2, random_steps: 10000,
         compile: default}   # torch.compile of SAC's loss (falls back to eager with a warning)
   a2c: {type: a2c, rollout_steps: 64, gamma: 0.99, lam: 0.95, pi_lr: 0.0003, vf_lr: 0.0003, critic_coeff: 0.25,
-        entropy_coeff: 0.0, log_std_init: 0.0, max_grad_norm: 0.5}
+        entropy_coeff: 0.0, log_std_init: 0.0}
   cmaes: {type: cmaes, pop_size: 10, sigma_init: 0.0316, diagonal: true}
