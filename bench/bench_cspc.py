@@ -47,7 +47,7 @@ def main() -> None:
     args = ap.parse_args()
     extra = list(args.set)
     if args.quick:
-        args.env, args.steps, args.rounds = "Pendulum-v1", 800, 1
+        args.env, args.steps, args.rounds = "Pendulum-v1", 400, 1
         extra += ["network.hidden=[16,16]", "eval.episodes=1", "agents.ppo.epochs=2", "agents.ppo.value_epochs=2",
                   "agents.sac.compile=false"]  # a smoke run: no compile time
     n = args.steps

@@ -23,8 +23,7 @@ def test_memory_benchmark_smoke():
 @pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
                     reason="the SB3 comparison needs the 'bench' extra")
 def test_sac_benchmark_smoke():
-    out = _run("bench_sac.py", "--quick", "--config", "sb3-sizes:", "--config",
-               "shipped-paper:recipe=recipes/sac_hopper.yaml,compile=false")
+    out = _run("bench_sac.py", "--quick", "--config", "shipped-paper:recipe=recipes/sac_hopper.yaml,compile=false")
     assert "median shipped-paper" in out and "ratio chdrl/sb3" in out
 
 

@@ -7,6 +7,7 @@ import sys
 import torch
 import yaml
 
+from chdrl.cli import main
 from conftest import tiny_recipe
 
 
@@ -33,23 +34,23 @@ def test_train_writes_run_directory(tmp_path):
     assert summary["summed_steps"] == 600 and len(summary["curve"]) == 3
 
 
-def test_bad_input_is_one_line_exit_2(tmp_path):
-    out = _chdrl("train", tmp_path / "missing.yaml")
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys):
+    out = _chdrl("train", tmp_path / "missing.yaml")  # the real command line, once
     assert out.returncode == 2
     assert out.stderr.strip().count("\n") == 0 and "not found" in out.stderr and "Traceback" not in out.stderr
     recipe = tmp_path / "r.yaml"
     recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "sac"})))
-    out = _chdrl("train", recipe, "agents.sac.gamma=abc")
-    assert out.returncode == 2 and "agents.sac.gamma" in out.stderr and "Traceback" not in out.stderr
-    cases = [("device=tpu9", "not a torch device"), ("agents.sac.precision=float8", "precision"),
+    cases = [("agents.sac.gamma=abc", "agents.sac.gamma"), ("device=tpu9", "not a torch device"),
+             ("agents.sac.precision=float8", "precision"),
              ("agents.sac.compile=reduce-overhead", "needs device: cuda"),
              ("agents.sac.impl=torchrl agents.sac.precision=bfloat16", "needs impl: lean")]
     if not torch.cuda.is_available():
         cases.append(("device=cuda", "set device: cpu"))
-    for bad, words in cases:
-        out = _chdrl("train", recipe, *bad.split(), "--run-dir", tmp_path / "runs")
-        assert out.returncode == 2 and words in out.stderr, (bad, out.stderr)
-        assert out.stderr.strip().count("\n") == 0 and "Traceback" not in out.stderr, out.stderr
+    for bad, words in cases:  # the same entry point in this process (no interpreter start per case)
+        code = main(["train", str(recipe), *bad.split(), "--run-dir", str(tmp_path / "runs")])
+        err = capsys.readouterr().err
+        assert code == 2 and words in err, (bad, err)
+        assert err.strip().count("\n") == 0 and "Traceback" not in err, err
 
 
 def test_seeds_in_parallel_processes(tmp_path):

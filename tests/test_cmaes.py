@@ -140,3 +140,23 @@ def test_cmaes_resumes_exactly(diagonal):
         torch.testing.assert_close(a.mean_policy(obs), b.mean_policy(obs), rtol=0, atol=0)
     for agent in (a, b):
         agent.close()
+
+
+def test_default_first_generation_has_cems_spread():
+    """CEM's ``sigma_init`` is a variance (CEM-RL's sepCEM), pycma's ``sigma0`` a std: the defaults give both
+    population agents the same first-generation spread around mu_phi, a std of sqrt(1e-3) per parameter (a
+    CMA-ES at sigma0 = 1e-3 would start 32x narrower and stay near mu_phi at the paper's budgets)."""
+    from chdrl.agents.cem import CEMAgent
+    from chdrl.config.schema import CEMConfig
+
+    ctx = dataclasses.replace(CTX, hidden=[64, 64])
+    torch.manual_seed(0)
+    cmaes = CMAESAgent("cmaes", CMAESConfig(), ctx)
+    torch.manual_seed(0)
+    cem = CEMAgent("cem", CEMConfig(), ctx)
+    spread = {
+        "cmaes": np.std(np.stack(cmaes.population) - cmaes.es.mean),
+        "cem": float((cem.population - cem.mu).std()),
+    }
+    for name, std in spread.items():
+        assert std == pytest.approx(1e-3 ** 0.5, rel=0.05), spread

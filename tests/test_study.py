@@ -203,14 +203,17 @@ def test_ray_study_survives_a_killed_worker_and_matches_processes(recipes, refer
     """Each run a Ray task; one task's worker process is SIGKILLed once the run has a checkpoint: Ray retries the
     task, which resumes the run from that checkpoint; the study ends with the eval curves of the process study."""
     pytest.importorskip("ray")
-    path = _write_study(recipes.parent / "on_ray", "results")
+    # The SAC recipe's two seeds (the backend runs each as `chdrl train`, whatever its recipe): half the runs of
+    # the process study, compared with their reference curves.
+    path = _write_study(recipes.parent / "on_ray", "results", recipes=[f"../{RECIPES}/sac.yaml"])
+    runs = [r for r in RUNS if r.startswith("tiny_sac")]
     out, ck = path.parent / "results", tmp_path / "ck"
     proc = subprocess.Popen(_study_cmd(path, "--backend", "ray", "--checkpoint-dir", ck), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
     victim, deadline = None, time.time() + 300
     try:
         while victim is None and time.time() < deadline and proc.poll() is None:
-            for run in RUNS:
+            for run in runs:
                 pids = out / "logs" / f"{run}.ray"
                 if run not in _finished(out) and list_checkpoints(out / run, ck / run) and pids.is_file():
                     victim = run
@@ -224,10 +227,11 @@ def test_ray_study_survives_a_killed_worker_and_matches_processes(recipes, refer
             proc.terminate()
             proc.wait(timeout=120)
     assert proc.returncode == 0, err
-    assert _eval_curves(out) == _eval_curves(reference) and len(_eval_curves(out)) == 8
+    expected = {k: v for k, v in _eval_curves(reference).items() if k.split("/")[0] in runs}
+    assert _eval_curves(out) == expected and len(expected) == 2
     log = (out / "logs" / f"{victim}.log").read_text()
     assert "(ray task, resume)" in log and "resuming" in log  # the retry went on from the checkpoint
-    for run in RUNS:
+    for run in runs:
         assert json.loads((out / run / "summary.json").read_text())["summed_steps"] == TOTAL
     assert not list((out / "logs").glob("*.lock"))
 

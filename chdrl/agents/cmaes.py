@@ -86,7 +86,9 @@ def _loads(data: bytes):
 class CMAESConfig(AgentConfig):
     type: Literal["cmaes"] = "cmaes"
     pop_size: int = Field(10, ge=4)  # pycma's popsize (its own default: 4 + 3 ln n)
-    sigma_init: PositiveFloat = 1e-3  # pycma's sigma0: the initial step size around mu_phi's initial weights
+    # pycma's sigma0: the initial step size (a STD) around mu_phi's initial weights. CEM's sigma_init is a variance:
+    # 0.0316 = sqrt(1e-3) starts CMA-ES with the spread of CEM's (and CEM-RL's sepCEM's) default.
+    sigma_init: PositiveFloat = 0.0316
     diagonal: bool = True  # sep-CMA-ES (linear memory); false: full covariance, small mu_phi only
     eval_workers: PositiveInt = 1  # > 1: member episodes in parallel on Ray workers (as agents.cem.eval_workers)
 

@@ -112,7 +112,7 @@ class CEMConfig(AgentConfig):
     type: Literal["cem"] = "cem"
     pop_size: PositiveInt = 10
     parents: PositiveInt | None = None  # None: pop_size // 2
-    sigma_init: PositiveFloat = 1e-3
+    sigma_init: PositiveFloat = 1e-3  # the initial VARIANCE of each parameter (CEM-RL sepCEM), std sqrt(1e-3)
     damp: PositiveFloat = 1e-3
     damp_limit: PositiveFloat = 1e-5
     damp_tau: float = Field(0.95, ge=0.0, le=1.0)

@@ -1,0 +1,14 @@
+# Issue 16's ablations on Walker2d-v5 (the paper's ablation env): CSPC-LM (no local memory), CSPC-CE (no
+# transfers), 3SAC and C3SAC, at the MuJoCo study's budget and seeds, beside the study's own CSPC and SAC runs.
+#   chdrl study docs/study-mujoco/ablations/walker2d.yaml --jobs 2 --checkpoint-dir /work/study-checkpoints
+#   chdrl report docs/study-mujoco/ablations/walker2d docs/study-mujoco/walker2d/cspc_walker2d_seed* \
+#       docs/study-mujoco/walker2d/sac_walker2d_seed* --out docs/study-mujoco/ablations/walker2d/report
+recipes:
+  - ../../../recipes/ablations/cspc_lm.yaml
+  - ../../../recipes/ablations/cspc_ce.yaml
+  - ../../../recipes/ablations/3sac.yaml
+  - ../../../recipes/ablations/c3sac.yaml
+seeds: [0, 1, 2]
+total_steps: 300000
+overrides: [eval.every=10000]
+out: walker2d
