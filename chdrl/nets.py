@@ -15,7 +15,9 @@ from __future__ import annotations
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
+from torch.distributions.utils import _sum_rightmost
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules.tensordict_module.probabilistic import SafeProbabilisticModule
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 
@@ -86,6 +88,102 @@ def tanh_gaussian_actor(net: nn.Module, action_spec) -> ProbabilisticActor:
         module, in_keys=["loc", "scale"], spec=action_spec, distribution_class=TanhNormal,
         distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high, "tanh_loc": False},
         return_log_prob=True)
+
+
+# --- TorchRL gap, worked around here only: the log-probability of a saturated tanh action -------------------
+# The collector scores each draw exactly (SafeProbabilisticModule: TanhNormal.rsample_and_log_prob, from the
+# pre-tanh value u), but a loss re-scores the stored action with TanhNormal.log_prob(action), which recovers u
+# as atanh(action). Once tanh saturates in float32 (|u| > ~8.7) the action rounds to the bound and that inverse
+# returns ~8-9 whatever u was: the score is off by up to thousands of nats (TorchRL's own
+# rsample_and_log_prob docstring warns of it). Seen here: PPO receiving TD3's policy measured a first-pass
+# KL of ~86 and its early stop never took a step; A2C's policy gradient on such actions grew mu_phi(s) to ~1e3.
+# The on-policy actor therefore also stores u (``PRE_TANH_KEY``), and a loss scores the stored actions from it
+# wherever TorchRL's re-score disagrees with that exact score; everywhere else the score is TorchRL's, bit for bit.
+PRE_TANH_KEY = "action_pre_tanh"
+_SCORE_TOLERANCE = 1e-4  # nats: TorchRL's re-score and the exact one disagree by more where the inverse is off
+
+
+class PreTanhScoredNormal(TanhNormal):
+    """TanhNormal that keeps its last reparameterised draw's pre-tanh value, and that scores a batch of stored
+    actions from their stored pre-tanh values (``remember``) wherever inverting the action is off."""
+
+    last_pre_tanh: torch.Tensor | None = None
+    _pre_tanh: torch.Tensor | None = None
+    _action: torch.Tensor | None = None
+
+    def rsample_and_log_prob(self, sample_shape=()):
+        # TanhNormal.rsample_and_log_prob, step for step (the same draw and score), keeping the pre-tanh value
+        preimage = self.base_dist.rsample(torch.Size(sample_shape))
+        transform = self.transforms[0]
+        sample = transform(preimage)
+        log_prob = self.base_dist.log_prob(preimage) - _sum_rightmost(
+            transform.log_abs_det_jacobian(preimage, sample), len(self.event_shape))
+        self.last_pre_tanh = preimage
+        return sample, log_prob
+
+    def remember(self, pre_tanh: torch.Tensor, action: torch.Tensor) -> None:
+        self._pre_tanh, self._action = pre_tanh, action
+
+    def log_prob(self, value: torch.Tensor) -> torch.Tensor:
+        log_prob = super().log_prob(value)
+        u, action = self._pre_tanh, self._action
+        if u is None or value.shape != action.shape or not (value is action or torch.equal(value, action)):
+            return log_prob  # not the stored actions (e.g. a fresh draw for an entropy estimate)
+        exact = self.base_dist.log_prob(u) - _sum_rightmost(self.transforms[0].log_abs_det_jacobian(u, value),
+                                                            len(self.event_shape))
+        off = (exact - log_prob).detach().abs() > _SCORE_TOLERANCE
+        return torch.where(off, exact, log_prob) if bool(off.any()) else log_prob
+
+
+class _PreTanhProbabilisticModule(SafeProbabilisticModule):
+    """The actor's sampling module: SafeProbabilisticModule, keeping its last random draw's pre-tanh value, and
+    handing stored ones back to the distribution when a loss rebuilds it from a rollout."""
+
+    last_pre_tanh: torch.Tensor | None = None
+
+    def get_dist(self, tensordict):
+        dist = super().get_dist(tensordict)
+        pre_tanh, action = tensordict.get(PRE_TANH_KEY, None), tensordict.get("action", None)
+        if pre_tanh is not None and action is not None:
+            dist.remember(pre_tanh, action)
+        self._last_dist = dist
+        return dist
+
+    def forward(self, tensordict, tensordict_out=None, _requires_sample=True):
+        self._last_dist = None
+        out = super().forward(tensordict, tensordict_out, _requires_sample=_requires_sample)
+        self.last_pre_tanh = getattr(self._last_dist, "last_pre_tanh", None)  # None: no random draw
+        self._last_dist = None
+        return out
+
+
+class OnPolicyActor(ProbabilisticActor):
+    """``tanh_gaussian_actor`` whose random steps also write their pre-tanh draw (``PRE_TANH_KEY``), and whose
+    distribution re-scores stored actions from it (above)."""
+
+    def forward(self, tensordict, tensordict_out=None, **kwargs):
+        sampler = self.module[-1]
+        sampler.last_pre_tanh = None
+        out = super().forward(tensordict, tensordict_out, **kwargs)
+        # a deterministic action is tanh(loc): its pre-tanh value is loc. Always writing the key matters: a
+        # collector fixes its output keys from a first (deterministic) call
+        pre_tanh = sampler.last_pre_tanh if sampler.last_pre_tanh is not None else out.get("loc", None)
+        if pre_tanh is not None:
+            out.set(PRE_TANH_KEY, pre_tanh)
+        sampler.last_pre_tanh = None
+        return out
+
+
+def on_policy_actor(net: nn.Module, action_spec) -> OnPolicyActor:
+    actor = OnPolicyActor(
+        TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"]), in_keys=["loc", "scale"],
+        spec=action_spec, distribution_class=PreTanhScoredNormal,
+        distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high, "tanh_loc": False},
+        return_log_prob=True)
+    sampler = actor.module[-1]
+    assert type(sampler) is SafeProbabilisticModule, type(sampler)
+    sampler.__class__ = _PreTanhProbabilisticModule  # methods only: the module ProbabilisticActor built, as built
+    return actor
 
 
 class TanhGaussianSampler(nn.Module):

@@ -16,7 +16,7 @@ from torchrl.collectors import Collector
 from torchrl.objectives.value import GAE
 
 from chdrl.agents.base import AgentContext, AgentKind, CollectorAgent, Experience
-from chdrl.nets import PPOActorNet, state_value, tanh_gaussian_actor
+from chdrl.nets import PPOActorNet, on_policy_actor, state_value
 
 
 class OnPolicyAgent(CollectorAgent):
@@ -25,7 +25,7 @@ class OnPolicyAgent(CollectorAgent):
     def __init__(self, name: str, config, ctx: AgentContext):
         super().__init__(name, config, ctx)
         self._mu_phi = self.new_mean_policy()
-        self.actor = tanh_gaussian_actor(PPOActorNet(self._mu_phi, self.act_dim, config.log_std_init),
+        self.actor = on_policy_actor(PPOActorNet(self._mu_phi, self.act_dim, config.log_std_init),
                                          self.action_spec)
         self.actor.to(self.device)
         self.critic = state_value(self.obs_dim, self.hidden, ctx.activation).to(self.device)
