@@ -12,6 +12,8 @@ the deterministic policy exactly, while the exploration noise (log-std) stays wi
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
@@ -140,11 +142,14 @@ class _PreTanhProbabilisticModule(SafeProbabilisticModule):
     handing stored ones back to the distribution when a loss rebuilds it from a rollout."""
 
     last_pre_tanh: torch.Tensor | None = None
+    stored: tuple[torch.Tensor, torch.Tensor] | None = None  # (pre-tanh draws, actions) of the rollout being scored
 
     def get_dist(self, tensordict):
         dist = super().get_dist(tensordict)
         pre_tanh, action = tensordict.get(PRE_TANH_KEY, None), tensordict.get("action", None)
-        if pre_tanh is not None and action is not None:
+        if (pre_tanh is None or action is None) and self.stored is not None:
+            pre_tanh, action = self.stored  # (A2CLoss builds the distribution from the observations alone)
+        if pre_tanh is not None and action is not None and pre_tanh.shape[:-1] == tensordict.batch_size:
             dist.remember(pre_tanh, action)
         self._last_dist = dist
         return dist
@@ -160,6 +165,19 @@ class _PreTanhProbabilisticModule(SafeProbabilisticModule):
 class OnPolicyActor(ProbabilisticActor):
     """``tanh_gaussian_actor`` whose random steps also write their pre-tanh draw (``PRE_TANH_KEY``), and whose
     distribution re-scores stored actions from it (above)."""
+
+    @contextlib.contextmanager
+    def scoring(self, rollout):
+        """Within: a distribution built from ``rollout``'s observations alone still re-scores its stored actions
+        from their draws. TorchRL's A2CLoss hands ``get_dist`` only the actor's in_keys; ClipPPOLoss needs none."""
+        sampler = self.module[-1]
+        sampler.stored = (rollout.get(PRE_TANH_KEY, None), rollout.get("action", None))
+        if sampler.stored[0] is None:
+            sampler.stored = None
+        try:
+            yield
+        finally:
+            sampler.stored = None
 
     def forward(self, tensordict, tensordict_out=None, **kwargs):
         sampler = self.module[-1]

@@ -55,14 +55,18 @@ def test_ppo_steps_after_receiving_a_saturating_policy():
     assert info["pi_passes"] >= 1, info  # before the fix: 0 passes (a first-pass KL of ~1e2 stops it)
 
 
-def test_a2c_score_gradient_is_the_draws_normal_score():
-    """The policy gradient's score d log pi(a|s) / d loc is (u - loc) / scale^2 for the draw u (tanh's Jacobian
-    depends on u alone). Inverting a saturated action instead gives (~8.5 - loc) / scale^2: tens of times too
-    large, and of the wrong sign for every draw beyond the bound's side of loc."""
+def test_a2c_loss_scores_the_draws():
+    """TorchRL's A2CLoss rebuilds the distribution from the observations alone; its log-probs of the stored
+    actions are still the collector's exact ones, and their gradient with respect to the policy mean is the
+    draw's Normal score (u - loc) / scale^2 (tanh's Jacobian depends on u alone). Inverting a saturated action
+    instead gives (~8.5 - loc) / scale^2: tens of times too large, and of the wrong sign for draws beyond loc."""
     agent, td = _rollout(A2CAgent, A2CConfig(rollout_steps=300), 30.0)
-    dist = agent.actor.get_dist(td)
+    with agent.actor.scoring(td):
+        log_prob, dist = agent.loss._log_probs(td)
+    torch.testing.assert_close(log_prob.squeeze(-1), td["action_log_prob"], atol=1e-3, rtol=1e-5)
     loc = dist.base_dist.base_dist.loc if hasattr(dist.base_dist, "base_dist") else dist.base_dist.loc
     loc.retain_grad()
-    dist.log_prob(td["action"]).sum().backward()
-    u, scale = td[PRE_TANH_KEY], td["scale"]
-    torch.testing.assert_close(loc.grad, (u - loc.detach()) / scale**2, atol=1e-3, rtol=1e-3)
+    log_prob.sum().backward()
+    torch.testing.assert_close(loc.grad, (td[PRE_TANH_KEY] - loc.detach()) / td["scale"] ** 2, atol=1e-3, rtol=1e-3)
+    without, _ = agent.loss._log_probs(td)  # outside `scoring`: TorchRL's own re-score, far off
+    assert (without.squeeze(-1) - td["action_log_prob"]).abs().max() > 100

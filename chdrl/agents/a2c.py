@@ -49,7 +49,8 @@ class A2CAgent(OnPolicyAgent):
     def update(self, rollout: TensorDictBase) -> dict[str, float]:
         with torch.no_grad():
             self.advantage(rollout)  # "advantage" and the lambda-return "value_target"
-        out = self.loss(rollout)
+        with self.actor.scoring(rollout):  # saturated actions scored from their draws (chdrl/nets.py)
+            out = self.loss(rollout)
         loss = out["loss_objective"] + out["loss_critic"]
         if "loss_entropy" in out.keys():
             loss = loss + out["loss_entropy"]
