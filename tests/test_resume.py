@@ -12,6 +12,7 @@ import pytest
 import torch
 import yaml
 
+from chdrl.cli import main
 from chdrl.checkpoint import CheckpointError, latest_checkpoint, list_checkpoints, load_checkpoint, save_checkpoint
 from chdrl.config import load_recipe
 
@@ -95,27 +96,29 @@ def test_truncated_checkpoint_is_a_one_line_error(tmp_path):
     assert str(path) in str(info.value) and "\n" not in str(info.value)
 
 
-def test_resume_bad_input_exit_2(tmp_path, recipe_file):
+def test_resume_bad_input_exit_2(tmp_path, recipe_file, capsys):
     out = subprocess.run(_cmd("--resume", tmp_path / "nope"), capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "not found" in out.stderr and "Traceback" not in out.stderr
     (tmp_path / "empty").mkdir()
-    out = subprocess.run(_cmd("--resume", tmp_path / "empty"), capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2 and "no checkpoint" in out.stderr
+    assert main(["train", "--resume", str(tmp_path / "empty"), "--no-progress"]) == 2  # the same entry point
+    assert "no checkpoint" in capsys.readouterr().err
 
 
-def test_resume_refuses_a_changed_recipe(tmp_path, recipe_file):
+def test_resume_refuses_a_changed_recipe(tmp_path, recipe_file, capsys):
     raw = yaml.safe_load(recipe_file.read_text())
     raw["total_steps"] = 600
     raw["checkpoint"]["every"] = 300
+    raw["coop"]["worker"] = False  # (what is refused is the recipe, whoever runs the agents)
     short = tmp_path / "short.yaml"
     short.write_text(yaml.safe_dump(raw))
-    done = subprocess.run(_cmd(short, "--run-dir", tmp_path / "r"), capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
+    assert main(["train", str(short), "--run-dir", str(tmp_path / "r"), "--no-progress"]) == 0
     (run,) = (tmp_path / "r").iterdir()
     raw["agents"]["sac"]["lr"] = 0.5
     (run / "recipe.yaml").write_text(yaml.safe_dump(raw))
-    out = subprocess.run(_cmd("--resume", run), capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2 and "differs" in out.stderr and "agents" in out.stderr
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "differs" in err and "agents" in err and "Traceback" not in err
 
 
 def test_a_key_added_since_a_run_was_saved_is_no_difference():
