@@ -1,8 +1,8 @@
 """Each agent learns a cheap task within a small budget (seeded; thresholds set from runs made here).
 
 Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. These tests' own runs
-(torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1311 -> -126 at
-5000 steps; PPO Pendulum (gamma 0.9) -1311 -> -234 at 20000; CEM InvertedPendulum-v5 6 -> 174 at 20014.
+(torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1456 -> -211 at
+5000 steps (bfloat16: -208; session 6); PPO Pendulum (gamma 0.9) -1311 -> -234 at 20000; CEM InvertedPendulum-v5 6 -> 174 at 20014.
 """
 
 import pytest
