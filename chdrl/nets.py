@@ -143,6 +143,7 @@ class _PreTanhProbabilisticModule(SafeProbabilisticModule):
 
     last_pre_tanh: torch.Tensor | None = None
     stored: tuple[torch.Tensor, torch.Tensor] | None = None  # (pre-tanh draws, actions) of the rollout being scored
+    _last_dist: PreTanhScoredNormal | None = None  # the distribution of the call in progress
 
     def get_dist(self, tensordict):
         dist = super().get_dist(tensordict)

@@ -26,7 +26,7 @@ class OnPolicyAgent(CollectorAgent):
         super().__init__(name, config, ctx)
         self._mu_phi = self.new_mean_policy()
         self.actor = on_policy_actor(PPOActorNet(self._mu_phi, self.act_dim, config.log_std_init),
-                                         self.action_spec)
+                                     self.action_spec)
         self.actor.to(self.device)
         self.critic = state_value(self.obs_dim, self.hidden, ctx.activation).to(self.device)
         self.advantage = GAE(gamma=config.gamma, lmbda=config.lam, value_network=self.critic, average_gae=False)
