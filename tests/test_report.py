@@ -111,11 +111,13 @@ def test_unequal_budgets_compared_at_the_common_one(tmp_path):
     assert t1["CSPC"]["budget"] == "30000" and float(t1["CSPC"]["mean"]) == pytest.approx(0.0)
 
 
-def _figures_runs(root, env, cspc, singles):
-    """Runs whose max average return is exactly the given figure (one evaluation after the initial one)."""
-    for seed, value in enumerate(cspc):
-        _write_run(root, f"cspc_{env}_{seed}", "CSPC", seed, {"sac": [(0, 0.0), (100, value)],
-                                                               "ppo": [(0, 0.0), (100, value - 5.0)]}, env=env)
+def _figures_runs(root, env, cspc, singles, cooperative=None):
+    """Runs whose max average return is exactly the given figure (one evaluation after the initial one);
+    ``cooperative``: other cooperative methods (ablations), two agents each, like CSPC's runs."""
+    for method, values in {"CSPC": cspc, **(cooperative or {})}.items():
+        for seed, value in enumerate(values):
+            _write_run(root, f"{method}_{env}_{seed}", method, seed, {"sac": [(0, 0.0), (100, value)],
+                                                                      "ppo": [(0, 0.0), (100, value - 5.0)]}, env=env)
     for method, values in singles.items():
         for seed, value in enumerate(values):
             _write_run(root, f"{method}_{env}_{seed}", method, seed, {method.lower(): [(0, 0.0), (100, value)]},
@@ -126,10 +128,14 @@ def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path):
     root = tmp_path / "runs"
     _figures_runs(root, "Hopper-v5", [100.0, 110.0, 120.0], {"SAC": [50.0, 60.0, 70.0], "PPO": [80.0, 90.0, 100.0]})
     _figures_runs(root, "Swimmer-v5", [10.0, 20.0, 30.0], {"SAC": [40.0, 45.0, 50.0], "CEM": [300.0, 310.0, 320.0]})
+    _figures_runs(root, "Walker2d-v5", [100.0, 110.0, 120.0], {"SAC": [90.0, 110.0, 130.0]})  # same mean, wider
     out = tmp_path / "report"
     make_report([root], out)
     rows = {r["env"]: r for r in _csv(out / "comparison.csv")}
-    hop, swim = rows["Hopper-v5"], rows["Swimmer-v5"]
+    hop, swim, walk = rows["Hopper-v5"], rows["Swimmer-v5"], rows["Walker2d-v5"]
+    # the verdict is the CI's: all of it above 0, all below, or holding 0
+    assert (hop["verdict"], swim["verdict"], walk["verdict"]) == ("ahead", "behind", "level")
+    assert float(walk["diff_low"]) < 0.0 < float(walk["diff_high"]) and float(walk["diff"]) == pytest.approx(0.0)
     assert hop["method"] == "CSPC" and hop["best_single"] == "PPO"  # best single by mean: PPO 90 > SAC 60
     assert float(hop["diff"]) == pytest.approx(20.0)
     # resampled means lie in [100, 120] and [80, 100]: the CI of the difference in [0, 40], around +20
@@ -141,7 +147,31 @@ def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path):
     md = (out / "comparison.md").read_text()
     assert "| Hopper-v5 | 100 | CSPC 110.0 (n=3) | PPO 90.0 (n=3) | +20.0 [" in md
     assert "| Swimmer-v5 | 100 | CSPC 20.0 (n=3) | CEM 310.0 (n=3) | -290.0 [" in md
-    assert "Cooperative (CSPC) minus the best single-agent method" in (out / "README.md").read_text()
+    readme = (out / "README.md").read_text()
+    assert "Cooperative (CSPC) minus the best single-agent method" in readme
+    assert "- **Swimmer-v5**: CSPC is behind the best single agent (CEM) at 100 summed steps: -290.0 (95% CI [" in readme
+    assert "- **Walker2d-v5**: CSPC is level, within its CI, with the best single agent (SAC)" in readme
+    assert not (out / "ablations.csv").exists() and "minus each ablation" not in readme  # none in this report
+
+
+def test_ablation_table_is_cspc_minus_each_other_cooperative_method(tmp_path):
+    root = tmp_path / "runs"
+    _figures_runs(root, "Walker2d-v5", [100.0, 110.0, 120.0], {"SAC": [90.0, 95.0, 100.0]},
+                  cooperative={"CSPC-LM": [50.0, 60.0, 70.0], "3SAC": [90.0, 110.0, 130.0]})
+    out = tmp_path / "report"
+    make_report([root], out)
+    rows = {r["ablation"]: r for r in _csv(out / "ablations.csv")}
+    assert set(rows) == {"CSPC-LM", "3SAC"}  # single agents are not ablations
+    lm, sac3 = rows["CSPC-LM"], rows["3SAC"]
+    assert lm["method"] == sac3["method"] == "CSPC"
+    assert float(lm["diff"]) == pytest.approx(50.0) and float(lm["diff_low"]) > 0.0 and lm["verdict"] == "ahead"
+    assert float(lm["p_improve"]) == pytest.approx(1.0)  # every CSPC seed beats every CSPC-LM seed
+    assert float(sac3["diff"]) == pytest.approx(0.0) and sac3["verdict"] == "level"
+    readme = (out / "README.md").read_text()
+    assert "CSPC minus each ablation" in readme
+    assert "| Walker2d-v5 | 100 | CSPC 110.0 (n=3) | CSPC-LM 60.0 (n=3) | +50.0 [" in readme
+    # the cooperative ablations are still compared with the best single agent too
+    assert {r["method"] for r in _csv(out / "comparison.csv")} == {"CSPC", "CSPC-LM", "3SAC"}
 
 
 def test_iqm_comes_from_rliable(tmp_path):

@@ -1,5 +1,5 @@
-"""``chdrl report RUN_DIR... --out DIR``: the paper's Table 1 / Table 2, CSPC against the best single agent,
-rliable's IQM and performance profile, learning curves, each cooperative run's agents and diagnostics;
+"""``chdrl report RUN_DIR... --out DIR``: the paper's Table 1 / Table 2, CSPC against the best single agent
+(with the verdict its CI supports), CSPC against its ablations where a report holds them, rliable's IQM and performance profile, learning curves, each cooperative run's agents and diagnostics;
 every env's methods at one summed-step budget.
 
 Only finished runs (with a ``summary.json``) are reported unless ``include_unfinished``; unfinished ones
@@ -14,8 +14,9 @@ from pathlib import Path
 
 from chdrl.report.plots import plot_agents, plot_diagnostics, plot_methods, plot_profiles
 from chdrl.report.runs import ReportError, RunRecord, find_runs, load_run
-from chdrl.report.tables import (NORMALISATION, comparison, comparison_markdown, env_budgets, iqm, iqm_markdown,
-                                 steps_label, table1, table1_markdown, table2, table2_markdown, to_csv)
+from chdrl.report.tables import (NORMALISATION, ablations, ablations_markdown, comparison, comparison_markdown,
+                                 env_budgets, iqm, iqm_markdown, steps_label, table1, table1_markdown, table2,
+                                 table2_markdown, to_csv, verdict_sentences)
 from chdrl.report.stats import CONFIDENCE, RESAMPLES
 
 
@@ -39,12 +40,14 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     budgets = env_budgets(runs)
-    t1, t2, t3, cmp = table1(runs), table2(runs), iqm(runs), comparison(runs)
+    t1, t2, t3, cmp, abl = table1(runs), table2(runs), iqm(runs), comparison(runs), ablations(runs)
     files = {"table1.csv": to_csv(t1), "table1.md": table1_markdown(t1),
              "table2.csv": to_csv([{**r, "final_scores": ";".join(f"{a}={s}" for a, s in r["final_scores"].items())}
                                    for r in t2]),
              "table2.md": table2_markdown(t2), "iqm.csv": to_csv(t3), "iqm.md": iqm_markdown(t3),
              "comparison.csv": to_csv(cmp), "comparison.md": comparison_markdown(cmp)}
+    if abl:
+        files.update({"ablations.csv": to_csv(abl), "ablations.md": ablations_markdown(abl)})
     written = {}
     for name, text in files.items():
         (out / name).write_text(text)
@@ -73,7 +76,12 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
         index += ["## Cooperative (CSPC) minus the best single-agent method, at the env's budget\n",
                   f"Best single agent: the highest mean max average return among the env's single-agent methods. "
                   f"Difference of means and probability of improvement P(CSPC > single) (Mann-Whitney form), "
-                  f"{ci}.\n", comparison_markdown(cmp)]
+                  f"{ci}. Verdict: 'ahead' or 'behind' when the whole CI is on one side of 0, else 'level'.\n",
+                  comparison_markdown(cmp), verdict_sentences(cmp)]
+    if abl:
+        index += ["## CSPC minus each ablation, at the env's budget: what the part an ablation removes is worth\n",
+                  f"Difference of the max average returns' means and P(CSPC > ablation), {ci}.\n",
+                  ablations_markdown(abl)]
     index += [f"## Interquartile mean of the max average return at the env's budget ({ci}, stratified over envs)\n",
               iqm_markdown(t3), f"Normalised scores (the 'all envs' rows, the performance profile): {NORMALISATION}.\n"]
     if t2:

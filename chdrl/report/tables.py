@@ -5,7 +5,10 @@
 * IQM: rliable's interquartile mean with a stratified bootstrap CI, per env, and over all envs of a
   method on normalised scores.
 * Comparison: each cooperative method (CSPC) minus the best single-agent method of its env (best by
-  mean max average return), bootstrap 95% CI over seeds, and the probability of improvement.
+  mean max average return), bootstrap 95% CI over seeds, the probability of improvement, and the verdict
+  the CI supports (ahead / behind / level: the CI holds 0).
+* Ablations (issue 16): the full method (CSPC) minus each other cooperative method of its env (CSPC-LM,
+  CSPC-CE, 3SAC, ...): what the part an ablation removes is worth there, with the same CI and verdict.
 
 The budget of an env is the smallest final summed step among its runs; a run that went further is
 scored on its evaluations up to that budget only. Normalised scores (IQM over envs, performance
@@ -137,6 +140,30 @@ def comparison(runs: list[RunRecord]) -> list[dict]:
                          "mean": float(entries[method].mean()), "best_single": best,
                          "single_seeds": len(entries[best]), "single_mean": float(entries[best].mean()),
                          **stats.improvement(entries[method], entries[best])})
+            rows[-1]["verdict"] = verdict(rows[-1]["diff_low"], rows[-1]["diff_high"])
+    return rows
+
+
+def verdict(low: float, high: float) -> str:
+    """What a difference's CI supports: 'ahead' (all of it above 0), 'behind' (all below) or 'level'."""
+    return "ahead" if low > 0 else "behind" if high < 0 else "level"
+
+
+def ablations(runs: list[RunRecord], reference: str = "CSPC") -> list[dict]:
+    """Per env with ``reference`` and other cooperative methods: ``reference`` minus each of them."""
+    budgets, groups, rows = env_budgets(runs), group(runs), []
+    for env, budget in budgets.items():
+        if (reference, env) not in groups:
+            continue
+        full = figures(groups[(reference, env)], budget)
+        for (method, e), members in groups.items():
+            if e != env or method == reference or not _is_cooperative(members):
+                continue
+            ablated = figures(members, budget)
+            row = {"env": env, "budget": budget, "method": reference, "seeds": len(full), "mean": float(full.mean()),
+                   "ablation": method, "ablation_seeds": len(ablated), "ablation_mean": float(ablated.mean()),
+                   **stats.improvement(full, ablated)}
+            rows.append({**row, "verdict": verdict(row["diff_low"], row["diff_high"])})
     return rows
 
 
@@ -178,12 +205,31 @@ def iqm_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def comparison_markdown(rows: list[dict]) -> str:
-    lines = ["| env | budget (summed steps) | method | best single agent | difference (95% CI) "
-             "| P(improvement) (95% CI) |",
-             "| --- | --- | --- | --- | --- | --- |"]
+def _difference_markdown(rows: list[dict], other: tuple[str, str, str], header: str) -> str:
+    """``other``: the row keys of the compared-against method's name, mean and seed count."""
+    name, mean, seeds = other
+    lines = [f"| env | budget (summed steps) | method | {header} | difference (95% CI) "
+             "| P(improvement) (95% CI) | verdict |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     lines += [f"| {r['env']} | {steps_label(r['budget'])} | {r['method']} {r['mean']:.1f} (n={r['seeds']}) | "
-              f"{r['best_single']} {r['single_mean']:.1f} (n={r['single_seeds']}) | "
+              f"{r[name]} {r[mean]:.1f} (n={r[seeds]}) | "
               f"{r['diff']:+.1f} [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}] | "
-              f"{r['p_improve']:.2f} [{r['p_low']:.2f}, {r['p_high']:.2f}] |" for r in rows]
+              f"{r['p_improve']:.2f} [{r['p_low']:.2f}, {r['p_high']:.2f}] | {r['verdict']} |" for r in rows]
     return "\n".join(lines) + "\n"
+
+
+def comparison_markdown(rows: list[dict]) -> str:
+    return _difference_markdown(rows, ("best_single", "single_mean", "single_seeds"), "best single agent")
+
+
+def ablations_markdown(rows: list[dict]) -> str:
+    return _difference_markdown(rows, ("ablation", "ablation_mean", "ablation_seeds"), "ablation")
+
+
+def verdict_sentences(rows: list[dict]) -> str:
+    """One plain sentence per comparison row: is the cooperative method ahead of the best single agent?"""
+    said = {"ahead": "ahead of", "behind": "behind", "level": "level, within its CI, with"}
+    return "\n".join(f"- **{r['env']}**: {r['method']} is {said[r['verdict']]} the best single agent "
+                      f"({r['best_single']}) at {steps_label(r['budget'])} summed steps: {r['diff']:+.1f} "
+                      f"(95% CI [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}]; n = {r['seeds']} and "
+                      f"{r['single_seeds']} seeds)." for r in rows) + "\n"
