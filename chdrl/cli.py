@@ -43,6 +43,8 @@ def _parser() -> argparse.ArgumentParser:
     study.add_argument("--checkpoint-dir", default=None, metavar="DIR",
                        help="checkpoints in DIR/<run name>/, outside the results folder")
     study.add_argument("--no-progress", action="store_true", help="no progress bar")
+    study.add_argument("--status", action="store_true",
+                       help="print each run's state (finished / running / resumes / starts) and latest scores; run none")
     study.add_argument("--backend", choices=["processes", "ray"], default="processes",
                        help="processes: --jobs runs at once on this machine; ray: each run a Ray task (chdrl[ray])")
     study.add_argument("--address", default=None, metavar="ADDR",
@@ -142,8 +144,11 @@ def _train_seeds(args) -> None:
 
 
 def _study(args) -> None:
-    from chdrl.study import run_study
+    from chdrl.study import run_study, study_status
 
+    if args.status:
+        print(study_status(args.study, checkpoint_dir=args.checkpoint_dir), end="")
+        return
     try:
         result = run_study(args.study, jobs=args.jobs, checkpoint_dir=args.checkpoint_dir,
                            progress=not args.no_progress, backend=args.backend, address=args.address)

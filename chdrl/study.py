@@ -201,8 +201,9 @@ def release_lock(run: StudyRun) -> None:
         pass
 
 
-def plan(study: Study, checkpoint_dir: Path | None = None) -> list[StudyRun]:
-    """Every (recipe, seed), seed by seed, with its status; raises on a folder the study cannot continue."""
+def plan(study: Study, checkpoint_dir: Path | None = None, check_locks: bool = True) -> list[StudyRun]:
+    """Every (recipe, seed), seed by seed, with its status; raises on a folder the study cannot continue (and,
+    with ``check_locks``, on a run a live study is running)."""
     from chdrl.checkpoint import checkpoint_dir as recorded_dir, list_checkpoints
     from chdrl.config import load_recipe, recipe_differences
 
@@ -247,9 +248,35 @@ def plan(study: Study, checkpoint_dir: Path | None = None) -> list[StudyRun]:
         elif found:
             raise StudyError(f"'{checkpoint_dir / run.name if folder else run.dir}' holds checkpoints but run "
                              f"directory '{run.dir}' has no recipe.yaml; delete the checkpoints to start afresh")
-        if lock_holders(run.lock):
+        if check_locks and lock_holders(run.lock):
             raise StudyError(_locked_message(run))
     return runs
+
+
+def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> str:
+    """``chdrl study STUDY --status``: each run's state (finished, running, resumes at its checkpoint, starts) with
+    its latest summed step and scores, read from the folders only: nothing is started, locked or changed."""
+    study = load_study(path)
+    checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
+    runs = plan(study, checkpoint_dir, check_locks=False)
+    counts: dict[str, int] = {}
+    lines = ["| run | state | summed step | latest scores |", "| --- | --- | --- | --- |"]
+    for run in runs:
+        holders = lock_holders(run.lock) if run.status != "finished" else []
+        state = "running" if holders else {"finished": "finished", "resume": "resumes", "fresh": "starts"}[run.status]
+        counts[state] = counts.get(state, 0) + 1
+        step, scores = run_progress(run.dir) if run.dir.is_dir() else (0, {})
+        where = f"{step}"
+        if state == "resumes":
+            where += f" (checkpoint {_checkpoint_step(run, checkpoint_dir)})"
+        elif state == "running":
+            where += f" (pids {' '.join(map(str, holders))})"
+        shown = ", ".join(f"{a} {v:.1f}" for a, v in sorted(scores.items())) or "-"
+        lines.append(f"| {run.name} | {state} | {where} | {shown} |")
+    order = ("finished", "running", "resumes", "starts")
+    head = (f"study {study.source}: {len(runs)} runs at {study.total_steps} summed steps: "
+            + ", ".join(f"{counts[k]} {k}" for k in order if k in counts))
+    return "\n".join([head, ""] + lines) + "\n"
 
 
 # --- running ------------------------------------------------------------------------------------------

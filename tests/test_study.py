@@ -16,7 +16,7 @@ from chdrl.checkpoint import checkpoint_dir, list_checkpoints, record_checkpoint
 from chdrl.config import load_recipe
 from chdrl.errors import RecipeError
 from chdrl.cli import main
-from chdrl.study import StudyError, load_study, lock_holders, plan, run_study
+from chdrl.study import StudyError, load_study, lock_holders, plan, run_study, study_status
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["network.hidden=[32,32]", "eval.episodes=2", "checkpoint.every=200", "checkpoint.keep=2",
@@ -103,6 +103,18 @@ def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, 
     finished = _finished(out)
     kept = {r: ((out / r / "summary.json").stat().st_mtime_ns, _run_lines(out / "logs" / f"{r}.log"))
             for r in finished}
+    status = {line.split(" | ")[0][2:]: line.split(" | ")[1:3] for line in
+              study_status(path, checkpoint_dir=ck).splitlines() if line.startswith("| tiny_")}  # read-only
+    for run in RUNS:
+        state, where = status[run]
+        step = max((int(c.stem.split("_")[1]) for c in list_checkpoints(out / run, ck / run)), default=None)
+        if run in finished:
+            assert state == "finished"
+        elif step is not None:
+            assert state == "resumes" and where.endswith(f"(checkpoint {step})")
+        else:
+            assert state == "starts"
+    assert {s for s, _ in status.values()} >= {"finished", "resumes"}
 
     again = run_study(path, jobs=2, checkpoint_dir=ck, progress=False)  # the same study, run again
     assert sorted(again.skipped) == sorted(finished) and again.resumed
@@ -157,6 +169,7 @@ def test_run_locked_by_a_live_process_is_refused(recipes):
         lock.write_text(f"{holder.pid}\n")
         with pytest.raises(StudyError, match="locked by live process"):
             plan(study)
+        assert f"| tiny_sac_seed0 | running | 0 (pids {holder.pid}) | - |" in study_status(path)  # no refusal
         lock.write_text(f"{other.pid}\n")  # alive, but not a chdrl process (a pid reused since)
         assert [r.status for r in plan(study)] == ["fresh", "fresh"]
     finally:
@@ -165,6 +178,14 @@ def test_run_locked_by_a_live_process_is_refused(recipes):
             proc.wait()
     lock.write_text(f"{holder.pid}\n")
     assert [r.status for r in plan(study)] == ["fresh", "fresh"]  # a stale lock (dead pid) is no obstacle
+
+
+def test_status_flag_starts_nothing(recipes, capsys):
+    path = _write_study(recipes.parent / "status", "results", seeds=[0])
+    assert main(["study", str(path), "--status"]) in (0, None)
+    printed = capsys.readouterr().out
+    assert f"2 runs at {TOTAL} summed steps: 2 starts" in printed and "| tiny_cspc_seed0 | starts | 0 | - |" in printed
+    assert not (path.parent / "results").exists()  # no folder, log or lock made
 
 
 def test_study_refuses_a_run_made_with_another_recipe(recipes):
