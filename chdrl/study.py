@@ -8,6 +8,7 @@ A study file (paths relative to it)::
     total_steps: 300000                      # one summed-step budget for every run
     overrides: [flush_denormal=true]         # common to all runs (optional)
     out: results                             # the results folder
+    report_with: [../study/cspc_hopper_seed*]   # other runs its report shows beside its own (optional)
 
 Run ``<recipe name>_seed<seed>`` has the fixed directory ``<out>/<recipe name>_seed<seed>/`` and its log
 at ``<out>/logs/<run>.log``. Each time the study is run, every run that is finished (``summary.json``
@@ -43,7 +44,9 @@ KEYS = {"recipes": "a list of recipe files, relative to the study file",
         "seeds": "a list of integer seeds, e.g. [0, 1, 2]",
         "total_steps": "one summed-step budget for every run, e.g. 300000",
         "overrides": "a list of 'key=value' recipe overrides common to every run (optional)",
-        "out": "the results folder, relative to the study file unless absolute"}
+        "out": "the results folder, relative to the study file unless absolute",
+        "report_with": "a list of other run directories (globs, relative to the study file) its report shows beside "
+                       "its own runs, e.g. [../hopper/cspc_hopper_seed*] (optional)"}
 REQUIRED = ("recipes", "seeds", "total_steps", "out")
 
 
@@ -59,6 +62,7 @@ class Study:
     total_steps: int
     overrides: list[str]
     out: Path
+    report_with: list[str] = field(default_factory=list)  # globs of other runs its report shows (not run by it)
 
 
 @dataclass
@@ -136,8 +140,21 @@ def load_study(path: str | Path) -> Study:
             load_recipe(file, overrides + [f"total_steps={total}", f"seed={seeds[0]}"])
         except RecipeError as exc:
             raise StudyError(f"study file '{path}', recipe '{file}': {exc}") from None
+    report_with = _str_list(path, raw, "report_with") if raw.get("report_with") is not None else []
     return Study(source=path, recipes=files, seeds=list(seeds), total_steps=total, overrides=overrides,
-                 out=base / raw["out"])
+                 out=base / raw["out"], report_with=report_with)
+
+
+def report_runs(study: Study) -> list[Path]:
+    """The run directories ``report_with`` names now (a pattern that matches none yet: a note on stderr)."""
+    found: list[Path] = []
+    for pattern in study.report_with:
+        matched = sorted(p for p in study.source.parent.glob(pattern) if (p / "recipe.yaml").is_file())
+        if not matched:
+            print(f"chdrl study: note: report_with '{pattern}' matches no run directory (yet) under "
+                  f"'{study.source.parent}'; its report leaves it out", file=sys.stderr)
+        found += [p for p in matched if p not in found]
+    return found
 
 
 # --- the runs and their state -------------------------------------------------------------------------
@@ -520,7 +537,7 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
     report = None
     if any((r.dir / "summary.json").is_file() for r in runs):
         report = study.out / "report"
-        make_report([study.out], report, command=f"chdrl study {study.source}")
+        make_report([study.out, *report_runs(study)], report, command=f"chdrl study {study.source}")
     if failed:
         raise ChdrlError(f"{len(failed)} of {len(runs)} runs failed: {'; '.join(failed)}; run the study again "
                          f"to retry them")

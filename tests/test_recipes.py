@@ -9,13 +9,25 @@ from chdrl.config import load_recipe, validate_recipe
 from chdrl.errors import RecipeError
 from conftest import tiny_recipe
 
-RECIPES = sorted(Path(__file__).resolve().parents[1].joinpath("recipes").rglob("*.yaml"))
+ROOT = Path(__file__).resolve().parents[1]
+RECIPES = sorted(ROOT.joinpath("recipes").rglob("*.yaml"))
+# the committed study files (a study file: a mapping with a 'recipes' list; run directories' recipe.yaml are not)
+STUDIES = sorted(p for p in ROOT.joinpath("docs").rglob("*.yaml") if p.name != "recipe.yaml"
+                 and "recipes" in (yaml.safe_load(p.read_text()) or {}))
 
 
 @pytest.mark.parametrize("path", RECIPES, ids=lambda p: p.stem)
 def test_shipped_recipes_load(path):
     recipe = load_recipe(path)
     assert recipe.total_steps > 0 and recipe.agents
+
+
+@pytest.mark.parametrize("path", STUDIES, ids=lambda p: str(p.relative_to(ROOT / "docs")))
+def test_committed_study_files_load(path):
+    from chdrl.study import load_study
+
+    study = load_study(path)  # every recipe it names, with the study's overrides, seeds and budget
+    assert study.recipes and study.seeds and study.total_steps > 0
 
 
 def _err(raw) -> str:

@@ -3,6 +3,7 @@ like an uninterrupted one; finished runs are not re-run; bad study files are one
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -134,6 +135,7 @@ def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, 
 
 
 @pytest.mark.parametrize("change, words", [
+    ({"report_with": "../ref"}, "key 'report_with' must be a list of other run directories"),
     ({"sedes": [0]}, "unknown key 'sedes' (did you mean 'seeds'?)"),
     ({"recipes": ["nope.yaml"]}, "'recipes.0' names 'nope.yaml', not found"),
     ({"seeds": "0, 1"}, "'seeds' must be a list of integer seeds"),
@@ -178,6 +180,20 @@ def test_run_locked_by_a_live_process_is_refused(recipes):
             proc.wait()
     lock.write_text(f"{holder.pid}\n")
     assert [r.status for r in plan(study)] == ["fresh", "fresh"]  # a stale lock (dead pid) is no obstacle
+
+
+def test_report_with_shows_other_runs_beside_the_studys_own(recipes, reference, capsys):
+    path = _write_study(recipes.parent / "with", "results", seeds=[0],
+                        report_with=["../ref/results/*_seed1", "../nowhere/*"])
+    for run in ("tiny_sac_seed0", "tiny_cspc_seed0"):  # the study's own runs, finished: nothing runs
+        shutil.copytree(reference / run, path.parent / "results" / run)
+    result = run_study(path, progress=False)
+    assert sorted(result.skipped) == ["tiny_cspc_seed0", "tiny_sac_seed0"] and not result.started
+    readme = (result.report / "README.md").read_text()
+    assert "from 4 runs" in readme and "ref/results/tiny_cspc_seed1" in readme and "ref/results/tiny_sac_seed1" in readme
+    assert "report_with '../nowhere/*' matches no run directory (yet)" in capsys.readouterr().err
+    table = (result.report / "table1.md").read_text()
+    assert "(n=2)" in table  # both seeds of each method: seed 0 its own, seed 1 from report_with
 
 
 def test_status_flag_starts_nothing(recipes, capsys):

@@ -1,8 +1,7 @@
 # Issue 16's ablations on Swimmer-v5, if the MuJoCo study finds CSPC behind there: CSPC-LM (no local memory),
 # CSPC-CE (no transfers), 3SAC and C3SAC, at the study's budget and seeds, beside the study's CSPC and SAC runs.
 #   chdrl study docs/study-mujoco/ablations/swimmer.yaml --jobs 2 --checkpoint-dir /work/study-checkpoints
-#   chdrl report docs/study-mujoco/ablations/swimmer docs/study-mujoco/swimmer/cspc_swimmer_seed* \
-#       docs/study-mujoco/swimmer/sac_swimmer_seed* --out docs/study-mujoco/ablations/swimmer/report
+# Its report (<out>/report) shows them beside every run of the study's own swimmer folder (report_with).
 recipes:
   - ../../../recipes/ablations/swimmer/cspc_lm.yaml
   - ../../../recipes/ablations/swimmer/cspc_ce.yaml
@@ -12,3 +11,4 @@ seeds: [0, 1, 2]
 total_steps: 300000
 overrides: [eval.every=10000]
 out: swimmer
+report_with: ['../swimmer/*_seed*']  # the MuJoCo study's swimmer runs (CSPC, SAC, ...), for Table 1 and the comparisons
