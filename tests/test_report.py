@@ -293,3 +293,23 @@ def test_a_run_that_ends_a_unit_past_its_budget_keeps_its_last_scoring(tmp_path)
     assert t1["SAC"]["budget"] == t1["CSPC"]["budget"] == "300000"
     assert float(t1["CSPC"]["mean"]) == pytest.approx(1500.0)
     assert float(t1["SAC-long"]["mean"]) == pytest.approx(700.0)
+
+
+def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_path):
+    memory = runs / "cspc_0" / "scalars" / "memory"
+    memory.mkdir()
+    (memory / "local_fraction.csv").write_text("120,0.1\n240,0.25\n")
+    (memory / "local_share_sac.csv").write_text("120,0.2\n240,0.4\n")
+    out = tmp_path / "report"
+    make_report([runs], out)
+    rows = {r["seed"]: r for r in _csv(out / "cooperation.csv")}
+    assert set(rows) == {"0", "1"}  # cooperative runs only
+    assert rows["0"]["transfers"] == "1" and rows["0"]["fired"] == "sac->ppo=1"
+    # scorings at 0, 120, 240: seed 0 led by cem (3), sac (80), ppo (90); seed 1 by cem (3), cem (110), sac (100)
+    assert rows["0"]["leads"] == "cem=1;ppo=1;sac=1" and rows["1"]["leads"] == "cem=2;ppo=0;sac=1"
+    assert float(rows["0"]["local_fraction"]) == pytest.approx(0.25)  # the run's last row
+    assert "sac=0.3" in rows["0"]["local_shares"] and rows["1"]["local_fraction"] == ""  # mean; not written: empty
+    md = (out / "cooperation.md").read_text()
+    assert "| CSPC | Hopper-v5 | 0 | 1: sac->ppo 1 | " in md and "| 0.250 | sac 0.30 |" in md
+    assert "| cem 2, sac 1, ppo 0 |" in md and "How each cooperative run's agents worked together" in (
+        out / "README.md").read_text()

@@ -15,7 +15,7 @@ from pathlib import Path
 from chdrl.report.plots import plot_agents, plot_diagnostics, plot_methods, plot_profiles
 from chdrl.report.runs import ReportError, RunRecord, find_runs, load_run
 from chdrl.report.tables import (NORMALISATION, ablations, ablations_markdown, comparison, comparison_markdown,
-                                 env_budgets, iqm, iqm_markdown, steps_label, table1, table1_markdown, table2,
+                                 cooperation, cooperation_csv_rows, cooperation_markdown, env_budgets, iqm, iqm_markdown, steps_label, table1, table1_markdown, table2,
                                  table2_markdown, to_csv, verdict_sentences)
 from chdrl.report.stats import CONFIDENCE, RESAMPLES
 
@@ -48,6 +48,9 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
              "comparison.csv": to_csv(cmp), "comparison.md": comparison_markdown(cmp)}
     if abl:
         files.update({"ablations.csv": to_csv(abl), "ablations.md": ablations_markdown(abl)})
+    coop = cooperation(runs)
+    if coop:
+        files.update({"cooperation.csv": to_csv(cooperation_csv_rows(coop)), "cooperation.md": cooperation_markdown(coop)})
     written = {}
     for name, text in files.items():
         (out / name).write_text(text)
@@ -86,6 +89,13 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
               iqm_markdown(t3), f"Normalised scores (the 'all envs' rows, the performance profile): {NORMALISATION}.\n"]
     if t2:
         index += ["## Table 2: elite agent per seed (best final score at the run's end)\n", table2_markdown(t2)]
+    if coop:
+        index += ["## How each cooperative run's agents worked together\n",
+                  "Transfers fired per pair (src->dst); how many scorings each agent led (held the pool's best "
+                  "score); each agent's best score; the local memory's fraction of the global agent's batches at the "
+                  "run's end; each agent's share of the local memory's transitions, mean over the scorings "
+                  "(`diagnostics: true`). Over the whole run, not cut at the env's budget.\n",
+                  cooperation_markdown(coop)]
     index += [f"![{p.stem}]({p.name})\n" for n, p in written.items() if n.endswith(".png")]
     (out / "README.md").write_text("\n".join(index))
     written["README.md"] = out / "README.md"

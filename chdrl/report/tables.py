@@ -7,6 +7,9 @@
 * Comparison: each cooperative method (CSPC) minus the best single-agent method of its env (best by
   mean max average return), bootstrap 95% CI over seeds, the probability of improvement, and the verdict
   the CI supports (ahead / behind / level: the CI holds 0).
+* Cooperation: per cooperative run, how its agents worked together: the transfers fired per pair, how often
+  each agent held the pool's best score, each agent's best score, the local memory's fraction of the global
+  agent's batches and each agent's mean share of the local memory (from its diagnostics, when it wrote them).
 * Ablations (issue 16): the full method (CSPC) minus each other cooperative method of its env (CSPC-LM,
   CSPC-CE, 3SAC, ...): what the part an ablation removes is worth there, with the same CI and verdict.
 
@@ -25,7 +28,7 @@ from collections import defaultdict
 import numpy as np
 
 from chdrl.report import stats
-from chdrl.report.runs import RunRecord
+from chdrl.report.runs import RunRecord, _read_curve
 
 NORMALISATION = ("min-max per env: 0 = the lowest evaluation score any run of the env recorded up to the env's "
                  "budget, 1 = the best max average return any run of the env reached by it")
@@ -165,6 +168,60 @@ def ablations(runs: list[RunRecord], reference: str = "CSPC") -> list[dict]:
                    **stats.improvement(full, ablated)}
             rows.append({**row, "verdict": verdict(row["diff_low"], row["diff_high"])})
     return rows
+
+
+def _last(path) -> float | None:
+    rows = _read_curve(path) if path.is_file() else []
+    return rows[-1][1] if rows else None
+
+
+def _mean(path) -> float | None:
+    rows = _read_curve(path) if path.is_file() else []
+    return float(np.mean([v for _, v in rows])) if rows else None
+
+
+def cooperation(runs: list[RunRecord]) -> list[dict]:
+    """Each cooperative run's cooperation in figures (scalars a run did not write: None)."""
+    rows = []
+    for run in sorted((r for r in runs if r.cooperative), key=lambda r: (r.method, r.env, r.seed)):
+        fired: dict[str, int] = {}
+        for e in run.events:
+            pair = f"{e['src']}->{e['dst']}"
+            fired[pair] = fired.get(pair, 0) + 1
+        latest, leads = {}, dict.fromkeys(run.curves, 0)  # who holds the pool's best score at each scoring
+        points = sorted((s, a, v) for a, c in run.curves.items() for s, v in c)
+        for i, (step, agent, value) in enumerate(points):
+            latest[agent] = value
+            if len(latest) == len(run.curves) and (i + 1 == len(points) or points[i + 1][0] != step):
+                leads[max(latest, key=latest.get)] += 1
+        memory = run.path / "scalars" / "memory"
+        rows.append({"method": run.method, "env": run.env, "seed": run.seed, "transfers": len(run.events),
+                     "fired": fired, "leads": leads,
+                     "best_scores": {a: max(v for _, v in c) for a, c in run.curves.items()},
+                     "local_fraction": _last(memory / "local_fraction.csv"),
+                     "local_shares": {a: _mean(memory / f"local_share_{a}.csv") for a in run.curves}})
+    return rows
+
+
+def cooperation_csv_rows(rows: list[dict]) -> list[dict]:
+    """The cooperation rows flattened for a CSV (dicts as 'key=value;...')."""
+    def flat(d):
+        return ";".join(f"{k}={'' if v is None else round(v, 4) if isinstance(v, float) else v}" for k, v in d.items())
+    return [{**r, **{k: flat(r[k]) for k in ("fired", "leads", "best_scores", "local_shares")}} for r in rows]
+
+
+def cooperation_markdown(rows: list[dict]) -> str:
+    lines = ["| method | env | seed | transfers fired | scorings led | best scores | local fraction "
+             "| mean share of local memory |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        fired = ", ".join(f"{k} {v}" for k, v in sorted(r["fired"].items())) or "none"
+        leads = ", ".join(f"{a} {n}" for a, n in sorted(r["leads"].items(), key=lambda kv: -kv[1]))
+        best = ", ".join(f"{a} {v:.1f}" for a, v in sorted(r["best_scores"].items()))
+        frac = "-" if r["local_fraction"] is None else f"{r['local_fraction']:.3f}"
+        shares = ", ".join(f"{a} {v:.2f}" for a, v in sorted(r["local_shares"].items()) if v is not None) or "-"
+        lines.append(f"| {r['method']} | {r['env']} | {r['seed']} | {r['transfers']}: {fired} | {leads} | {best} "
+                     f"| {frac} | {shares} |")
+    return "\n".join(lines) + "\n"
 
 
 def to_csv(rows: list[dict]) -> str:
