@@ -277,7 +277,8 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
     checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
     runs = plan(study, checkpoint_dir, check_locks=False)
     counts: dict[str, int] = {}
-    lines = ["| run | state | summed step | latest scores |", "| --- | --- | --- | --- |"]
+    lines = ["| run | state | summed step | latest scores | final / best | wall time (s) |",
+             "| --- | --- | --- | --- | --- | --- |"]
     for run in runs:
         holders = lock_holders(run.lock) if run.status != "finished" else []
         state = "running" if holders else {"finished": "finished", "resume": "resumes", "fresh": "starts"}[run.status]
@@ -289,7 +290,13 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
         elif state == "running":
             where += f" (pids {' '.join(map(str, holders))})"
         shown = ", ".join(f"{a} {v:.1f}" for a, v in sorted(scores.items())) or "-"
-        lines.append(f"| {run.name} | {state} | {where} | {shown} |")
+        final = wall = "-"
+        if state == "finished":  # the summary's figures (a summary plan() read as finished is valid JSON)
+            summary = json.loads((run.dir / "summary.json").read_text())
+            if "final_score" in summary and "best_score" in summary:
+                final = f"{summary['final_score']:.1f} / {summary['best_score']:.1f}"
+            wall = f"{summary['wall_time_s']:.0f}" if "wall_time_s" in summary else "-"
+        lines.append(f"| {run.name} | {state} | {where} | {shown} | {final} | {wall} |")
     order = ("finished", "running", "resumes", "starts")
     head = (f"study {study.source}: {len(runs)} runs at {study.total_steps} summed steps: "
             + ", ".join(f"{counts[k]} {k}" for k in order if k in counts))

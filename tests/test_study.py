@@ -110,7 +110,9 @@ def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, 
         state, where = status[run]
         step = max((int(c.stem.split("_")[1]) for c in list_checkpoints(out / run, ck / run)), default=None)
         if run in finished:
-            assert state == "finished"
+            summary = json.loads((out / run / "summary.json").read_text())
+            assert state == "finished" and f"| {summary['final_score']:.1f} / {summary['best_score']:.1f} | " in next(
+                line for line in study_status(path, checkpoint_dir=ck).splitlines() if line.startswith(f"| {run} |"))
         elif step is not None:
             assert state == "resumes" and where.endswith(f"(checkpoint {step})")
         else:
@@ -171,7 +173,7 @@ def test_run_locked_by_a_live_process_is_refused(recipes):
         lock.write_text(f"{holder.pid}\n")
         with pytest.raises(StudyError, match="locked by live process"):
             plan(study)
-        assert f"| tiny_sac_seed0 | running | 0 (pids {holder.pid}) | - |" in study_status(path)  # no refusal
+        assert f"| tiny_sac_seed0 | running | 0 (pids {holder.pid}) | - | - | - |" in study_status(path)  # no refusal
         lock.write_text(f"{other.pid}\n")  # alive, but not a chdrl process (a pid reused since)
         assert [r.status for r in plan(study)] == ["fresh", "fresh"]
     finally:
@@ -200,7 +202,7 @@ def test_status_flag_starts_nothing(recipes, capsys):
     path = _write_study(recipes.parent / "status", "results", seeds=[0])
     assert main(["study", str(path), "--status"]) in (0, None)
     printed = capsys.readouterr().out
-    assert f"2 runs at {TOTAL} summed steps: 2 starts" in printed and "| tiny_cspc_seed0 | starts | 0 | - |" in printed
+    assert f"2 runs at {TOTAL} summed steps: 2 starts" in printed and "| tiny_cspc_seed0 | starts | 0 | - | - | - |" in printed
     assert not (path.parent / "results").exists()  # no folder, log or lock made
 
 
