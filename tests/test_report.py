@@ -131,7 +131,7 @@ def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path):
     _figures_runs(root, "Walker2d-v5", [100.0, 110.0, 120.0], {"SAC": [90.0, 110.0, 130.0]})  # same mean, wider
     out = tmp_path / "report"
     make_report([root], out)
-    rows = {r["env"]: r for r in _csv(out / "comparison.csv")}
+    rows = {r["env"]: r for r in _csv(out / "comparison.csv") if r["metric"] == "max"}
     hop, swim, walk = rows["Hopper-v5"], rows["Swimmer-v5"], rows["Walker2d-v5"]
     # the verdict is the CI's: all of it above 0, all below, or holding 0
     assert (hop["verdict"], swim["verdict"], walk["verdict"]) == ("ahead", "behind", "level")
@@ -145,12 +145,12 @@ def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path):
     assert swim["best_single"] == "CEM" and float(swim["diff"]) == pytest.approx(-290.0)  # CSPC behind
     assert float(swim["diff_high"]) < 0.0 and float(swim["p_improve"]) == 0.0
     md = (out / "comparison.md").read_text()
-    assert "| Hopper-v5 | 100 | CSPC 110.0 (n=3) | PPO 90.0 (n=3) | +20.0 [" in md
-    assert "| Swimmer-v5 | 100 | CSPC 20.0 (n=3) | CEM 310.0 (n=3) | -290.0 [" in md
+    assert "| max average return | Hopper-v5 | 100 | CSPC 110.0 (n=3) | PPO 90.0 (n=3) | +20.0 [" in md
+    assert "| max average return | Swimmer-v5 | 100 | CSPC 20.0 (n=3) | CEM 310.0 (n=3) | -290.0 [" in md
     readme = (out / "README.md").read_text()
     assert "Cooperative (CSPC) minus the best single-agent method" in readme
-    assert "- **Swimmer-v5**: CSPC is behind the best single agent (CEM) at 100 summed steps: -290.0 (95% CI [" in readme
-    assert "- **Walker2d-v5**: CSPC is level, within its CI, with the best single agent (SAC)" in readme
+    assert "- **Swimmer-v5**, max average return: CSPC is behind the best single agent (CEM) at 100 summed steps: -290.0 (95% CI [" in readme
+    assert "- **Walker2d-v5**, max average return: CSPC is level, within its CI, with the best single agent (SAC)" in readme
     assert not (out / "ablations.csv").exists() and "minus each ablation" not in readme  # none in this report
 
 
@@ -160,7 +160,7 @@ def test_ablation_table_is_cspc_minus_each_other_cooperative_method(tmp_path):
                   cooperative={"CSPC-LM": [50.0, 60.0, 70.0], "3SAC": [90.0, 110.0, 130.0]})
     out = tmp_path / "report"
     make_report([root], out)
-    rows = {r["ablation"]: r for r in _csv(out / "ablations.csv")}
+    rows = {r["ablation"]: r for r in _csv(out / "ablations.csv") if r["metric"] == "max"}
     assert set(rows) == {"CSPC-LM", "3SAC"}  # single agents are not ablations
     lm, sac3 = rows["CSPC-LM"], rows["3SAC"]
     assert lm["method"] == sac3["method"] == "CSPC"
@@ -169,7 +169,7 @@ def test_ablation_table_is_cspc_minus_each_other_cooperative_method(tmp_path):
     assert float(sac3["diff"]) == pytest.approx(0.0) and sac3["verdict"] == "level"
     readme = (out / "README.md").read_text()
     assert "CSPC minus each ablation" in readme
-    assert "| Walker2d-v5 | 100 | CSPC 110.0 (n=3) | CSPC-LM 60.0 (n=3) | +50.0 [" in readme
+    assert "| max average return | Walker2d-v5 | 100 | CSPC 110.0 (n=3) | CSPC-LM 60.0 (n=3) | +50.0 [" in readme
     # the cooperative ablations are still compared with the best single agent too
     assert {r["method"] for r in _csv(out / "comparison.csv")} == {"CSPC", "CSPC-LM", "3SAC"}
 
@@ -313,3 +313,18 @@ def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_pat
     assert "| CSPC | Hopper-v5 | 0 | 1: sac->ppo 1 | " in md and "| 0.250 | sac 0.30 |" in md
     assert "| cem 2, sac 1, ppo 0 |" in md and "How each cooperative run's agents worked together" in (
         out / "README.md").read_text()
+
+
+def test_comparison_on_the_final_return_too(runs, tmp_path):
+    """The final figure is the pool's last evaluation by the env's budget (200 here: SAC's runs end there)."""
+    out = tmp_path / "report"
+    make_report([runs], out)
+    rows = {r["metric"]: r for r in _csv(out / "comparison.csv")}
+    assert set(rows) == {"max", "final"}
+    # SAC: best 50, 70, 20 but last 40, 70, 20; CSPC by 200: pool's best at 120 is 80 (seed 0) and 110 (seed 1)
+    assert float(rows["max"]["single_mean"]) == pytest.approx((50 + 70 + 20) / 3)
+    assert float(rows["final"]["single_mean"]) == pytest.approx((40 + 70 + 20) / 3)
+    assert float(rows["final"]["mean"]) == float(rows["max"]["mean"]) == pytest.approx(95.0)
+    assert float(rows["final"]["diff"]) == pytest.approx(95.0 - 130 / 3)
+    assert "| final average return | Hopper-v5 | 200 | CSPC 95.0 (n=2) | SAC 43.3 (n=3) |" in (
+        out / "comparison.md").read_text()

@@ -77,13 +77,16 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
               "## Table 1: max average return at the env's budget (mean ± std over seeds)\n", table1_markdown(t1)]
     if cmp:
         index += ["## Cooperative (CSPC) minus the best single-agent method, at the env's budget\n",
-                  f"Best single agent: the highest mean max average return among the env's single-agent methods. "
+                  f"On two figures: the max average return (Table 1's, the paper's comparison) and the final "
+                  f"average return (the last evaluation by the budget: where a run ends up). Best single agent: the "
+                  f"single-agent method with the highest mean of that figure. "
                   f"Difference of means and probability of improvement P(CSPC > single) (Mann-Whitney form), "
                   f"{ci}. Verdict: 'ahead' or 'behind' when the whole CI is on one side of 0, else 'level'.\n",
                   comparison_markdown(cmp), verdict_sentences(cmp)]
     if abl:
         index += ["## CSPC minus each ablation, at the env's budget: what the part an ablation removes is worth\n",
-                  f"Difference of the max average returns' means and P(CSPC > ablation), {ci}.\n",
+                  f"Difference of means and P(CSPC > ablation) on the max average return and on the final "
+                  f"average return, {ci}.\n",
                   ablations_markdown(abl)]
     index += [f"## Interquartile mean of the max average return at the env's budget ({ci}, stratified over envs)\n",
               iqm_markdown(t3), f"Normalised scores (the 'all envs' rows, the performance profile): {NORMALISATION}.\n"]

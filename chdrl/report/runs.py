@@ -52,6 +52,10 @@ class RunRecord:
         """Table 1's figure at a budget: the highest evaluation score reached by ``budget`` summed steps."""
         return max(v for _, v in self.pool_curve_to(budget))
 
+    def final_return_at(self, budget: int) -> float:
+        """The pool's last evaluation score by ``budget`` summed steps (its best agent's, at that scoring)."""
+        return self.pool_curve_to(budget)[-1][1]
+
     def lowest_score_to(self, budget: int) -> float:
         """The lowest evaluation score of any agent up to ``budget`` (the floor of the env's normalisation)."""
         return min(v for c in self.curves.values() for s, v in c if s <= budget)

@@ -4,9 +4,10 @@
 * Table 2: the elite agent of each cooperative run (best final score, at the run's own end).
 * IQM: rliable's interquartile mean with a stratified bootstrap CI, per env, and over all envs of a
   method on normalised scores.
-* Comparison: each cooperative method (CSPC) minus the best single-agent method of its env (best by
-  mean max average return), bootstrap 95% CI over seeds, the probability of improvement, and the verdict
-  the CI supports (ahead / behind / level: the CI holds 0).
+* Comparison: each cooperative method (CSPC) minus the best single-agent method of its env, on two figures:
+  the max average return (Table 1's, the paper's comparison) and the final average return (the last
+  evaluation by the budget: where a run ends up); bootstrap 95% CI over seeds, the probability of
+  improvement, and the verdict the CI supports (ahead / behind / level: the CI holds 0).
 * Cooperation: per cooperative run, how its agents worked together: the transfers fired per pair, how often
   each agent held the pool's best score, each agent's best score, the local memory's fraction of the global
   agent's batches and each agent's mean share of the local memory (from its diagnostics, when it wrote them).
@@ -59,8 +60,14 @@ def steps_label(n: int) -> str:
     return f"{mantissa}e{len(text) - 1}"
 
 
-def figures(members: list[RunRecord], budget: int) -> np.ndarray:
-    return np.array([r.max_average_return_at(budget) for r in members])
+# the figures a comparison can be made on: Table 1's (the paper's) and the end of the run's
+METRICS = {"max": "max average return", "final": "final average return"}
+
+
+def figures(members: list[RunRecord], budget: int, metric: str = "max") -> np.ndarray:
+    """Per seed: the max average return by ``budget`` (``max``) or the last evaluation by it (``final``)."""
+    get = RunRecord.max_average_return_at if metric == "max" else RunRecord.final_return_at
+    return np.array([get(r, budget) for r in members])
 
 
 def _is_cooperative(members: list[RunRecord]) -> bool:
@@ -128,22 +135,24 @@ def iqm(runs: list[RunRecord]) -> list[dict]:
     return rows
 
 
-def comparison(runs: list[RunRecord]) -> list[dict]:
-    """Per env, each cooperative method minus the best single-agent method (by mean max average return)."""
+def comparison(runs: list[RunRecord], metrics=tuple(METRICS)) -> list[dict]:
+    """Per env and metric, each cooperative method minus the best single-agent method by that metric's mean
+    (``max``: Table 1's max average return, the paper's comparison; ``final``: the last evaluation by the budget)."""
     budgets, groups, rows = env_budgets(runs), group(runs), []
-    for env, budget in budgets.items():
-        entries = {m: figures(members, budget) for (m, e), members in groups.items() if e == env}
-        coop = [m for (m, e), members in groups.items() if e == env and _is_cooperative(members)]
-        single = [m for (m, e), members in groups.items() if e == env and not any(r.cooperative for r in members)]
-        if not coop or not single:
-            continue
-        best = max(single, key=lambda m: entries[m].mean())
-        for method in coop:
-            rows.append({"env": env, "budget": budget, "method": method, "seeds": len(entries[method]),
-                         "mean": float(entries[method].mean()), "best_single": best,
-                         "single_seeds": len(entries[best]), "single_mean": float(entries[best].mean()),
-                         **stats.improvement(entries[method], entries[best])})
-            rows[-1]["verdict"] = verdict(rows[-1]["diff_low"], rows[-1]["diff_high"])
+    for metric in metrics:
+        for env, budget in budgets.items():
+            entries = {m: figures(members, budget, metric) for (m, e), members in groups.items() if e == env}
+            coop = [m for (m, e), members in groups.items() if e == env and _is_cooperative(members)]
+            single = [m for (m, e), members in groups.items() if e == env and not any(r.cooperative for r in members)]
+            if not coop or not single:
+                continue
+            best = max(single, key=lambda m: entries[m].mean())
+            for method in coop:
+                row = {"metric": metric, "env": env, "budget": budget, "method": method,
+                       "seeds": len(entries[method]), "mean": float(entries[method].mean()), "best_single": best,
+                       "single_seeds": len(entries[best]), "single_mean": float(entries[best].mean()),
+                       **stats.improvement(entries[method], entries[best])}
+                rows.append({**row, "verdict": verdict(row["diff_low"], row["diff_high"])})
     return rows
 
 
@@ -152,21 +161,22 @@ def verdict(low: float, high: float) -> str:
     return "ahead" if low > 0 else "behind" if high < 0 else "level"
 
 
-def ablations(runs: list[RunRecord], reference: str = "CSPC") -> list[dict]:
-    """Per env with ``reference`` and other cooperative methods: ``reference`` minus each of them."""
+def ablations(runs: list[RunRecord], reference: str = "CSPC", metrics=tuple(METRICS)) -> list[dict]:
+    """Per env with ``reference`` and other cooperative methods, and per metric: ``reference`` minus each of them."""
     budgets, groups, rows = env_budgets(runs), group(runs), []
-    for env, budget in budgets.items():
-        if (reference, env) not in groups:
-            continue
-        full = figures(groups[(reference, env)], budget)
-        for (method, e), members in groups.items():
-            if e != env or method == reference or not _is_cooperative(members):
+    for metric in metrics:
+        for env, budget in budgets.items():
+            if (reference, env) not in groups:
                 continue
-            ablated = figures(members, budget)
-            row = {"env": env, "budget": budget, "method": reference, "seeds": len(full), "mean": float(full.mean()),
-                   "ablation": method, "ablation_seeds": len(ablated), "ablation_mean": float(ablated.mean()),
-                   **stats.improvement(full, ablated)}
-            rows.append({**row, "verdict": verdict(row["diff_low"], row["diff_high"])})
+            full = figures(groups[(reference, env)], budget, metric)
+            for (method, e), members in groups.items():
+                if e != env or method == reference or not _is_cooperative(members):
+                    continue
+                ablated = figures(members, budget, metric)
+                row = {"metric": metric, "env": env, "budget": budget, "method": reference, "seeds": len(full),
+                       "mean": float(full.mean()), "ablation": method, "ablation_seeds": len(ablated),
+                       "ablation_mean": float(ablated.mean()), **stats.improvement(full, ablated)}
+                rows.append({**row, "verdict": verdict(row["diff_low"], row["diff_high"])})
     return rows
 
 
@@ -265,10 +275,11 @@ def iqm_markdown(rows: list[dict]) -> str:
 def _difference_markdown(rows: list[dict], other: tuple[str, str, str], header: str) -> str:
     """``other``: the row keys of the compared-against method's name, mean and seed count."""
     name, mean, seeds = other
-    lines = [f"| env | budget (summed steps) | method | {header} | difference (95% CI) "
+    lines = [f"| figure | env | budget (summed steps) | method | {header} | difference (95% CI) "
              "| P(improvement) (95% CI) | verdict |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
-    lines += [f"| {r['env']} | {steps_label(r['budget'])} | {r['method']} {r['mean']:.1f} (n={r['seeds']}) | "
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines += [f"| {METRICS[r['metric']]} | {r['env']} | {steps_label(r['budget'])} | "
+              f"{r['method']} {r['mean']:.1f} (n={r['seeds']}) | "
               f"{r[name]} {r[mean]:.1f} (n={r[seeds]}) | "
               f"{r['diff']:+.1f} [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}] | "
               f"{r['p_improve']:.2f} [{r['p_low']:.2f}, {r['p_high']:.2f}] | {r['verdict']} |" for r in rows]
@@ -286,7 +297,7 @@ def ablations_markdown(rows: list[dict]) -> str:
 def verdict_sentences(rows: list[dict]) -> str:
     """One plain sentence per comparison row: is the cooperative method ahead of the best single agent?"""
     said = {"ahead": "ahead of", "behind": "behind", "level": "level, within its CI, with"}
-    return "\n".join(f"- **{r['env']}**: {r['method']} is {said[r['verdict']]} the best single agent "
-                      f"({r['best_single']}) at {steps_label(r['budget'])} summed steps: {r['diff']:+.1f} "
+    return "\n".join(f"- **{r['env']}**, {METRICS[r['metric']]}: {r['method']} is {said[r['verdict']]} the best "
+                      f"single agent ({r['best_single']}) at {steps_label(r['budget'])} summed steps: {r['diff']:+.1f} "
                       f"(95% CI [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}]; n = {r['seeds']} and "
                       f"{r['single_seeds']} seeds)." for r in rows) + "\n"
