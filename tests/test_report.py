@@ -149,8 +149,10 @@ def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path):
     assert "| max average return | Swimmer-v5 | 100 | CSPC 20.0 (n=3) | CEM 310.0 (n=3) | -290.0 [" in md
     readme = (out / "README.md").read_text()
     assert "Cooperative (CSPC) minus the best single-agent method" in readme
-    assert "- **Swimmer-v5**, max average return: CSPC is behind the best single agent (CEM) at 100 summed steps: -290.0 (95% CI [" in readme
-    assert "- **Walker2d-v5**, max average return: CSPC is level, within its CI, with the best single agent (SAC)" in readme
+    assert ("- **Swimmer-v5**, max average return: CSPC is behind the best single agent (CEM) at 100 summed steps: "
+            "-290.0 (95% CI [") in readme
+    assert "- **Walker2d-v5**, max average return: CSPC is level, within its CI, with the best single agent (SAC)" \
+        in readme
     assert not (out / "ablations.csv").exists() and "minus each ablation" not in readme  # none in this report
 
 

@@ -192,7 +192,8 @@ def test_report_with_shows_other_runs_beside_the_studys_own(recipes, reference, 
     result = run_study(path, progress=False)
     assert sorted(result.skipped) == ["tiny_cspc_seed0", "tiny_sac_seed0"] and not result.started
     readme = (result.report / "README.md").read_text()
-    assert "from 4 runs" in readme and "ref/results/tiny_cspc_seed1" in readme and "ref/results/tiny_sac_seed1" in readme
+    assert "from 4 runs" in readme
+    assert "ref/results/tiny_cspc_seed1" in readme and "ref/results/tiny_sac_seed1" in readme
     assert "report_with '../nowhere/*' matches no run directory (yet)" in capsys.readouterr().err
     table = (result.report / "table1.md").read_text()
     assert "(n=2)" in table  # both seeds of each method: seed 0 its own, seed 1 from report_with
@@ -202,7 +203,8 @@ def test_status_flag_starts_nothing(recipes, capsys):
     path = _write_study(recipes.parent / "status", "results", seeds=[0])
     assert main(["study", str(path), "--status"]) in (0, None)
     printed = capsys.readouterr().out
-    assert f"2 runs at {TOTAL} summed steps: 2 starts" in printed and "| tiny_cspc_seed0 | starts | 0 | - | - | - |" in printed
+    assert f"2 runs at {TOTAL} summed steps: 2 starts" in printed
+    assert "| tiny_cspc_seed0 | starts | 0 | - | - | - |" in printed
     assert not (path.parent / "results").exists()  # no folder, log or lock made
 
 

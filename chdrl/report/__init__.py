@@ -1,6 +1,7 @@
 """``chdrl report RUN_DIR... --out DIR``: the paper's Table 1 / Table 2, CSPC against the best single agent
-(with the verdict its CI supports), CSPC against its ablations where a report holds them, rliable's IQM and performance profile, learning curves, each cooperative run's agents and diagnostics;
-every env's methods at one summed-step budget.
+(with the verdict its CI supports), CSPC against its ablations where a report holds them, how each cooperative
+run's agents worked together, rliable's IQM and performance profile, learning curves, each cooperative run's
+agents and diagnostics; every env's methods at one summed-step budget.
 
 Only finished runs (with a ``summary.json``) are reported unless ``include_unfinished``; unfinished ones
 are listed as left out, so the report of a study folder can be rendered at any time on what is done.
@@ -15,8 +16,9 @@ from pathlib import Path
 from chdrl.report.plots import plot_agents, plot_diagnostics, plot_methods, plot_profiles
 from chdrl.report.runs import ReportError, RunRecord, find_runs, load_run
 from chdrl.report.tables import (NORMALISATION, ablations, ablations_markdown, comparison, comparison_markdown,
-                                 cooperation, cooperation_csv_rows, cooperation_markdown, env_budgets, iqm, iqm_markdown, steps_label, table1, table1_markdown, table2,
-                                 table2_markdown, to_csv, verdict_sentences)
+                                 cooperation, cooperation_csv_rows, cooperation_markdown, env_budgets, iqm,
+                                 iqm_markdown, steps_label, table1, table1_markdown, table2, table2_markdown, to_csv,
+                                 verdict_sentences)
 from chdrl.report.stats import CONFIDENCE, RESAMPLES
 
 
@@ -50,7 +52,8 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
         files.update({"ablations.csv": to_csv(abl), "ablations.md": ablations_markdown(abl)})
     coop = cooperation(runs)
     if coop:
-        files.update({"cooperation.csv": to_csv(cooperation_csv_rows(coop)), "cooperation.md": cooperation_markdown(coop)})
+        files.update({"cooperation.csv": to_csv(cooperation_csv_rows(coop)),
+                      "cooperation.md": cooperation_markdown(coop)})
     written = {}
     for name, text in files.items():
         (out / name).write_text(text)

@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
-from chdrl.report.runs import RunRecord, _read_curve  # noqa: E402
+from chdrl.report.runs import RunRecord, read_curve  # noqa: E402
 from chdrl.report.tables import env_budgets, group, method_matrices, steps_label  # noqa: E402
 
 
@@ -88,13 +88,7 @@ DIAGNOSTICS = ("*/train_length.csv", "*/probe_[vq].csv", "memory/local_mean_retu
 
 def _min_score_curve(run: RunRecord) -> list[tuple[int, float]]:
     """R_m at each scoring: the lowest of the agents' latest eval scores, once every agent has one."""
-    latest, out = {}, []
-    rows = sorted((s, a, v) for a, c in run.curves.items() for s, v in c)
-    for i, (step, agent, value) in enumerate(rows):
-        latest[agent] = value
-        if len(latest) == len(run.curves) and (i + 1 == len(rows) or rows[i + 1][0] != step):
-            out.append((step, min(latest.values())))
-    return out
+    return [(step, min(latest.values())) for step, latest in run.scorings()]
 
 
 def plot_diagnostics(run: RunRecord, out: Path) -> Path | None:
@@ -112,7 +106,7 @@ def plot_diagnostics(run: RunRecord, out: Path) -> Path | None:
         """``[(label, steps, values, plot kwargs)]`` of ``scalars/<key>.csv`` (dots: a lone row shows); [] when the
         run did not write it."""
         path = scalars / f"{key}.csv"
-        rows = _read_curve(path) if path.is_file() else []
+        rows = read_curve(path) if path.is_file() else []
         return [(label, *map(np.array, zip(*rows)), {"marker": ".", **kw})] if rows else []
 
     panels = []  # (title, y label, series); a series with steps None is a horizontal line at its value

@@ -70,6 +70,16 @@ class RunRecord:
         """Table 1's figure: the highest evaluation score the run reached."""
         return max(v for _, v in self.pool_curve)
 
+    def scorings(self) -> list[tuple[int, dict[str, float]]]:
+        """Each scoring step, once every agent has a score, with each agent's latest score then."""
+        latest, out = {}, []
+        rows = sorted((s, a, v) for a, c in self.curves.items() for s, v in c)
+        for i, (step, agent, value) in enumerate(rows):
+            latest[agent] = value
+            if len(latest) == len(self.curves) and (i + 1 == len(rows) or rows[i + 1][0] != step):
+                out.append((step, dict(latest)))
+        return out
+
     @property
     def elite_agent(self) -> str:
         """Table 2's figure: the agent with the best final score."""
@@ -80,7 +90,7 @@ class RunRecord:
         return len(self.curves) > 1
 
 
-def _read_curve(path: Path) -> list[tuple[int, float]]:
+def read_curve(path: Path) -> list[tuple[int, float]]:
     rows = []
     for i, line in enumerate(path.read_text().splitlines()):
         if not line.strip():
@@ -102,7 +112,7 @@ def load_run(path: str | Path) -> RunRecord:
     curves = {}
     scalars = path / "scalars"
     for csv in sorted(scalars.glob("*/eval_score.csv")) if scalars.is_dir() else []:
-        rows = _read_curve(csv)
+        rows = read_curve(csv)
         if rows:
             curves[csv.parent.name] = rows
     if not curves:

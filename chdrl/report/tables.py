@@ -29,7 +29,7 @@ from collections import defaultdict
 import numpy as np
 
 from chdrl.report import stats
-from chdrl.report.runs import RunRecord, _read_curve
+from chdrl.report.runs import RunRecord, read_curve
 
 NORMALISATION = ("min-max per env: 0 = the lowest evaluation score any run of the env recorded up to the env's "
                  "budget, 1 = the best max average return any run of the env reached by it")
@@ -181,12 +181,12 @@ def ablations(runs: list[RunRecord], reference: str = "CSPC", metrics=tuple(METR
 
 
 def _last(path) -> float | None:
-    rows = _read_curve(path) if path.is_file() else []
+    rows = read_curve(path) if path.is_file() else []
     return rows[-1][1] if rows else None
 
 
 def _mean(path) -> float | None:
-    rows = _read_curve(path) if path.is_file() else []
+    rows = read_curve(path) if path.is_file() else []
     return float(np.mean([v for _, v in rows])) if rows else None
 
 
@@ -198,12 +198,9 @@ def cooperation(runs: list[RunRecord]) -> list[dict]:
         for e in run.events:
             pair = f"{e['src']}->{e['dst']}"
             fired[pair] = fired.get(pair, 0) + 1
-        latest, leads = {}, dict.fromkeys(run.curves, 0)  # who holds the pool's best score at each scoring
-        points = sorted((s, a, v) for a, c in run.curves.items() for s, v in c)
-        for i, (step, agent, value) in enumerate(points):
-            latest[agent] = value
-            if len(latest) == len(run.curves) and (i + 1 == len(points) or points[i + 1][0] != step):
-                leads[max(latest, key=latest.get)] += 1
+        leads = dict.fromkeys(run.curves, 0)  # who holds the pool's best score at each scoring
+        for _, latest in run.scorings():
+            leads[max(latest, key=latest.get)] += 1
         memory = run.path / "scalars" / "memory"
         rows.append({"method": run.method, "env": run.env, "seed": run.seed, "transfers": len(run.events),
                      "fired": fired, "leads": leads,
