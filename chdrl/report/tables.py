@@ -148,12 +148,20 @@ def comparison(runs: list[RunRecord], metrics=tuple(METRICS)) -> list[dict]:
                 continue
             best = max(single, key=lambda m: entries[m].mean())
             for method in coop:
-                row = {"metric": metric, "env": env, "budget": budget, "method": method,
-                       "seeds": len(entries[method]), "mean": float(entries[method].mean()), "best_single": best,
-                       "single_seeds": len(entries[best]), "single_mean": float(entries[best].mean()),
-                       **stats.improvement(entries[method], entries[best])}
-                rows.append({**row, "verdict": verdict(row["diff_low"], row["diff_high"])})
+                rows.append(_difference(entries[method], entries[best], metric=metric, env=env, budget=budget,
+                                        method=method, best_single=best, single_seeds=len(entries[best]),
+                                        single_mean=float(entries[best].mean())))
     return rows
+
+
+def _difference(x: np.ndarray, y: np.ndarray, **fields) -> dict:
+    """A comparison row: ``fields`` (who against whom, where), x's seeds and mean, mean(x) - mean(y) and
+    P(X > Y) with their CIs, and the verdict the difference's CI supports."""
+    keys = list(fields)
+    head = keys[:keys.index("method") + 1]  # x's seeds and mean follow its name (the CSVs' column order)
+    row = {**{k: fields[k] for k in head}, "seeds": len(x), "mean": float(x.mean()),
+           **{k: fields[k] for k in keys[len(head):]}, **stats.improvement(x, y)}
+    return {**row, "verdict": verdict(row["diff_low"], row["diff_high"])}
 
 
 def verdict(low: float, high: float) -> str:
@@ -173,10 +181,9 @@ def ablations(runs: list[RunRecord], reference: str = "CSPC", metrics=tuple(METR
                 if e != env or method == reference or not _is_cooperative(members):
                     continue
                 ablated = figures(members, budget, metric)
-                row = {"metric": metric, "env": env, "budget": budget, "method": reference, "seeds": len(full),
-                       "mean": float(full.mean()), "ablation": method, "ablation_seeds": len(ablated),
-                       "ablation_mean": float(ablated.mean()), **stats.improvement(full, ablated)}
-                rows.append({**row, "verdict": verdict(row["diff_low"], row["diff_high"])})
+                rows.append(_difference(full, ablated, metric=metric, env=env, budget=budget, method=reference,
+                                        ablation=method, ablation_seeds=len(ablated),
+                                        ablation_mean=float(ablated.mean())))
     return rows
 
 
