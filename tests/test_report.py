@@ -176,6 +176,23 @@ def test_ablation_table_is_cspc_minus_each_other_cooperative_method(tmp_path):
     assert {r["method"] for r in _csv(out / "comparison.csv")} == {"CSPC", "CSPC-LM", "3SAC"}
 
 
+def test_one_seed_on_a_side_gets_no_ci_and_no_verdict(tmp_path):
+    # a bootstrap over one seed is a point: +265 "[+265, +265]" would read as a sure lead
+    root = tmp_path / "runs"
+    _figures_runs(root, "Hopper-v5", [110.0], {"SAC": [50.0, 60.0, 70.0]}, cooperative={"3SAC": [90.0]})
+    out = tmp_path / "report"
+    make_report([root], out)
+    cmp = {r["method"]: r for r in _csv(out / "comparison.csv") if r["metric"] == "max"}
+    abl = [r for r in _csv(out / "ablations.csv") if r["metric"] == "max"]
+    assert cmp["CSPC"]["verdict"] == cmp["3SAC"]["verdict"] == abl[0]["verdict"] == "one seed"
+    assert float(cmp["CSPC"]["diff"]) == pytest.approx(50.0)  # the difference itself is still given
+    readme = (out / "README.md").read_text()
+    assert "| CSPC 110.0 (n=1) | 3SAC 90.0 (n=1) | +20.0 (no CI: one seed) | 1.00 | one seed |" in readme
+    assert ("- **Hopper-v5**, max average return: CSPC is not yet compared (one seed on a side: no CI) with the "
+            "best single agent (SAC) at 100 summed steps: +50.0 (n = 1 and 3 seeds).") in readme
+    assert "[+20.0, +20.0]" not in readme and "[+50.0, +50.0]" not in readme
+
+
 def test_iqm_comes_from_rliable(tmp_path):
     from rliable import library as rly, metrics
 

@@ -15,10 +15,10 @@ from pathlib import Path
 
 from chdrl.report.plots import plot_agents, plot_diagnostics, plot_methods, plot_profiles
 from chdrl.report.runs import ReportError, RunRecord, find_runs, load_run
-from chdrl.report.tables import (NORMALISATION, ablations, ablations_markdown, comparison, comparison_markdown,
-                                 cooperation, cooperation_csv_rows, cooperation_markdown, env_budgets, iqm,
-                                 iqm_markdown, steps_label, table1, table1_markdown, table2, table2_markdown, to_csv,
-                                 verdict_sentences)
+from chdrl.report.tables import (NORMALISATION, VERDICTS, ablations, ablations_markdown, comparison,
+                                 comparison_markdown, cooperation, cooperation_csv_rows, cooperation_markdown,
+                                 env_budgets, iqm, iqm_markdown, steps_label, table1, table1_markdown, table2,
+                                 table2_markdown, to_csv, verdict_sentences)
 from chdrl.report.stats import CONFIDENCE, RESAMPLES
 
 
@@ -84,12 +84,12 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
                   f"average return (the last evaluation by the budget: where a run ends up). Best single agent: the "
                   f"single-agent method with the highest mean of that figure. "
                   f"Difference of means and probability of improvement P(CSPC > single) (Mann-Whitney form), "
-                  f"{ci}. Verdict: 'ahead' or 'behind' when the whole CI is on one side of 0, else 'level'.\n",
+                  f"{ci}. {VERDICTS}\n",
                   comparison_markdown(cmp), verdict_sentences(cmp)]
     if abl:
         index += ["## CSPC minus each ablation, at the env's budget: what the part an ablation removes is worth\n",
                   f"Difference of means and P(CSPC > ablation) on the max average return and on the final "
-                  f"average return, {ci}.\n",
+                  f"average return, {ci}. {VERDICTS}\n",
                   ablations_markdown(abl)]
     index += [f"## Interquartile mean of the max average return at the env's budget ({ci}, stratified over envs)\n",
               iqm_markdown(t3), f"Normalised scores (the 'all envs' rows, the performance profile): {NORMALISATION}.\n"]

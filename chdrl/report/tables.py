@@ -7,7 +7,8 @@
 * Comparison: each cooperative method (CSPC) minus the best single-agent method of its env, on two figures:
   the max average return (Table 1's, the paper's comparison) and the final average return (the last
   evaluation by the budget: where a run ends up); bootstrap 95% CI over seeds, the probability of
-  improvement, and the verdict the CI supports (ahead / behind / level: the CI holds 0).
+  improvement, and the verdict the CI supports (ahead / behind / level: the CI holds 0; 'one seed', and no CI,
+  where a side has a single seed).
 * Cooperation: per cooperative run, how its agents worked together: the transfers fired per pair, how often
   each agent held the pool's best score, each agent's best score, the local memory's fraction of the global
   agent's batches and each agent's mean share of the local memory (from its diagnostics, when it wrote them).
@@ -161,11 +162,19 @@ def _difference(x: np.ndarray, y: np.ndarray, **fields) -> dict:
     head = keys[:keys.index("method") + 1]  # x's seeds and mean follow its name (the CSVs' column order)
     row = {**{k: fields[k] for k in head}, "seeds": len(x), "mean": float(x.mean()),
            **{k: fields[k] for k in keys[len(head):]}, **stats.improvement(x, y)}
-    return {**row, "verdict": verdict(row["diff_low"], row["diff_high"])}
+    return {**row, "verdict": verdict(row["diff_low"], row["diff_high"], seeds=(len(x), len(y)))}
 
 
-def verdict(low: float, high: float) -> str:
-    """What a difference's CI supports: 'ahead' (all of it above 0), 'behind' (all below) or 'level'."""
+MIN_SEEDS = 2  # a bootstrap over one seed resamples that seed alone: its "CI" is a point, and says nothing
+VERDICTS = ("Verdict: 'ahead' or 'behind' when the whole CI is on one side of 0, else 'level'; 'one seed' (no CI, "
+            "no verdict) where a side has a single seed.")
+
+
+def verdict(low: float, high: float, seeds: tuple[int, int]) -> str:
+    """What a difference's CI supports: 'ahead' (all of it above 0), 'behind' (all below) or 'level';
+    'one seed' where a side has fewer than ``MIN_SEEDS`` seeds (no CI, so no verdict)."""
+    if min(seeds) < MIN_SEEDS:
+        return "one seed"
     return "ahead" if low > 0 else "behind" if high < 0 else "level"
 
 
@@ -284,10 +293,16 @@ def _difference_markdown(rows: list[dict], other: tuple[str, str, str], header: 
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     lines += [f"| {METRICS[r['metric']]} | {r['env']} | {steps_label(r['budget'])} | "
               f"{r['method']} {r['mean']:.1f} (n={r['seeds']}) | "
-              f"{r[name]} {r[mean]:.1f} (n={r[seeds]}) | "
-              f"{r['diff']:+.1f} [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}] | "
-              f"{r['p_improve']:.2f} [{r['p_low']:.2f}, {r['p_high']:.2f}] | {r['verdict']} |" for r in rows]
+              f"{r[name]} {r[mean]:.1f} (n={r[seeds]}) | {_with_ci(r)} | {r['verdict']} |" for r in rows]
     return "\n".join(lines) + "\n"
+
+
+def _with_ci(r: dict) -> str:
+    """A row's difference and P(improvement) cells: with their CIs, or without where one seed leaves none."""
+    if r["verdict"] == "one seed":
+        return f"{r['diff']:+.1f} (no CI: one seed) | {r['p_improve']:.2f}"
+    return (f"{r['diff']:+.1f} [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}] | "
+            f"{r['p_improve']:.2f} [{r['p_low']:.2f}, {r['p_high']:.2f}]")
 
 
 def comparison_markdown(rows: list[dict]) -> str:
@@ -300,8 +315,12 @@ def ablations_markdown(rows: list[dict]) -> str:
 
 def verdict_sentences(rows: list[dict]) -> str:
     """One plain sentence per comparison row: is the cooperative method ahead of the best single agent?"""
-    said = {"ahead": "ahead of", "behind": "behind", "level": "level, within its CI, with"}
-    return "\n".join(f"- **{r['env']}**, {METRICS[r['metric']]}: {r['method']} is {said[r['verdict']]} the best "
+    said = {"ahead": "is ahead of", "behind": "is behind", "level": "is level, within its CI, with",
+            "one seed": "is not yet compared (one seed on a side: no CI) with"}
+
+    def why(r):
+        ci = "" if r["verdict"] == "one seed" else f"95% CI [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}]; "
+        return f"({ci}n = {r['seeds']} and {r['single_seeds']} seeds)"
+    return "\n".join(f"- **{r['env']}**, {METRICS[r['metric']]}: {r['method']} {said[r['verdict']]} the best "
                       f"single agent ({r['best_single']}) at {steps_label(r['budget'])} summed steps: {r['diff']:+.1f} "
-                      f"(95% CI [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}]; n = {r['seeds']} and "
-                      f"{r['single_seeds']} seeds)." for r in rows) + "\n"
+                      f"{why(r)}." for r in rows) + "\n"
