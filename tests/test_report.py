@@ -191,6 +191,8 @@ def test_one_seed_on_a_side_gets_no_ci_and_no_verdict(tmp_path):
     assert ("- **Hopper-v5**, max average return: CSPC is not yet compared (one seed on a side: no CI) with the "
             "best single agent (SAC) at 100 summed steps: +50.0 (n = 1 and 3 seeds).") in readme
     assert "[+20.0, +20.0]" not in readme and "[+50.0, +50.0]" not in readme
+    assert "| CSPC | 110.0 (n=1) |" in readme and "| SAC | 60.0 ± 10.0 (n=3) |" in readme  # no std of one seed
+    assert "| CSPC | Hopper-v5 | 100 | 1 | 110.0 | no CI: one seed |" in readme
 
 
 def test_iqm_comes_from_rliable(tmp_path):

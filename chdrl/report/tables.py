@@ -261,7 +261,8 @@ def table1_markdown(rows: list[dict]) -> str:
     budgets = {r["env"]: r["budget"] for r in rows}
     envs = sorted(budgets)
     methods = sorted({r["method"] for r in rows})
-    cell = {(r["method"], r["env"]): f"{r['mean']:.1f} ± {r['std']:.1f} (n={r['seeds']})" for r in rows}
+    cell = {(r["method"], r["env"]): f"{r['mean']:.1f}" + (f" ± {r['std']:.1f}" if r["seeds"] >= MIN_SEEDS else "")
+            + f" (n={r['seeds']})" for r in rows}  # no std of one seed
     lines = ["| method | " + " | ".join(f"{e} at {steps_label(budgets[e])} steps" for e in envs) + " |",
              "| --- |" + " --- |" * len(envs)]
     lines += [f"| {m} | " + " | ".join(cell.get((m, e), "-") for e in envs) + " |" for m in methods]
@@ -280,8 +281,8 @@ def iqm_markdown(rows: list[dict]) -> str:
     for r in rows:
         overall = r["budget"] == ""  # over all envs, on normalised scores
         budget, d = ("each env's", 3) if overall else (steps_label(r["budget"]), 1)
-        lines.append(f"| {r['method']} | {r['env']} | {budget} | {r['seeds']} | {r['iqm']:.{d}f} | "
-                     f"[{r['ci_low']:.{d}f}, {r['ci_high']:.{d}f}] |")
+        ci = f"[{r['ci_low']:.{d}f}, {r['ci_high']:.{d}f}]" if r["seeds"] >= MIN_SEEDS else "no CI: one seed"
+        lines.append(f"| {r['method']} | {r['env']} | {budget} | {r['seeds']} | {r['iqm']:.{d}f} | {ci} |")
     return "\n".join(lines) + "\n"
 
 
