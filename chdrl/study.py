@@ -287,6 +287,8 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
         where = f"{step}"
         if state == "resumes":
             where += f" (checkpoint {_checkpoint_step(run, checkpoint_dir)})"
+        elif state == "starts" and step > 0:
+            where += " (no checkpoint: starts again at 0)"
         elif state == "running":
             where += f" (pids {' '.join(map(str, holders))})"
         shown = ", ".join(f"{a} {v:.1f}" for a, v in sorted(scores.items())) or "-"
@@ -505,6 +507,12 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
             print(f"chdrl study: note: '{file}' has checkpoint.every: null, so an interrupted run of it starts "
                   f"over (add e.g. checkpoint.every={max(1, study.total_steps // 10)} to the overrides)",
                   file=sys.stderr)
+    for run in runs:
+        step = run_progress(run.dir)[0] if run.status == "fresh" and run.dir.is_dir() else 0
+        if step > 0:
+            where = f"under --checkpoint-dir {checkpoint_dir}" if checkpoint_dir is not None else f"in {run.dir}"
+            print(f"chdrl study: note: run '{run.name}' reached summed step {step} but has no checkpoint {where}, "
+                  f"so it starts again at 0 (its folder is replaced)", file=sys.stderr)
     (study.out / "logs").mkdir(parents=True, exist_ok=True)
     total = study.total_steps
     pending = [r for r in runs if r.status != "finished"]

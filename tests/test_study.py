@@ -199,6 +199,23 @@ def test_report_with_shows_other_runs_beside_the_studys_own(recipes, reference, 
     assert "(n=2)" in table  # both seeds of each method: seed 0 its own, seed 1 from report_with
 
 
+def test_run_without_its_checkpoint_starts_again_and_says_so(recipes, reference, capsys):
+    """A run folder whose checkpoints are gone (a fresh machine, --checkpoint-dir elsewhere) starts over at 0,
+    said by --status and by the study, and ends as the uninterrupted run did."""
+    path = _write_study(recipes.parent / "lost", "results", seeds=[0], recipes=[f"../{RECIPES}/sac.yaml"])
+    run = path.parent / "results" / "tiny_sac_seed0"
+    shutil.copytree(reference / "tiny_sac_seed0", run)
+    (run / "summary.json").unlink()  # cut short: results up to the end, no summary, no checkpoint
+    shutil.rmtree(run / "checkpoints")
+    assert f"| tiny_sac_seed0 | starts | {TOTAL} (no checkpoint: starts again at 0) |" in study_status(path)
+    result = run_study(path, jobs=1, progress=False)
+    assert result.started == ["tiny_sac_seed0"] and not result.resumed
+    assert (f"run 'tiny_sac_seed0' reached summed step {TOTAL} but has no checkpoint in {run}, so it starts "
+            f"again at 0") in capsys.readouterr().err
+    ours = (run / "scalars/sac/eval_score.csv").read_text()
+    assert ours == (reference / "tiny_sac_seed0/scalars/sac/eval_score.csv").read_text()
+
+
 def test_status_flag_starts_nothing(recipes, capsys):
     path = _write_study(recipes.parent / "status", "results", seeds=[0])
     assert main(["study", str(path), "--status"]) in (0, None)
