@@ -290,7 +290,9 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
         elif state == "starts" and step > 0:
             where += " (no checkpoint: starts again at 0)"
         elif state == "running":
-            where += f" (pids {' '.join(map(str, holders))})"
+            pace = run_pace(run.dir, study.total_steps)
+            where += f" (pids {' '.join(map(str, holders))}" + (f"; {pace[0]:.0f} steps/s, ~{pace[1] / 60:.0f} min left)"
+                                                               if pace else ")")
         shown = ", ".join(f"{a} {v:.1f}" for a, v in sorted(scores.items())) or "-"
         final = wall = "-"
         if state == "finished":  # the summary's figures (a summary plan() read as finished is valid JSON)
@@ -429,6 +431,21 @@ def run_progress(run_dir: Path) -> tuple[int, dict[str, float]]:
             if csv.name == "eval_score.csv":
                 scores[csv.parent.name] = row[1]
     return step, scores
+
+
+def run_pace(run_dir: Path, total_steps: int, rows: int = 3) -> tuple[float, float] | None:
+    """A running run's recent pace from its ``coop/wall_time_s`` rows (summed step, seconds since the run began, carried
+    over resumes): summed steps per second over its last ``rows`` scorings, and the seconds its budget still needs at
+    that pace. ``None`` before it has two rows or when no time passed between them."""
+    try:
+        text = (run_dir / "scalars" / "coop" / "wall_time_s.csv").read_text()
+        points = [(int(a), float(b)) for a, b in (line.split(",") for line in text.split()[-rows:])]
+    except (OSError, ValueError):
+        return None
+    if len(points) < 2 or points[-1][1] <= points[0][1] or points[-1][0] <= points[0][0]:
+        return None
+    rate = (points[-1][0] - points[0][0]) / (points[-1][1] - points[0][1])
+    return rate, max(0, total_steps - points[-1][0]) / rate
 
 
 def _checkpoint_step(run: StudyRun, checkpoint_dir: Path | None) -> int:

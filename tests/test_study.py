@@ -174,6 +174,11 @@ def test_run_locked_by_a_live_process_is_refused(recipes):
         with pytest.raises(StudyError, match="locked by live process"):
             plan(study)
         assert f"| tiny_sac_seed0 | running | 0 (pids {holder.pid}) | - | - | - |" in study_status(path)  # no refusal
+        coop = study.out / "tiny_sac_seed0" / "scalars" / "coop"
+        coop.mkdir(parents=True)  # its pace: the last 3 scorings' rows, 200 summed steps in 40 s (a slow start before)
+        (coop / "wall_time_s.csv").write_text("0,1.0\n10,90.0\n20,100.0\n120,120.0\n220,140.0\n320,160.0\n")
+        assert (f"| tiny_sac_seed0 | running | 320 (pids {holder.pid}; 5 steps/s, ~2 min left) |"  # (800-320)/5 s
+                in study_status(path))
         lock.write_text(f"{other.pid}\n")  # alive, but not a chdrl process (a pid reused since)
         assert [r.status for r in plan(study)] == ["fresh", "fresh"]
     finally:
