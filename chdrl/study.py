@@ -291,7 +291,7 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
             where += " (no checkpoint: starts again at 0)"
         elif state == "running":
             pace = run_pace(run.dir, study.total_steps)
-            where += f" (pids {' '.join(map(str, holders))}" + (f"; {pace[0]:.0f} steps/s, ~{pace[1] / 60:.0f} min left)"
+            where += f" (pids {' '.join(map(str, holders))}" + (f"; {pace[0]:.{0 if pace[0] >= 10 else 1}f} steps/s, ~{pace[1] / 60:.0f} min left)"
                                                                if pace else ")")
         shown = ", ".join(f"{a} {v:.1f}" for a, v in sorted(scores.items())) or "-"
         final = wall = "-"
@@ -433,19 +433,30 @@ def run_progress(run_dir: Path) -> tuple[int, dict[str, float]]:
     return step, scores
 
 
-def run_pace(run_dir: Path, total_steps: int, rows: int = 3) -> tuple[float, float] | None:
-    """A running run's recent pace from its ``coop/wall_time_s`` rows (summed step, seconds since the run began, carried
-    over resumes): summed steps per second over its last ``rows`` scorings, and the seconds its budget still needs at
-    that pace. ``None`` before it has two rows or when no time passed between them."""
+def run_pace(run_dir: Path, total_steps: int, window_s: float = 300.0) -> tuple[float, float] | None:
+    """A running run's pace now: summed steps per second over at least its last ``window_s`` seconds of run time, and
+    the seconds its budget still needs at that pace. The times are the ``coop/wall_time_s`` rows (summed step, seconds
+    since the run began, carried over resumes), extended to the latest scalar row written since (its file's mtime,
+    past the time file's), so the pace is the process's own once it has run a while, not a pace from before a resume
+    or under another load. ``None`` before there are two points or when no time passed between them."""
+    wall_csv = run_dir / "scalars" / "coop" / "wall_time_s.csv"
     try:
-        text = (run_dir / "scalars" / "coop" / "wall_time_s.csv").read_text()
-        points = [(int(a), float(b)) for a, b in (line.split(",") for line in text.split()[-rows:])]
+        points = [(int(a), float(b)) for a, b in (line.split(",") for line in wall_csv.read_text().split())]
+        wall_mtime = wall_csv.stat().st_mtime
     except (OSError, ValueError):
         return None
-    if len(points) < 2 or points[-1][1] <= points[0][1] or points[-1][0] <= points[0][0]:
+    latest = max(((row[0], csv.stat().st_mtime) for csv in (run_dir / "scalars").glob("*/*.csv")
+                  if (row := _last_row(csv)) is not None), default=None)
+    if points and latest is not None and latest[0] > points[-1][0] and latest[1] > wall_mtime:
+        points.append((latest[0], points[-1][1] + latest[1] - wall_mtime))
+    if len(points) < 2:
         return None
-    rate = (points[-1][0] - points[0][0]) / (points[-1][1] - points[0][1])
-    return rate, max(0, total_steps - points[-1][0]) / rate
+    step, wall = points[-1]
+    since = next((p for p in reversed(points[:-1]) if wall - p[1] >= window_s), points[0])
+    if wall <= since[1] or step <= since[0]:
+        return None
+    rate = (step - since[0]) / (wall - since[1])
+    return rate, max(0, total_steps - step) / rate
 
 
 def _checkpoint_step(run: StudyRun, checkpoint_dir: Path | None) -> int:

@@ -175,10 +175,15 @@ def test_run_locked_by_a_live_process_is_refused(recipes):
             plan(study)
         assert f"| tiny_sac_seed0 | running | 0 (pids {holder.pid}) | - | - | - |" in study_status(path)  # no refusal
         coop = study.out / "tiny_sac_seed0" / "scalars" / "coop"
-        coop.mkdir(parents=True)  # its pace: the last 3 scorings' rows, 200 summed steps in 40 s (a slow start before)
-        (coop / "wall_time_s.csv").write_text("0,1.0\n10,90.0\n20,100.0\n120,120.0\n220,140.0\n320,160.0\n")
-        assert (f"| tiny_sac_seed0 | running | 320 (pids {holder.pid}; 5 steps/s, ~2 min left) |"  # (800-320)/5 s
-                in study_status(path))
+        coop.mkdir(parents=True)  # its pace: over its last 300 s or more of run time (from 100 s to 400 s: 1 step/s)
+        (coop / "wall_time_s.csv").write_text("0,0.0\n50,10.0\n100,100.0\n400,400.0\n")
+        assert f"| tiny_sac_seed0 | running | 400 (pids {holder.pid}; 1.0 steps/s, ~7 min left) |" in study_status(path)
+        sac = study.out / "tiny_sac_seed0" / "scalars" / "sac"
+        sac.mkdir()  # a later row, written 300 s after the last time row: the pace is now this process's (100 in 300 s)
+        (sac / "train_return.csv").write_text("450,1.0\n500,2.0\n")
+        stamp = (coop / "wall_time_s.csv").stat().st_mtime
+        os.utime(sac / "train_return.csv", (stamp + 300, stamp + 300))
+        assert f"| tiny_sac_seed0 | running | 500 (pids {holder.pid}; 0.3 steps/s, ~15 min left) |" in study_status(path)
         lock.write_text(f"{other.pid}\n")  # alive, but not a chdrl process (a pid reused since)
         assert [r.status for r in plan(study)] == ["fresh", "fresh"]
     finally:
