@@ -15,8 +15,8 @@ at ``<out>/logs/<run>.log``. Each time the study is run, every run that is finis
 with ``summed_steps >= total_steps``) is skipped, one with a checkpoint is resumed (``chdrl train
 --resume``), the others start afresh (a directory a killed run left before its first checkpoint is
 cleared first): the same command continues an interrupted study where it stopped. Each run is a
-``python -m chdrl.cli train`` process, ``jobs`` at once, with ``CHDRL_CORES`` (this process's cores
-divided by ``jobs``) in its environment, in its own process group; on Linux each dies with the study
+``python -m chdrl.cli train`` process, ``jobs`` at once, with ``CHDRL_CORES`` (this process's cores:
+its own ``CHDRL_CORES`` if set, else its CPU affinity; divided by ``jobs``) in its environment, in its own process group; on Linux each dies with the study
 (``PR_SET_PDEATHSIG``). Ctrl-C stops every run at its next checkpoint (a second one: at once). A
 lock file ``<out>/logs/<run>.lock`` (the study's pid and the run's) keeps a second study off a run that
 a live one is running. At the end the report of the finished runs goes to ``<out>/report/``. With
@@ -311,10 +311,11 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
 
 
 def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
+    """The cores this study shares among its runs: ``CHDRL_CORES`` when set (give a study part of a machine that
+    runs something else: two studies at once each with all the cores would over-subscribe it), else the affinity mask."""
+    from chdrl.cores import available_cores
+
+    return available_cores()
 
 
 _PR_SET_PDEATHSIG = 1

@@ -15,7 +15,7 @@ import yaml
 
 from chdrl.checkpoint import checkpoint_dir, list_checkpoints, record_checkpoint_dir
 from chdrl.config import load_recipe
-from chdrl.errors import RecipeError
+from chdrl.errors import ChdrlError, RecipeError
 from chdrl.cli import main
 from chdrl.study import StudyError, load_study, lock_holders, plan, run_study, study_status
 
@@ -316,3 +316,19 @@ def test_ray_bad_input_is_one_line(recipes, tmp_path, monkeypatch, capsys):
     assert "pip install 'chdrl[ray]'" in err and err.strip().count("\n") == 0
     assert main(["study", str(path), "--address", "10.0.0.1:6379", "--no-progress"]) == 2
     assert "add --backend ray" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cores, jobs, share", [("4", 2, "2"), ("1", 1, "1"), ("3", 2, "1")])
+def test_each_run_gets_its_share_of_chdrl_cores(recipes, tmp_path, monkeypatch, cores, jobs, share):
+    """``CHDRL_CORES`` given to a study is what it divides among its runs (a study beside other work on one
+    machine), not the whole CPU affinity mask: each run process sees its share."""
+    from chdrl import study as study_mod
+
+    path = _write_study(recipes.parent / f"cores{cores}_{jobs}", "results", seeds=[0])
+    shown = [sys.executable, "-c", "import os, sys; print('CHDRL_CORES=' + os.environ['CHDRL_CORES']); sys.exit(1)"]
+    monkeypatch.setattr(study_mod, "command", lambda run, study, checkpoint_dir, status=None: shown)
+    monkeypatch.setenv("CHDRL_CORES", cores)
+    with pytest.raises(ChdrlError, match="2 of 2 runs failed"):  # each prints its share and exits 1
+        run_study(path, jobs=jobs, progress=False, poll_s=0.05)
+    for run in ("tiny_sac_seed0", "tiny_cspc_seed0"):
+        assert f"CHDRL_CORES={share}\n" in (path.parent / "results" / "logs" / f"{run}.log").read_text()
