@@ -218,6 +218,25 @@ def release_lock(run: StudyRun) -> None:
         pass
 
 
+def reached_budget(run_dir: Path, total_steps: int) -> bool:
+    """A run is finished when its ``summary.json`` (written only at the end) says it reached the study's budget."""
+    try:
+        return json.loads((run_dir / "summary.json").read_text()).get("summed_steps", 0) >= total_steps
+    except (OSError, json.JSONDecodeError, AttributeError):
+        return False
+
+
+def run_failure(run: StudyRun, study: Study, code: int) -> str | None:
+    """Why an ended run process counts as failed (``None``: it did not): an exit code other than 0, or exit 0
+    without a summary at the study's budget (the next study continues it, so it must not pass as done)."""
+    if code != 0:
+        return f"{run.name} (exit {code}, see {run.log})"
+    if not reached_budget(run.dir, study.total_steps):
+        return (f"{run.name} (exited 0 without a summary.json at {study.total_steps} summed steps in {run.dir}, "
+                f"see {run.log})")
+    return None
+
+
 def plan(study: Study, checkpoint_dir: Path | None = None, check_locks: bool = True) -> list[StudyRun]:
     """Every (recipe, seed), seed by seed, with its status; raises on a folder the study cannot continue (and,
     with ``check_locks``, on a run a live study is running)."""
@@ -245,13 +264,7 @@ def plan(study: Study, checkpoint_dir: Path | None = None, check_locks: bool = T
             if keys:
                 raise StudyError(f"run directory '{run.dir}' was made with another recipe (differs in: "
                                  f"{', '.join(keys)}); move it away, or restore the study file it came from")
-        summary = run.dir / "summary.json"
-        if has_recipe and summary.is_file():
-            try:
-                done = json.loads(summary.read_text()).get("summed_steps", 0) >= study.total_steps
-            except json.JSONDecodeError:
-                done = False
-            if done:
+        if has_recipe and reached_budget(run.dir, study.total_steps):
                 run.status = "finished"
                 if run.lock.exists() and not lock_holders(run.lock):  # killed before it saw this run end
                     run.lock.unlink(missing_ok=True)
@@ -499,8 +512,8 @@ def _run_processes(pending: list[StudyRun], study: Study, checkpoint_dir: Path |
                     running.remove(run)
                     release_lock(run)
                     ended.append(run)
-                    if run.proc.returncode != 0:
-                        failed.append(f"{run.name} (exit {run.proc.returncode}, see {run.log})")
+                    if (why := run_failure(run, study, run.proc.returncode)) is not None:
+                        failed.append(why)
             on_poll(running, ended)
     except BaseException as exc:  # Ctrl-C, SIGTERM (as an exception), a bug: no run goes on without the study
         _stop(running, patient=isinstance(exc, KeyboardInterrupt))

@@ -124,7 +124,7 @@ def run_on_ray(study, pending: list, checkpoint_dir: Path | None, address: str |
     Returns the failed runs' descriptions. Ctrl-C / SIGTERM cancels the tasks: each run stops at its next
     checkpoint (its task sends it SIGTERM), as with processes.
     """
-    from chdrl.study import command, release_lock, take_lock
+    from chdrl.study import command, release_lock, run_failure, take_lock
 
     ray, started_here = start_ray(address, cores)
     task = ray.remote(train_task)
@@ -154,8 +154,8 @@ def run_on_ray(study, pending: list, checkpoint_dir: Path | None, address: str |
                 except Exception as exc:  # noqa: BLE001 - its retries are spent
                     failed.append(f"{run.name} ({type(exc).__name__}: {str(exc).splitlines()[0]}, see {run.log})")
                     continue
-                if code != 0:
-                    failed.append(f"{run.name} (exit {code}, see {run.log})")
+                if (why := run_failure(run, study, code)) is not None:
+                    failed.append(why)
             on_poll(list(refs.values()), ended)
     except BaseException:
         for ref in refs:

@@ -332,3 +332,15 @@ def test_each_run_gets_its_share_of_chdrl_cores(recipes, tmp_path, monkeypatch, 
         run_study(path, jobs=jobs, progress=False, poll_s=0.05)
     for run in ("tiny_sac_seed0", "tiny_cspc_seed0"):
         assert f"CHDRL_CORES={share}\n" in (path.parent / "results" / "logs" / f"{run}.log").read_text()
+
+
+def test_run_that_exits_0_short_of_its_budget_is_a_failure(recipes, monkeypatch):
+    """A run process that exits 0 but leaves no summary at the study's budget is not done: the study says which
+    run and where, instead of reporting the study done (the next study run would start it again)."""
+    from chdrl import study as study_mod
+
+    path = _write_study(recipes.parent / "short", "results", seeds=[0])
+    monkeypatch.setattr(study_mod, "command", lambda run, study, checkpoint_dir, status=None: [sys.executable, "-c", ""])
+    with pytest.raises(ChdrlError, match=r"2 of 2 runs failed: tiny_sac_seed0 \(exited 0 without a summary.json at "
+                                         rf"{TOTAL} summed steps"):
+        run_study(path, jobs=1, progress=False, poll_s=0.05)  # one at a time: sac first, as planned
