@@ -16,10 +16,10 @@ with ``summed_steps >= total_steps``) is skipped, one with a checkpoint is resum
 --resume``), the others start afresh (a directory a killed run left before its first checkpoint is
 cleared first): the same command continues an interrupted study where it stopped. Each run is a
 ``python -m chdrl.cli train`` process, ``jobs`` at once, with ``CHDRL_CORES`` (this process's cores:
-its own ``CHDRL_CORES`` if set, else its CPU affinity; divided by ``jobs``) in its environment, in its own process group; on Linux each dies with the study
-(``PR_SET_PDEATHSIG``). Ctrl-C stops every run at its next checkpoint (a second one: at once). A
-lock file ``<out>/logs/<run>.lock`` (the study's pid and the run's) keeps a second study off a run that
-a live one is running. At the end the report of the finished runs goes to ``<out>/report/``. With
+its own ``CHDRL_CORES`` if set, else its CPU affinity; divided by ``jobs``) in its environment, in its
+own process group; on Linux each dies with the study (``PR_SET_PDEATHSIG``). Ctrl-C stops every run at
+its next checkpoint (a second one: at once). A lock file ``<out>/logs/<run>.lock`` (the study's pid and
+the run's) keeps a second study off a run that a live one is running. At the end the report of the finished runs goes to ``<out>/report/``. With
 ``--backend ray`` each run is a Ray task instead, on a local Ray or a cluster (:mod:`chdrl.study_ray`).
 """
 
@@ -265,10 +265,10 @@ def plan(study: Study, checkpoint_dir: Path | None = None, check_locks: bool = T
                 raise StudyError(f"run directory '{run.dir}' was made with another recipe (differs in: "
                                  f"{', '.join(keys)}); move it away, or restore the study file it came from")
         if has_recipe and reached_budget(run.dir, study.total_steps):
-                run.status = "finished"
-                if run.lock.exists() and not lock_holders(run.lock):  # killed before it saw this run end
-                    run.lock.unlink(missing_ok=True)
-                continue
+            run.status = "finished"
+            if run.lock.exists() and not lock_holders(run.lock):  # killed before it saw this run end
+                run.lock.unlink(missing_ok=True)
+            continue
         found = list_checkpoints(run.dir, folder)
         if folder is not None and not found and has_recipe and list_checkpoints(run.dir):
             raise StudyError(f"run '{run.name}' has its checkpoints in '{recorded_dir(run.dir)}', not under "
@@ -304,8 +304,9 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
             where += " (no checkpoint: starts again at 0)"
         elif state == "running":
             pace = run_pace(run.dir, study.total_steps)
-            where += f" (pids {' '.join(map(str, holders))}" + (f"; {pace[0]:.{0 if pace[0] >= 10 else 1}f} steps/s, ~{pace[1] / 60:.0f} min left)"
-                                                               if pace else ")")
+            shown_pace = (f"; {pace[0]:.{0 if pace[0] >= 10 else 1}f} steps/s, ~{pace[1] / 60:.0f} min left"
+                          if pace else "")
+            where += f" (pids {' '.join(map(str, holders))}{shown_pace})"
         shown = ", ".join(f"{a} {v:.1f}" for a, v in sorted(scores.items())) or "-"
         final = wall = "-"
         if state == "finished":  # the summary's figures (a summary plan() read as finished is valid JSON)
@@ -324,8 +325,8 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
 
 
 def _cores() -> int:
-    """The cores this study shares among its runs: ``CHDRL_CORES`` when set (give a study part of a machine that
-    runs something else: two studies at once each with all the cores would over-subscribe it), else the affinity mask."""
+    """The cores this study shares among its runs: ``CHDRL_CORES`` when set (a study given part of a machine that
+    runs something else: two studies at once, each with all the cores, over-subscribe it), else the affinity mask."""
     from chdrl.cores import available_cores
 
     return available_cores()

@@ -183,7 +183,8 @@ def test_run_locked_by_a_live_process_is_refused(recipes):
         (sac / "train_return.csv").write_text("450,1.0\n500,2.0\n")
         stamp = (coop / "wall_time_s.csv").stat().st_mtime
         os.utime(sac / "train_return.csv", (stamp + 300, stamp + 300))
-        assert f"| tiny_sac_seed0 | running | 500 (pids {holder.pid}; 0.3 steps/s, ~15 min left) |" in study_status(path)
+        assert (f"| tiny_sac_seed0 | running | 500 (pids {holder.pid}; 0.3 steps/s, ~15 min left) |"
+                in study_status(path))
         lock.write_text(f"{other.pid}\n")  # alive, but not a chdrl process (a pid reused since)
         assert [r.status for r in plan(study)] == ["fresh", "fresh"]
     finally:
@@ -340,7 +341,8 @@ def test_run_that_exits_0_short_of_its_budget_is_a_failure(recipes, monkeypatch)
     from chdrl import study as study_mod
 
     path = _write_study(recipes.parent / "short", "results", seeds=[0])
-    monkeypatch.setattr(study_mod, "command", lambda run, study, checkpoint_dir, status=None: [sys.executable, "-c", ""])
+    exits_0 = [sys.executable, "-c", ""]
+    monkeypatch.setattr(study_mod, "command", lambda run, study, checkpoint_dir, status=None: exits_0)
     with pytest.raises(ChdrlError, match=r"2 of 2 runs failed: tiny_sac_seed0 \(exited 0 without a summary.json at "
                                          rf"{TOTAL} summed steps"):
         run_study(path, jobs=1, progress=False, poll_s=0.05)  # one at a time: sac first, as planned
