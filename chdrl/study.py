@@ -19,8 +19,9 @@ cleared first): the same command continues an interrupted study where it stopped
 its own ``CHDRL_CORES`` if set, else its CPU affinity; divided by ``jobs``) in its environment, in its
 own process group; on Linux each dies with the study (``PR_SET_PDEATHSIG``). Ctrl-C stops every run at
 its next checkpoint (a second one: at once). A lock file ``<out>/logs/<run>.lock`` (the study's pid and
-the run's) keeps a second study off a run that a live one is running. At the end the report of the finished runs goes to ``<out>/report/``. With
-``--backend ray`` each run is a Ray task instead, on a local Ray or a cluster (:mod:`chdrl.study_ray`).
+the run's) keeps a second study off a run that a live one is running. At the end the report of the
+finished runs goes to ``<out>/report/``. With ``--backend ray`` each run is a Ray task instead, on a
+local Ray or a cluster (:mod:`chdrl.study_ray`).
 """
 
 from __future__ import annotations
