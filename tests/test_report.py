@@ -321,9 +321,16 @@ def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_pat
     memory.mkdir()
     (memory / "local_fraction.csv").write_text("120,0.1\n240,0.25\n")
     (memory / "local_share_sac.csv").write_text("120,0.2\n240,0.4\n")
+    recipe = runs / "cspc_0" / "recipe.yaml"
+    recipe.write_text(yaml.safe_dump({**yaml.safe_load(recipe.read_text()), "coop": {"global_agent": "sac"}}))
+    (runs / "cspc_0" / "scalars" / "sac" / "train_length.csv").write_text("30,30\n90,60\n150,10\n")
     out = tmp_path / "report"
     make_report([runs], out)
     rows = {r["seed"]: r for r in _csv(out / "cooperation.csv")}
+    # SAC's own steps inside CSPC seed 0: 30 + 60 + 10 = 100; SAC alone's best by 100 steps: 50, 30, 20
+    assert rows["0"]["global_own_steps"] == "100" and rows["0"]["alone_runs"] == "3"
+    assert float(rows["0"]["alone_by_own_steps"]) == pytest.approx((50 + 30 + 20) / 3)
+    assert rows["1"]["global_own_steps"] == rows["1"]["alone_by_own_steps"] == ""  # no global agent named
     assert set(rows) == {"0", "1"}  # cooperative runs only
     assert rows["0"]["transfers"] == "1" and rows["0"]["fired"] == "sac->ppo=1"
     # scorings at 0, 120, 240: seed 0 led by cem (3), sac (80), ppo (90); seed 1 by cem (3), cem (110), sac (100)
@@ -331,7 +338,7 @@ def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_pat
     assert float(rows["0"]["local_fraction"]) == pytest.approx(0.25)  # the run's last row
     assert "sac=0.3" in rows["0"]["local_shares"] and rows["1"]["local_fraction"] == ""  # mean; not written: empty
     md = (out / "cooperation.md").read_text()
-    assert "| CSPC | Hopper-v5 | 0 | 1: sac->ppo 1 | " in md and "| 0.250 | sac 0.30 |" in md
+    assert "| CSPC | Hopper-v5 | 0 | 1: sac->ppo 1 | " in md and "| 0.250 | sac 0.30 | sac 100 | 33.3 (n=3) |" in md
     assert "| cem 2, sac 1, ppo 0 |" in md and "How each cooperative run's agents worked together" in (
         out / "README.md").read_text()
 

@@ -27,6 +27,7 @@ class RunRecord:
     events: list[dict] = field(default_factory=list)
     summary: dict | None = None  # summary.json; None: the run did not finish
     total_steps: int | None = None  # the recipe's budget
+    global_agent: str | None = None  # a cooperative recipe's ``coop.global_agent``
 
     @property
     def finished(self) -> bool:
@@ -126,7 +127,8 @@ def load_run(path: str | Path) -> RunRecord:
         raise ReportError(f"'{summary_file}' is not valid JSON ({exc.msg}, line {exc.lineno})") from None
     return RunRecord(path=path, method=recipe.get("method") or recipe.get("name", path.name),
                      env=recipe.get("env", "?"), seed=int(recipe.get("seed", 0)), curves=curves, events=events,
-                     summary=summary, total_steps=recipe.get("total_steps"))
+                     summary=summary, total_steps=recipe.get("total_steps"),
+                     global_agent=(recipe.get("coop") or {}).get("global_agent"))
 
 
 def find_runs(paths) -> list[RunRecord]:

@@ -206,6 +206,25 @@ def _mean(path) -> float | None:
     return float(np.mean([v for _, v in rows])) if rows else None
 
 
+def _sum(path) -> int | None:
+    rows = read_curve(path) if path.is_file() else []
+    return int(sum(v for _, v in rows)) if rows else None
+
+
+def own_steps_alone(runs: list[RunRecord], run: RunRecord) -> tuple[int | None, float | None, int]:
+    """The global agent's own env steps in a cooperative run (the sum of its training episodes' lengths) and the
+    mean max average return of its agent run alone on the same env by that many steps (the single-agent runs whose
+    one agent has the global agent's name), with how many such runs: what the global agent would have reached
+    with its own share of the budget and no cooperation. (None, None, 0) where a figure is missing."""
+    if run.global_agent is None:
+        return None, None, 0
+    steps = _sum(run.path / "scalars" / run.global_agent / "train_length.csv")
+    alone = [r for r in runs if not r.cooperative and r.env == run.env and list(r.curves) == [run.global_agent]]
+    if steps is None or not alone:
+        return steps, None, len(alone)
+    return steps, float(np.mean([r.max_average_return_at(steps) for r in alone])), len(alone)
+
+
 def cooperation(runs: list[RunRecord]) -> list[dict]:
     """Each cooperative run's cooperation in figures (scalars a run did not write: None)."""
     rows = []
@@ -218,11 +237,14 @@ def cooperation(runs: list[RunRecord]) -> list[dict]:
         for _, latest in run.scorings():
             leads[max(latest, key=latest.get)] += 1
         memory = run.path / "scalars" / "memory"
+        steps, alone, n_alone = own_steps_alone(runs, run)
         rows.append({"method": run.method, "env": run.env, "seed": run.seed, "transfers": len(run.events),
                      "fired": fired, "leads": leads,
                      "best_scores": {a: max(v for _, v in c) for a, c in run.curves.items()},
                      "local_fraction": _last(memory / "local_fraction.csv"),
-                     "local_shares": {a: _mean(memory / f"local_share_{a}.csv") for a in run.curves}})
+                     "local_shares": {a: _mean(memory / f"local_share_{a}.csv") for a in run.curves},
+                     "global_agent": run.global_agent, "global_own_steps": steps,
+                     "alone_by_own_steps": alone, "alone_runs": n_alone})
     return rows
 
 
@@ -235,15 +257,18 @@ def cooperation_csv_rows(rows: list[dict]) -> list[dict]:
 
 def cooperation_markdown(rows: list[dict]) -> str:
     lines = ["| method | env | seed | transfers fired | scorings led | best scores | local fraction "
-             "| mean share of local memory |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| mean share of local memory | global agent's own env steps | its agent alone by then |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         fired = ", ".join(f"{k} {v}" for k, v in sorted(r["fired"].items())) or "none"
         leads = ", ".join(f"{a} {n}" for a, n in sorted(r["leads"].items(), key=lambda kv: -kv[1]))
         best = ", ".join(f"{a} {v:.1f}" for a, v in sorted(r["best_scores"].items()))
         frac = "-" if r["local_fraction"] is None else f"{r['local_fraction']:.3f}"
         shares = ", ".join(f"{a} {v:.2f}" for a, v in sorted(r["local_shares"].items()) if v is not None) or "-"
+        own = "-" if r["global_own_steps"] is None else f"{r['global_agent']} {r['global_own_steps']}"
+        alone = "-" if r["alone_by_own_steps"] is None else f"{r['alone_by_own_steps']:.1f} (n={r['alone_runs']})"
         lines.append(f"| {r['method']} | {r['env']} | {r['seed']} | {r['transfers']}: {fired} | {leads} | {best} "
-                     f"| {frac} | {shares} |")
+                     f"| {frac} | {shares} | {own} | {alone} |")
     return "\n".join(lines) + "\n"
 
 
