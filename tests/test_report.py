@@ -324,6 +324,7 @@ def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_pat
     recipe = runs / "cspc_0" / "recipe.yaml"
     recipe.write_text(yaml.safe_dump({**yaml.safe_load(recipe.read_text()), "coop": {"global_agent": "sac"}}))
     (runs / "cspc_0" / "scalars" / "sac" / "train_length.csv").write_text("30,30\n90,60\n150,10\n")
+    _write_run(runs, "sac_late", "SAC", 3, {"sac": [(150, 999.0)]})  # not scored by 100 steps: left out
     out = tmp_path / "report"
     make_report([runs], out)
     rows = {r["seed"]: r for r in _csv(out / "cooperation.csv")}

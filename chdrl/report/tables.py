@@ -215,13 +215,14 @@ def own_steps_alone(runs: list[RunRecord], run: RunRecord) -> tuple[int | None, 
     """The global agent's own env steps in a cooperative run (the sum of its training episodes' lengths) and the
     mean max average return of its agent run alone on the same env by that many steps (the single-agent runs whose
     one agent has the global agent's name), with how many such runs: what the global agent would have reached
-    with its own share of the budget and no cooperation. (None, None, 0) where a figure is missing."""
+    with its own share of the budget and no cooperation. None (and 0 runs) where a figure is missing."""
     if run.global_agent is None:
         return None, None, 0
     steps = _sum(run.path / "scalars" / run.global_agent / "train_length.csv")
     alone = [r for r in runs if not r.cooperative and r.env == run.env and list(r.curves) == [run.global_agent]]
-    if steps is None or not alone:
-        return steps, None, len(alone)
+    alone = [r for r in alone if steps is not None and r.pool_curve_to(steps)]  # scored by then
+    if not alone:
+        return steps, None, 0
     return steps, float(np.mean([r.max_average_return_at(steps) for r in alone])), len(alone)
 
 
