@@ -100,8 +100,8 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
                   "Transfers fired per pair (src->dst); how many scorings each agent led (held the pool's best "
                   "score); each agent's best score; the local memory's fraction of the global agent's batches at the "
                   "run's end; each agent's share of the local memory's transitions, mean over the scorings "
-                  "(`diagnostics: true`); the global agent's own env steps (its training episodes' lengths summed) and the "
-                  "mean max average return of that agent run alone on the env by as many steps: what it reaches "
+                  "(`diagnostics: true`); the global agent's own env steps (its training episodes' lengths summed) "
+                  "and the mean max average return of that agent run alone on the env by as many steps: what it reaches "
                   "with its share of the budget and no cooperation. Over the whole run, not cut at the env's "
                   "budget.\n",
                   cooperation_markdown(coop)]
