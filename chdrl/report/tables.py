@@ -219,8 +219,10 @@ def own_steps_alone(runs: list[RunRecord], run: RunRecord) -> tuple[int | None, 
     if run.global_agent is None:
         return None, None, 0
     steps = _sum(run.path / "scalars" / run.global_agent / "train_length.csv")
-    alone = [r for r in runs if not r.cooperative and r.env == run.env and list(r.curves) == [run.global_agent]]
-    alone = [r for r in alone if steps is not None and r.pool_curve_to(steps)]  # scored by then
+    if steps is None:
+        return None, None, 0
+    alone = [r for r in runs if not r.cooperative and r.env == run.env and list(r.curves) == [run.global_agent]
+             and r.pool_curve_to(steps)]  # its agent alone, scored by then
     if not alone:
         return steps, None, 0
     return steps, float(np.mean([r.max_average_return_at(steps) for r in alone])), len(alone)
