@@ -45,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
     study.add_argument("--no-progress", action="store_true", help="no progress bar")
     study.add_argument("--status", action="store_true",
                        help="print each run's state (finished / running / resumes / starts) and latest scores; run none")
+    study.add_argument("--only", nargs="+", default=None, metavar="RUN",
+                       help="run just these runs (names such as c3sac_walker2d_seed1, or globs), in this order; "
+                            "the report waits until every run of the study is finished")
     study.add_argument("--backend", choices=["processes", "ray"], default="processes",
                        help="processes: --jobs runs at once on this machine; ray: each run a Ray task (chdrl[ray])")
     study.add_argument("--address", default=None, metavar="ADDR",
@@ -151,7 +154,8 @@ def _study(args) -> None:
         return
     try:
         result = run_study(args.study, jobs=args.jobs, checkpoint_dir=args.checkpoint_dir,
-                           progress=not args.no_progress, backend=args.backend, address=args.address)
+                           progress=not args.no_progress, backend=args.backend, address=args.address,
+                           only=args.only)
     except KeyboardInterrupt:  # the runs stopped with the study: say how to go on
         stopped = ChdrlError(f"study interrupted; continue it with: chdrl study {args.study} (finished runs are "
                              f"kept, the others resume from their latest checkpoints)")

@@ -20,13 +20,16 @@ its own ``CHDRL_CORES`` if set, else its CPU affinity; divided by ``jobs``) in i
 own process group; on Linux each dies with the study (``PR_SET_PDEATHSIG``). Ctrl-C stops every run at
 its next checkpoint (a second one: at once). A lock file ``<out>/logs/<run>.lock`` (the study's pid and
 the run's) keeps a second study off a run that a live one is running. At the end the report of the
-finished runs goes to ``<out>/report/``. With ``--backend ray`` each run is a Ray task instead, on a
+finished runs goes to ``<out>/report/``. ``--only RUN ...`` (run names or globs) runs just those, in
+the order named, e.g. the ones that fit in the hours a machine is free; the report is then rendered only
+once every run of the study is finished. With ``--backend ray`` each run is a Ray task instead, on a
 local Ray or a cluster (:mod:`chdrl.study_ray`).
 """
 
 from __future__ import annotations
 
 import difflib
+import fnmatch
 import json
 import os
 import shutil
@@ -284,6 +287,20 @@ def plan(study: Study, checkpoint_dir: Path | None = None, check_locks: bool = T
     return runs
 
 
+def select(runs: list[StudyRun], only: list[str], source: Path) -> list[StudyRun]:
+    """The runs ``--only`` names (run names or shell globs such as ``c3sac_*``), in the order named."""
+    names = [r.name for r in runs]
+    chosen: list[StudyRun] = []
+    for pattern in only:
+        hits = [r for r in runs if fnmatch.fnmatchcase(r.name, pattern)]
+        if not hits:
+            close = difflib.get_close_matches(pattern, names, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise StudyError(f"--only '{pattern}' names no run of study '{source}'{hint}; its runs: {', '.join(names)}")
+        chosen += [r for r in hits if r not in chosen]
+    return chosen
+
+
 def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> str:
     """``chdrl study STUDY --status``: each run's state (finished, running, resumes at its checkpoint, starts) with
     its latest summed step and scores, read from the folders only: nothing is started, locked or changed."""
@@ -524,9 +541,11 @@ def _run_processes(pending: list[StudyRun], study: Study, checkpoint_dir: Path |
 
 
 def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None = None, progress: bool = True,
-              poll_s: float = 0.5, backend: str = "processes", address: str | None = None) -> StudyResult:
-    """Every run of a study, then its report. ``backend``: "processes" (``jobs`` at once, here) or "ray" (Ray
-    tasks, on a local Ray or the cluster at ``address``: :mod:`chdrl.study_ray`)."""
+              poll_s: float = 0.5, backend: str = "processes", address: str | None = None,
+              only: list[str] | None = None) -> StudyResult:
+    """Every run of a study (``only``: the runs these names or globs match, in that order), then its report (with
+    ``only``: once every run of the study is finished). ``backend``: "processes" (``jobs`` at once, here) or "ray"
+    (Ray tasks, on a local Ray or the cluster at ``address``: :mod:`chdrl.study_ray`)."""
     from chdrl.progress import progress_bar
     from chdrl.report import make_report
 
@@ -544,14 +563,18 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
             check_reachable(address)
     study = load_study(path)
     checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
-    runs = plan(study, checkpoint_dir)
+    runs = plan(study, checkpoint_dir, check_locks=False)
+    chosen = select(runs, only, study.source) if only else runs
+    for run in chosen:  # a run that a live study runs is refused; with --only, another may run the rest
+        if run.status != "finished" and lock_holders(run.lock):
+            raise StudyError(_locked_message(run))
     for file in study.recipes:
         every = next(r.resolved for r in runs if r.recipe == file).get("checkpoint", {}).get("every")
         if every is None:
             print(f"chdrl study: note: '{file}' has checkpoint.every: null, so an interrupted run of it starts "
                   f"over (add e.g. checkpoint.every={max(1, study.total_steps // 10)} to the overrides)",
                   file=sys.stderr)
-    for run in runs:
+    for run in chosen:
         step = run_progress(run.dir)[0] if run.status == "fresh" and run.dir.is_dir() else 0
         if step > 0:
             where = f"under --checkpoint-dir {checkpoint_dir}" if checkpoint_dir is not None else f"in {run.dir}"
@@ -559,12 +582,12 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
                   f"so it starts again at 0 (its folder is replaced)", file=sys.stderr)
     (study.out / "logs").mkdir(parents=True, exist_ok=True)
     total = study.total_steps
-    pending = [r for r in runs if r.status != "finished"]
-    skipped = [r.name for r in runs if r.status == "finished"]
+    pending = [r for r in chosen if r.status != "finished"]
+    skipped = [r.name for r in chosen if r.status == "finished"]
     resumed = [r.name for r in pending if r.status == "resume"]
     started = [r.name for r in pending if r.status == "fresh"]
-    base = {r.name: total if r.status == "finished" else _checkpoint_step(r, checkpoint_dir) for r in runs}
-    bar = progress_bar(total * len(runs), progress, "study")
+    base = {r.name: total if r.status == "finished" else _checkpoint_step(r, checkpoint_dir) for r in chosen}
+    bar = progress_bar(total * len(chosen), progress, "study")
 
     def on_poll(running: list[StudyRun], ended: list[StudyRun]) -> None:
         """One progress display for the whole study: runs done / running / left, each running run's step and scores."""
@@ -576,7 +599,7 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
             base[run.name] = max(base[run.name], step)
             postfix[run.name] = f"{step} " + " ".join(f"{a}={s:.0f}" for a, s in sorted(scores.items()))
         done = len(skipped) + len(ended)
-        bar.set_description(f"study: {done} done, {len(running)} running, {len(runs) - done - len(running)} left",
+        bar.set_description(f"study: {done} done, {len(running)} running, {len(chosen) - done - len(running)} left",
                             refresh=False)
         bar.set_postfix(postfix, refresh=False)
         bar.update(max(0, sum(base.values()) - bar.n))
@@ -594,7 +617,8 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     report = None
-    if any((r.dir / "summary.json").is_file() for r in runs):
+    whole = not only or all(reached_budget(r.dir, total) for r in runs)  # --only: no report of part of a study
+    if whole and any((r.dir / "summary.json").is_file() for r in runs):
         report = study.out / "report"
         make_report([study.out, *report_runs(study)], report, command=f"chdrl study {study.source}")
     if failed:

@@ -17,7 +17,7 @@ from chdrl.checkpoint import checkpoint_dir, list_checkpoints, record_checkpoint
 from chdrl.config import load_recipe
 from chdrl.errors import ChdrlError, RecipeError
 from chdrl.cli import main
-from chdrl.study import StudyError, load_study, lock_holders, plan, run_study, study_status
+from chdrl.study import StudyError, load_study, lock_holders, plan, run_study, select, study_status
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["network.hidden=[32,32]", "eval.episodes=2", "checkpoint.every=200", "checkpoint.keep=2",
@@ -346,3 +346,36 @@ def test_run_that_exits_0_short_of_its_budget_is_a_failure(recipes, monkeypatch)
     with pytest.raises(ChdrlError, match=r"2 of 2 runs failed: tiny_sac_seed0 \(exited 0 without a summary.json at "
                                          rf"{TOTAL} summed steps"):
         run_study(path, jobs=1, progress=False, poll_s=0.05)  # one at a time: sac first, as planned
+
+
+def test_only_runs_the_named_runs_in_order_and_reports_once_all_are_in(recipes, reference):
+    """``--only``: just the runs named (names or globs, in that order), beside a live study that holds another
+    run's lock; no report of part of a study; a name that matches no run is one line naming the runs."""
+    path = _write_study(recipes.parent / "only", "results")
+    study = load_study(path)
+    assert [r.name for r in select(plan(study), ["tiny_sac_seed1", "tiny_*_seed0"], path)] == [
+        "tiny_sac_seed1", "tiny_sac_seed0", "tiny_cspc_seed0"]
+    with pytest.raises(StudyError, match=r"--only 'tiny_cspc_seed' names no run of study .*\(did you mean "
+                                         r"'tiny_cspc_seed[01]'\?\); its runs: tiny_sac_seed0, tiny_cspc_seed0, tiny_sac_seed1, "
+                                         r"tiny_cspc_seed1$"):
+        run_study(path, only=["tiny_cspc_seed"], progress=False)
+    lock = study.out / "logs" / "tiny_sac_seed0.lock"
+    lock.parent.mkdir(parents=True)
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", "chdrl", "study"])
+    try:
+        lock.write_text(f"{holder.pid}\n")  # another study runs tiny_sac_seed0
+        result = run_study(path, only=["tiny_cspc_seed1"], progress=False)
+        with pytest.raises(StudyError, match="locked by live process"):
+            run_study(path, only=["tiny_sac_seed0"], progress=False)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert result.started == ["tiny_cspc_seed1"] and result.report is None
+    assert _finished(study.out) == ["tiny_cspc_seed1"] and not (study.out / "report").exists()
+    ours = (study.out / "tiny_cspc_seed1/scalars/sac/eval_score.csv").read_text()
+    assert ours == (reference / "tiny_cspc_seed1/scalars/sac/eval_score.csv").read_text()
+    for run in ("tiny_sac_seed0", "tiny_cspc_seed0", "tiny_sac_seed1"):  # the rest, finished by the other study
+        shutil.copytree(reference / run, study.out / run)
+    result = run_study(path, only=["tiny_sac_*"], progress=False)
+    assert sorted(result.skipped) == ["tiny_sac_seed0", "tiny_sac_seed1"] and not result.started
+    assert "from 4 runs" in (result.report / "README.md").read_text()  # the whole study is in: its report
