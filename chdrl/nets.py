@@ -24,6 +24,26 @@ from torchrl.modules.tensordict_module.probabilistic import SafeProbabilisticMod
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 
 
+@torch.no_grad()
+def load_vector(vector: torch.Tensor, module: nn.Module) -> nn.Module:
+    """Copy a flat parameter vector (``parameters_to_vector``'s order) into ``module``'s own parameters.
+
+    Not ``torch.nn.utils.vector_to_parameters``: that makes each parameter a view into ``vector``, so the
+    parameters' memory alignment follows the vector's offset (a population row's) and MKL's float kernels
+    on AMD EPYC round differently at different alignments. A CEM member then acted differently played
+    from its row than from a copy on a Ray worker (``tests/test_parallel_episodes.py``); a module's own,
+    aligned parameters make a member's episode the same wherever it is played.
+    """
+    offset = 0
+    for param in module.parameters():
+        n = param.numel()
+        param.copy_(vector[offset:offset + n].view_as(param))
+        offset += n
+    if offset != vector.numel():
+        raise ValueError(f"a flat vector of {vector.numel()} values for a module of {offset} parameters")
+    return module
+
+
 def mlp(in_dim: int, out_dim: int, hidden: list[int], activation: str, activate_last: bool = False) -> MLP:
     return MLP(in_features=in_dim, out_features=out_dim, num_cells=list(hidden),
                activation_class=ACTIVATIONS[activation], activate_last_layer=activate_last)

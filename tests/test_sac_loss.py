@@ -180,21 +180,38 @@ def test_lean_agent_starts_from_the_torchrl_agents_weights(variant):
     assert torch.equal(after_lean, torch.get_rng_state())  # and the random stream goes on from the same point
 
 
+ROUNDING = 1e-6  # how far float rounding may carry the two impls' weights apart in 40 updates
+
+
+def _actor_weights(agent: SACAgent) -> torch.Tensor:
+    return torch.cat([v.detach().flatten() for v in TensorDict.from_module(agent.actor).flatten_keys().values()])
+
+
 @pytest.mark.parametrize("variant", ["value", "twin_q"])
-def test_lean_agent_trains_bitwise_like_the_torchrl_agent(variant):
-    """Same seed, same batches, same RNG: after 40 updates the two impls hold identical weights."""
+def test_lean_agent_trains_like_the_torchrl_agent(variant):
+    """Same seed, same batches, same RNG: after 40 updates the two impls hold the same weights, to rounding.
+
+    Not bitwise: for the Q ensemble's first layer (a shared input) ``SACLoss``'s ``vmap`` runs one matmul
+    over the stacked members and the lean loss a batched one, which sum in different orders on some CPUs
+    (AMD EPYC: ~4e-8 apart after 40 updates; on the Intel CPUs of earlier CI runs, bit for bit). What the test must tell
+    apart is any difference in what is computed: one update whose random draws differ (the smallest one)
+    moves the weights ~5e-4 apart, hundreds of times ``ROUNDING``.
+    """
     ref = _torchrl_agent(variant)
     lean = _agent(variant, q_batch="halves")
+    control = _agent(variant, q_batch="halves")  # the lean impl with other draws in the last update
     g = torch.Generator().manual_seed(5)
     for step in range(40):
         batch = _batch(ref, 64)
         batch["observation"] += torch.randn(batch["observation"].shape, generator=g)
-        for agent in (ref, lean):
-            torch.manual_seed(step)
+        for agent in (ref, lean, control):
+            torch.manual_seed(step + (1000 if agent is control and step == 39 else 0))
             agent.learn(batch.clone())
-    torch.testing.assert_close(TensorDict.from_module(lean.actor).to_dict(), TensorDict.from_module(ref.actor).to_dict(),
-                               rtol=0, atol=0)
-    assert lean.losses() == ref.losses()
+    torch.testing.assert_close(_actor_weights(lean), _actor_weights(ref), rtol=0, atol=ROUNDING)
+    assert float((_actor_weights(control) - _actor_weights(ref)).abs().max()) > 100 * ROUNDING
+    assert lean.losses().keys() == ref.losses().keys()
+    for k, want in ref.losses().items():
+        assert lean.losses()[k] == pytest.approx(want, rel=1e-5), k
 
 
 def test_value_variant_q_loss_regresses_each_q_on_the_whole_batch():

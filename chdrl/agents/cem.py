@@ -15,13 +15,13 @@ import math
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torch.nn.utils import parameters_to_vector, vector_to_parameters
+from torch.nn.utils import parameters_to_vector
 
 from chdrl.agents.base import AgentContext
 from chdrl.agents.population import PopulationAgent
 from chdrl.config.schema import CEMConfig
 from chdrl.errors import ChdrlError
-from chdrl.nets import deterministic_actor
+from chdrl.nets import deterministic_actor, load_vector
 
 
 class CEMAgent(PopulationAgent):
@@ -75,7 +75,7 @@ class CEMAgent(PopulationAgent):
         self.cov = self.weights @ (z * z) / self.parents + self.damp
         self.best = self.population[order[0]].clone()
         self.best_fitness = float(scores[order[0]])
-        vector_to_parameters(self.best, self._best_module.parameters())
+        load_vector(self.best, self._best_module)
         self.generations += 1
 
     # -- acting (PopulationAgent.explore) ----------------------------------------------------------
@@ -92,12 +92,12 @@ class CEMAgent(PopulationAgent):
     @property
     def mean_policy(self):
         if self.generations == 0:
-            vector_to_parameters(self.mu, self._best_module.parameters())
+            load_vector(self.mu, self._best_module)
         return self._best_module
 
     def member_policy(self, i: int):
         module = self.new_mean_policy()
-        vector_to_parameters(self.population[i], module.parameters())
+        load_vector(self.population[i], module)
         return module
 
     def set_mean_policy(self, params: TensorDictBase, member: int | None = None) -> None:
@@ -121,4 +121,4 @@ class CEMAgent(PopulationAgent):
         self.generations, self.population = state["generations"], state["population"].clone()
         self.fitness = list(state["fitness"])
         self._gen.set_state(state["generator"])
-        vector_to_parameters(self.best if self.generations else self.mu, self._best_module.parameters())
+        load_vector(self.best if self.generations else self.mu, self._best_module)

@@ -42,13 +42,13 @@ import numpy as np
 import torch
 from pydantic import Field, PositiveFloat, PositiveInt
 from tensordict import TensorDict, TensorDictBase
-from torch.nn.utils import parameters_to_vector, vector_to_parameters
+from torch.nn.utils import parameters_to_vector
 
 from chdrl.agents.base import AgentContext
 from chdrl.agents.population import PopulationAgent
 from chdrl.config.schema import AgentConfig, register_agent_config
 from chdrl.errors import ChdrlError
-from chdrl.nets import deterministic_actor
+from chdrl.nets import deterministic_actor, load_vector
 
 FULL_COVARIANCE_MAX_PARAMS = 10_000  # diagonal: false stores n x n matrices (10k: ~2.4 GB)
 _NUMPY_GLOBAL = np.random.randn.__self__  # the RandomState behind np.random's functions
@@ -132,7 +132,7 @@ class CMAESAgent(PopulationAgent):
     def _tell(self) -> None:
         best = int(np.argmax(self.fitness))
         self.best_fitness = float(self.fitness[best])
-        vector_to_parameters(torch.from_numpy(self.population[best]).float(), self._best_module.parameters())
+        load_vector(torch.from_numpy(self.population[best]).float(), self._best_module)
         with self._own_numpy_rng():
             self.es.tell(self.population, [-f for f in self.fitness], copy=True)
             self.population = self.es.ask()
@@ -153,7 +153,7 @@ class CMAESAgent(PopulationAgent):
 
     def member_policy(self, i: int):
         module = self.new_mean_policy()
-        vector_to_parameters(torch.from_numpy(self.population[i]).float(), module.parameters())
+        load_vector(torch.from_numpy(self.population[i]).float(), module)
         return module
 
     def set_mean_policy(self, params: TensorDictBase, member: int | None = None) -> None:

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
-from torch.nn.utils import vector_to_parameters
 
 from chdrl.evaluation import MAX_ROLLOUT
 
@@ -29,7 +28,7 @@ def play_episode(env_id: str, max_episode_steps: int | None, shape: tuple[int, i
     """On a Ray worker: one deterministic episode of the member ``vector`` from the env state ``rng_state``."""
     from chdrl.agents.base import set_env_rng_state
     from chdrl.envs import make_env
-    from chdrl.nets import MeanPolicy, deterministic_actor
+    from chdrl.nets import MeanPolicy, deterministic_actor, load_vector
 
     torch.set_flush_denormal(flush_denormal)
     torch.set_num_threads(threads)
@@ -39,7 +38,7 @@ def play_episode(env_id: str, max_episode_steps: int | None, shape: tuple[int, i
     env = _ENVS[key]
     obs_dim, act_dim, hidden, activation = shape
     module = MeanPolicy(obs_dim, act_dim, hidden, activation)
-    vector_to_parameters(vector, module.parameters())
+    load_vector(vector, module)
     set_env_rng_state(env, rng_state)
     with torch.no_grad():
         return env.rollout(MAX_ROLLOUT, deterministic_actor(module, env.action_spec), break_when_any_done=True,

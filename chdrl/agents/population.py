@@ -13,10 +13,10 @@ import math
 from typing import Iterator
 
 import torch
-from torch.nn.utils import vector_to_parameters
 
 from chdrl.agents.base import AgentKind, EnvAgent, Experience, episode_return
 from chdrl.evaluation import MAX_ROLLOUT
+from chdrl.nets import load_vector
 from chdrl.safety import NonFiniteError
 
 
@@ -45,7 +45,7 @@ class PopulationAgent(EnvAgent):
 
                 self._parallel = ParallelEpisodes(self, self.eval_workers)
             return self._parallel.episode(i)
-        vector_to_parameters(self._member_vector(i), self._worker.parameters())
+        load_vector(self._member_vector(i), self._worker)
         return self.env.rollout(MAX_ROLLOUT, self.policy, break_when_any_done=True, auto_reset=True)
 
     @torch.no_grad()
