@@ -5,6 +5,8 @@ Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. The
 4000 steps (bfloat16: -207; session 6); PPO Pendulum (gamma 0.9) -1311 -> -234 at 20000; CEM InvertedPendulum-v5 6 -> 174 at 20014.
 """
 
+from pathlib import Path
+
 import pytest
 
 from chdrl.config import validate_recipe
@@ -20,7 +22,16 @@ def _run(tmp_path, raw):
     return summary
 
 
-@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+def _native_bfloat16() -> bool:
+    """The CPU computes bfloat16 (AVX512-BF16 or AMX); elsewhere oneDNN emulates it at twice float32's cost."""
+    cpuinfo = Path("/proc/cpuinfo")
+    flags = cpuinfo.read_text() if cpuinfo.exists() else ""
+    return any(f in flags for f in ("avx512_bf16", "amx_bf16"))
+
+
+@pytest.mark.parametrize("precision", ["float32", pytest.param("bfloat16", marks=pytest.mark.skipif(
+    not _native_bfloat16(), reason="bfloat16 is emulated on this CPU (no avx512_bf16 / amx_bf16): twice float32's "
+    "time and no run would use it; test_sac_loss.py::test_bfloat16_update_stays_close_to_float32 still checks it"))])
 def test_sac_learns_pendulum(tmp_path, precision):
     raw = tiny_recipe({"type": "sac", "random_steps": 1000, "update_after": 500, "batch_size": 128, "polyak": 0.99,
                        "precision": precision}, steps=4000, hidden=(64, 64), every=1000, episodes=5)

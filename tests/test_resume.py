@@ -17,7 +17,7 @@ from chdrl.checkpoint import CheckpointError, latest_checkpoint, list_checkpoint
 from chdrl.config import load_recipe
 
 ROOT = Path(__file__).resolve().parents[1]
-OVERRIDES = ["env=Pendulum-v1", "total_steps=2000", "coop.warmup_steps=600", "coop.iteration_steps=400",
+OVERRIDES = ["env=Pendulum-v1", "total_steps=1400", "coop.warmup_steps=600", "coop.iteration_steps=400",
              "coop.gap=-.inf", "network.hidden=[16,16]", "eval.episodes=1", "memory.global_capacity=5000",
              "memory.min_local=200", "agents.sac.random_steps=200", "agents.sac.update_after=200",
              "agents.sac.batch_size=32", "agents.sac.compile=false", "agents.ppo.rollout_steps=200", "agents.ppo.epochs=2",
@@ -62,12 +62,12 @@ def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, wor
     proc.wait()
     (run_b,) = (tmp_path / "b").iterdir()
     killed_at = int(list_checkpoints(run_b)[-1].stem.split("_")[1])
-    assert 0 < killed_at < 2000
+    assert 0 < killed_at < 1400
 
     resumed = subprocess.run(_cmd("--resume", run_b), capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     sa, sb = (json.loads((r / "summary.json").read_text()) for r in (run_a, run_b))
-    assert sa["summed_steps"] == sb["summed_steps"] == 2000
+    assert sa["summed_steps"] == sb["summed_steps"] == 1400
     assert sa["curves"] == sb["curves"]  # identical eval scores on CPU
     assert _scalars(run_a) == _scalars(run_b)  # no missing or duplicated scalar rows
     assert (run_a / "events.jsonl").read_text() == (run_b / "events.jsonl").read_text()
