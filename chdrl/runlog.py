@@ -5,7 +5,7 @@ Layout (``<run_dir>/<name>_seed<seed>_<timestamp>/``)::
     recipe.yaml            the resolved recipe (after overrides)
     scalars/<agent>/<name>.csv   TorchRL CSVLogger rows "summed_step,value"
     events.jsonl           one JSON object per transfer event (cooperative runs)
-    summary.json           final/best scores, summed steps, wall time, steps/s
+    summary.json           final/best scores, summed steps, wall time, steps/s, the machine that finished it
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import yaml
 from torchrl.record.loggers import CSVLogger
 
 from chdrl.atomic import atomic_write
+from chdrl.machine import machine_info
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -113,6 +114,7 @@ class RunLog:
 
     def summary(self, **fields) -> dict:
         fields.setdefault("wall_time_s", round(time.perf_counter() - self.start, 2))
+        fields.setdefault("machine", machine_info())  # a seed reproduces exactly on the same CPU kind and versions
         atomic_write_text(self.dir / "summary.json", json.dumps(fields, indent=2))
         return fields
 

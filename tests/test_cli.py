@@ -32,6 +32,10 @@ def test_train_writes_run_directory(tmp_path):
     assert (run / "scalars" / "sac" / "loss_qvalue.csv").stat().st_size > 0
     summary = json.loads((run / "summary.json").read_text())
     assert summary["summed_steps"] == 600 and len(summary["curve"]) == 3
+    import torch  # the machine that made the numbers: a seed reproduces exactly on the same CPU kind and versions
+    machine = summary["machine"]
+    assert machine["torch"] == torch.__version__ and machine["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert machine["cpu"] and machine["torchrl"][0].isdigit()
 
 
 def test_bad_input_is_one_line_exit_2(tmp_path, capsys):

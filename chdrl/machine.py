@@ -1,0 +1,37 @@
+"""What a run ran on: CPU, its float kernels and the library versions (``summary.json``'s ``machine``).
+
+A seed reproduces bit for bit only on the same CPU kind and versions: PyTorch's float kernels (MKL,
+oneDNN, SLEEF) sum in CPU-dependent orders, e.g. AMD EPYC and Intel Xeon round some matmuls differently.
+"""
+
+from __future__ import annotations
+
+import platform
+import sys
+from importlib import metadata
+from pathlib import Path
+
+PACKAGES = ("torch", "torchrl", "tensordict", "gymnasium", "mujoco", "numpy")
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux, else what ``platform`` says)."""
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        for line in cpuinfo.read_text(errors="replace").splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    return platform.processor() or platform.machine()
+
+
+def machine_info() -> dict[str, str]:
+    import torch
+
+    out = {"cpu": cpu_model(), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+           "python": sys.version.split()[0], "platform": platform.platform()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
