@@ -5,12 +5,11 @@ Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. The
 4000 steps (bfloat16: -207; session 6); PPO Pendulum (gamma 0.9) -1311 -> -234 at 20000; CEM InvertedPendulum-v5 6 -> 174 at 20014.
 """
 
-from pathlib import Path
-
 import pytest
 
 from chdrl.config import validate_recipe
 from chdrl.loop import train
+from chdrl.machine import native_bfloat16
 from chdrl.runlog import RunLog
 from conftest import tiny_recipe
 
@@ -22,15 +21,8 @@ def _run(tmp_path, raw):
     return summary
 
 
-def _native_bfloat16() -> bool:
-    """The CPU computes bfloat16 (AVX512-BF16 or AMX); elsewhere oneDNN emulates it at twice float32's cost."""
-    cpuinfo = Path("/proc/cpuinfo")
-    flags = cpuinfo.read_text() if cpuinfo.exists() else ""
-    return any(f in flags for f in ("avx512_bf16", "amx_bf16"))
-
-
 @pytest.mark.parametrize("precision", ["float32", pytest.param("bfloat16", marks=pytest.mark.skipif(
-    not _native_bfloat16(), reason="bfloat16 is emulated on this CPU (no avx512_bf16 / amx_bf16): twice float32's "
+    not native_bfloat16(), reason="bfloat16 is emulated on this CPU (no avx512_bf16 / amx_bf16): twice float32's "
     "time and no run would use it; test_sac_loss.py::test_bfloat16_update_stays_close_to_float32 still checks it"))])
 def test_sac_learns_pendulum(tmp_path, precision):
     raw = tiny_recipe({"type": "sac", "random_steps": 1000, "update_after": 500, "batch_size": 128, "polyak": 0.99,

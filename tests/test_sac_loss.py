@@ -267,3 +267,14 @@ def test_log_std_is_tanh_rescaled_into_its_bounds_with_a_gradient_everywhere():
     x = torch.tensor([0.0])  # and the map itself: x = 0 lands mid-way
     net = SACActorNet(mu, 2, -20.0, 2.0, bound="tanh")
     assert float(-20 + 0.5 * 22 * (torch.tanh(x) + 1)) == -9.0
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_emulated_bfloat16_is_a_one_line_warning(native, monkeypatch, capsys):
+    import chdrl.agents.sac as sac
+
+    monkeypatch.setattr(sac, "native_bfloat16", lambda: native)
+    _agent("twin_q", precision="bfloat16")
+    _agent("twin_q")  # float32: never a warning
+    err = capsys.readouterr().err
+    assert ("precision=bfloat16 on a CPU without native bfloat16" in err) != native and err.count("\n") <= 1

@@ -25,6 +25,7 @@ from chdrl.agents.off_policy import OffPolicyAgent
 from chdrl.agents.sac_loss import LeanSACLoss, torchrl_style_ensemble
 from chdrl.compat import fast_inductor_bool_masks
 from chdrl.config.schema import SACConfig
+from chdrl.machine import native_bfloat16
 from chdrl.nets import SACActorNet, action_value, sampling_actor, squash, state_value, tanh_gaussian_actor
 from chdrl.safety import NonFiniteError
 
@@ -51,6 +52,9 @@ class SACAgent(OffPolicyAgent):
             self.action_spec)
         self.actor.to(self.device)
         self.value = state_value(self.obs_dim, self.hidden, act).to(self.device) if config.variant == "value" else None
+        if config.precision == "bfloat16" and self.device.type == "cpu" and not native_bfloat16():
+            tqdm.write(f"chdrl: warning: agents.{name}.precision=bfloat16 on a CPU without native bfloat16 "
+                       f"(no avx512_bf16 / amx_bf16) is emulated and slower than float32", file=sys.stderr)
         if config.impl == "lean":
             qnets = torchrl_style_ensemble(action_value(self.obs_dim, self.act_dim, self.hidden, act).module, 2)
             self.loss = LeanSACLoss(
