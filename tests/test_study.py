@@ -361,7 +361,7 @@ def test_only_runs_the_named_runs_in_order_and_reports_once_all_are_in(recipes, 
         run_study(path, only=["tiny_cspc_seed"], progress=False)
     lock = study.out / "logs" / "tiny_sac_seed0.lock"
     lock.parent.mkdir(parents=True)
-    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", "chdrl", "study"])
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(3600)", "chdrl", "study"])
     try:
         lock.write_text(f"{holder.pid}\n")  # another study runs tiny_sac_seed0
         result = run_study(path, only=["tiny_cspc_seed1"], progress=False)
