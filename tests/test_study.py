@@ -167,7 +167,8 @@ def test_run_locked_by_a_live_process_is_refused(recipes):
     study = load_study(path)
     lock = study.out / "logs" / "tiny_sac_seed0.lock"
     lock.parent.mkdir(parents=True)
-    sleep = [sys.executable, "-c", "import time; time.sleep(60)"]
+    # both outlive the test however loaded the machine (killed in finally), as in the --only test below
+    sleep = [sys.executable, "-c", "import time; time.sleep(3600)"]
     holder, other = subprocess.Popen(sleep + ["chdrl", "study"]), subprocess.Popen(sleep)
     try:
         lock.write_text(f"{holder.pid}\n")
