@@ -12,6 +12,9 @@ from chdrl.runlog import RunLog
 
 ROOT = Path(__file__).resolve().parents[1]
 ABLATIONS = sorted((ROOT / "recipes" / "ablations").glob("*.yaml"))
+# For runs whose test is about scheduling, transfers or scoring, not SAC's update count: SAC's gradient steps
+# are about half of a tiny run's time (cProfile); `transfers_on` keeps one per step and asserts the count
+FEWER_UPDATES = "agents.sac.updates_per_step=0.25"
 
 
 def _tiny(recipe_path, extra=(), steps=3000, warmup=1000, T=600):
@@ -75,7 +78,8 @@ def test_all_agents_are_scored_and_transfers_decided_at_the_warmups_end(transfer
         steps = [int(l.split(",")[0]) for l in (run / f"scalars/{agent}/eval_score.csv").read_text().split()]
         assert steps == [0, 1000, 2800, 3000], agent
     summary, events, off = _run(tmp_path, _tiny(ROOT / "recipes/cspc_hopper.yaml",
-                                                 ["coop.gap=-.inf", "coop.transfer_after_warmup=false"]))
+                                                 ["coop.gap=-.inf", "coop.transfer_after_warmup=false",
+                                                  FEWER_UPDATES]))
     assert {e["summed_step"] for e in events} == {2800} and len(events) == 3
     steps = [int(l.split(",")[0]) for l in (off / "scalars/ppo/eval_score.csv").read_text().split()]
     assert steps == [0, 2800, 3000]
@@ -101,7 +105,8 @@ def test_every_agent_is_scored_on_the_same_start_states(tmp_path):
 
     starts = {}
     for flag in ("true", "false"):
-        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", [f"eval.same_start_states={flag}"], steps=1000)
+        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", [f"eval.same_start_states={flag}", FEWER_UPDATES],
+                       steps=1000)
         run = Run(recipe, RunLog(recipe, root=tmp_path / flag), progress=False)
         seen = {}
         for name, agent in run.pool.agents.items():
@@ -133,7 +138,7 @@ def test_every_scalar_row_carries_the_summed_step(transfers_on):
 
 
 def test_no_transfer_without_cooperative_exploration(tmp_path):
-    recipe = _tiny(ROOT / "recipes/ablations/cspc_ce.yaml", ["coop.gap=-.inf"])
+    recipe = _tiny(ROOT / "recipes/ablations/cspc_ce.yaml", ["coop.gap=-.inf", FEWER_UPDATES])
     summary, events, _ = _run(tmp_path, recipe)
     assert summary["transfers"] == 0 and events == []
     # no local agent accepted a transfer, so only SAC's own episodes could enter local memory

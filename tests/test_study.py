@@ -21,7 +21,8 @@ from chdrl.study import StudyError, load_study, lock_holders, plan, run_study, s
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["network.hidden=[32,32]", "eval.episodes=2", "checkpoint.every=200", "checkpoint.keep=2",
-        "agents.sac.random_steps=200", "agents.sac.update_after=200", "agents.sac.batch_size=32"]
+        "agents.sac.random_steps=200", "agents.sac.update_after=200", "agents.sac.batch_size=32",
+        "agents.sac.updates_per_step=0.25"]  # the study's machinery is under test, not SAC: a quarter of the updates
 SAC = ["name=tiny_sac", "eval.every=200"]
 CSPC = ["name=tiny_cspc", "coop.worker=false", "coop.warmup_steps=200", "coop.iteration_steps=200",
         "memory.global_capacity=5000", "memory.local_capacity=1000", "memory.min_local=200",
@@ -34,6 +35,15 @@ RUNS = ["tiny_sac_seed0", "tiny_cspc_seed0", "tiny_sac_seed1", "tiny_cspc_seed1"
 
 def _study_cmd(path, *args):
     return [sys.executable, "-m", "chdrl.cli", "study", str(path), "--no-progress", *map(str, args)]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fewer_resamples():
+    """The study's machinery is under test here, not its statistics (tests/test_report.py, at the shipped 2000):
+    200 bootstrap resamples for the reports it renders in this process (run_study renders in its caller)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("chdrl.report.stats.RESAMPLES", 200)
+        yield
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ from chdrl.report.tables import (NORMALISATION, VERDICTS, ablations, ablations_m
                                  comparison_markdown, cooperation, cooperation_csv_rows, cooperation_markdown,
                                  env_budgets, iqm, iqm_markdown, steps_label, table1, table1_markdown, table2,
                                  table2_markdown, to_csv, verdict_sentences)
-from chdrl.report.stats import CONFIDENCE, RESAMPLES
+from chdrl.report import stats
 
 
 def _run_line(run: RunRecord, budgets: dict[str, int]) -> str:
@@ -68,7 +68,7 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
     path = plot_profiles(runs, out)
     written[path.name] = path
     command = command or "chdrl report " + " ".join(shlex.quote(str(p)) for p in paths) + f" --out {out}"
-    ci = f"{CONFIDENCE:.0%} CI, percentile bootstrap over seeds with {RESAMPLES} resamples (rliable)"
+    ci = f"{stats.CONFIDENCE:.0%} CI, percentile bootstrap over seeds with {stats.RESAMPLES} resamples (rliable)"
     index = [f"# Report\n\nMade by `{command}` from {len(runs)} runs:\n"]
     index += [_run_line(r, budgets) for r in runs]
     if unfinished:
