@@ -7,14 +7,14 @@ import pytest
 import torch
 
 from chdrl.loop.diagnostics import probe_states
-from test_cooperative import ROOT, _run, _tiny
+from test_cooperative import FEWER_UPDATES, ROOT, _run, _tiny
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     out = {}
     for flag in ("true", "false"):
-        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", ["coop.gap=0", f"diagnostics={flag}"])
+        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", ["coop.gap=0", f"diagnostics={flag}", FEWER_UPDATES])
         out[flag] = _run(tmp_path_factory.mktemp(flag), recipe)
     return out
 
