@@ -20,7 +20,7 @@ run: setup
 	$(VENV)/bin/chdrl train recipes/cspc_hopper.yaml total_steps=60000 coop.warmup_steps=20000 coop.iteration_steps=5000
 
 test: setup
-	$(PY) -m pytest -q -n 2 --dist loadfile --durations=25   # two workers (the tests are single-threaded); one file per worker
+	$(PY) -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=25   # two workers (the tests are single-threaded); one file per worker, the slowest first (tests/conftest.py)
 
 bench: setup
 	PY=$(PY) bench/run_all.sh   # ~40 min; writes bench/results/*.txt (see bench/RESULTS.md)
