@@ -153,7 +153,8 @@ def report_runs(study: Study) -> list[Path]:
     """The run directories ``report_with`` names now (a pattern that matches none yet: a note on stderr)."""
     found: list[Path] = []
     for pattern in study.report_with:
-        matched = sorted(p for p in study.source.parent.glob(pattern) if (p / "recipe.yaml").is_file())
+        matched = sorted(Path(os.path.normpath(p)) for p in study.source.parent.glob(pattern)  # no 'x/../y' in reports
+                         if (p / "recipe.yaml").is_file())
         if not matched:
             print(f"chdrl study: note: report_with '{pattern}' matches no run directory (yet) under "
                   f"'{study.source.parent}'; its report leaves it out", file=sys.stderr)

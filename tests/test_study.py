@@ -17,7 +17,8 @@ from chdrl.checkpoint import checkpoint_dir, list_checkpoints, record_checkpoint
 from chdrl.config import load_recipe
 from chdrl.errors import ChdrlError, RecipeError
 from chdrl.cli import main
-from chdrl.study import StudyError, load_study, lock_holders, plan, run_study, select, study_status
+from chdrl.study import (Study, StudyError, load_study, lock_holders, plan, report_runs, run_study, select,
+                         study_status)
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["network.hidden=[32,32]", "eval.episodes=2", "checkpoint.every=200", "checkpoint.keep=2",
@@ -216,9 +217,22 @@ def test_report_with_shows_other_runs_beside_the_studys_own(recipes, reference, 
     readme = (result.report / "README.md").read_text()
     assert "from 4 runs" in readme
     assert "ref/results/tiny_cspc_seed1" in readme and "ref/results/tiny_sac_seed1" in readme
+    assert "with/../ref" not in readme  # the paths are normalised
     assert "report_with '../nowhere/*' matches no run directory (yet)" in capsys.readouterr().err
     table = (result.report / "table1.md").read_text()
     assert "(n=2)" in table  # both seeds of each method: seed 0 its own, seed 1 from report_with
+
+
+def test_report_with_paths_are_normalised_and_listed_once(tmp_path):
+    """`../walker2d/*` from docs/study-mujoco/ablations/ names docs/study-mujoco/walker2d/..., not ablations/../."""
+    for run in ("sac_seed0", "cspc_seed0", "cspc_seed1"):
+        (tmp_path / "study" / run).mkdir(parents=True)
+        (tmp_path / "study" / run / "recipe.yaml").write_text("name: x\n")
+    (tmp_path / "study" / "notes_seed0").mkdir()  # no recipe.yaml: no run
+    (tmp_path / "ablations").mkdir()
+    study = Study(source=tmp_path / "ablations" / "s.yaml", recipes=[], seeds=[0], total_steps=1, overrides=[],
+                  out=tmp_path / "ablations" / "out", report_with=["../study/*_seed*", "../study/cspc_*"])
+    assert report_runs(study) == [tmp_path / "study" / r for r in ("cspc_seed0", "cspc_seed1", "sac_seed0")]
 
 
 def test_run_without_its_checkpoint_starts_again_and_says_so(recipes, reference, capsys):
