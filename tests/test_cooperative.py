@@ -137,12 +137,20 @@ def test_every_scalar_row_carries_the_summed_step(transfers_on):
     assert sac_eval == [0, 600, 1000, 2800, 3000]  # initial, warm-up chunks, iteration end, budget end
 
 
-def test_no_transfer_without_cooperative_exploration(tmp_path):
-    recipe = _tiny(ROOT / "recipes/ablations/cspc_ce.yaml", ["coop.gap=-.inf", FEWER_UPDATES])
-    summary, events, _ = _run(tmp_path, recipe)
-    assert summary["transfers"] == 0 and events == []
-    # no local agent accepted a transfer, so only SAC's own episodes could enter local memory
-    assert summary["local_episodes"]["ppo"] == 0 and summary["local_episodes"]["cem"] == 0
+def test_cspc_ce_is_cspc_less_its_transfers(tmp_path):
+    """CSPC-CE makes no transfer even where every gap is taken, and computes exactly what CSPC computes when CSPC's
+    gap is never reached: so CSPC-CE reads as CSPC less its transfers, and on a seed where CSPC fired no transfer
+    the two runs are the same run (the transfer hook that never fires draws no random number)."""
+    curves = {}
+    for name, path, gap in [("cspc_ce", "recipes/ablations/cspc_ce.yaml", "-.inf"),
+                            ("cspc", "recipes/cspc_walker2d.yaml", ".inf")]:  # cspc_ce.yaml extends cspc_walker2d
+        recipe = _tiny(ROOT / path, [f"coop.gap={gap}", FEWER_UPDATES], steps=2400, warmup=600)
+        summary, events, run = _run(tmp_path / name, recipe)
+        assert summary["transfers"] == 0 and events == []
+        # no local agent accepted a transfer, so only SAC's own episodes could enter local memory
+        assert summary["local_episodes"]["ppo"] == 0 and summary["local_episodes"]["cem"] == 0
+        curves[name] = {a: (run / f"scalars/{a}/eval_score.csv").read_text() for a in ("sac", "ppo", "cem")}
+    assert curves["cspc"] == curves["cspc_ce"]
 
 
 @pytest.mark.parametrize("path", ABLATIONS, ids=lambda p: p.stem)
