@@ -1,5 +1,6 @@
 # Issue 16's ablations on Swimmer-v5, if the MuJoCo study finds CSPC behind there: CSPC-LM (no local memory),
-# CSPC-CE (no transfers), 3SAC and C3SAC, at the study's budget and seeds, beside the study's CSPC and SAC runs.
+# CSPC-CE (no transfers), 3SAC and C3SAC, at the study's budget and seeds, beside the study's CSPC and SAC runs;
+# and CSPC-SAC (PPO + CEM), the variant the paper's Swimmer ablation says ends above CSPC (more steps for CEM).
 #   chdrl study docs/study-mujoco/ablations/swimmer.yaml --jobs 2 --checkpoint-dir /work/study-checkpoints
 # Its report (<out>/report) shows them beside every run of the study's own swimmer folder (report_with).
 recipes:
@@ -7,6 +8,7 @@ recipes:
   - ../../../recipes/ablations/swimmer/cspc_ce.yaml
   - ../../../recipes/ablations/swimmer/3sac.yaml
   - ../../../recipes/ablations/swimmer/c3sac.yaml
+  - ../../../recipes/ablations/swimmer/cspc_no_sac.yaml
 seeds: [0, 1, 2]
 total_steps: 300000
 overrides: [eval.every=10000]
