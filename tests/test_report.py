@@ -41,6 +41,14 @@ def _write_run(root, name, method, seed, curves, events=(), env="Hopper-v5", fin
 
 
 @pytest.fixture
+def fewer_resamples(monkeypatch):
+    """For the tests of a report's structure (tables, rules, figures), not of its statistics: 200 bootstrap
+    resamples instead of the shipped 2000 (suite time: rliable's probability of improvement costs about 2 ms per
+    resample). The statistics tests (comparison CI and probability, IQM from rliable, hand computation) keep 2000."""
+    monkeypatch.setattr("chdrl.report.stats.RESAMPLES", 200)
+
+
+@pytest.fixture
 def runs(tmp_path):
     root = tmp_path / "runs"
     for seed, curve in SAC.items():
@@ -87,7 +95,7 @@ def test_own_budget_when_all_runs_reach_it(runs, tmp_path):
     assert row["budget"] == "240" and float(row["mean"]) == pytest.approx(100.0)
 
 
-def test_unequal_budgets_compared_at_the_common_one(tmp_path):
+def test_unequal_budgets_compared_at_the_common_one(tmp_path, fewer_resamples):
     """The docs/results case: SAC stopped at 1e5, CSPC ran to 2e5 and peaked after 1e5."""
     root = tmp_path / "runs"
     _write_run(root, "sac", "SAC", 0, {"sac": [(0, 0.0), (50_000, 500.0), (100_000, 1129.0)]})
@@ -156,7 +164,7 @@ def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path):
     assert not (out / "ablations.csv").exists() and "minus each ablation" not in readme  # none in this report
 
 
-def test_ablation_table_is_cspc_minus_each_other_cooperative_method(tmp_path):
+def test_ablation_table_is_cspc_minus_each_other_cooperative_method(tmp_path, fewer_resamples):
     root = tmp_path / "runs"
     _figures_runs(root, "Walker2d-v5", [100.0, 110.0, 120.0], {"SAC": [90.0, 95.0, 100.0]},
                   cooperative={"CSPC-LM": [50.0, 60.0, 70.0], "3SAC": [90.0, 110.0, 130.0]})
@@ -176,7 +184,7 @@ def test_ablation_table_is_cspc_minus_each_other_cooperative_method(tmp_path):
     assert {r["method"] for r in _csv(out / "comparison.csv")} == {"CSPC", "CSPC-LM", "3SAC"}
 
 
-def test_one_seed_on_a_side_gets_no_ci_and_no_verdict(tmp_path):
+def test_one_seed_on_a_side_gets_no_ci_and_no_verdict(tmp_path, fewer_resamples):
     # a bootstrap over one seed is a point: +265 "[+265, +265]" would read as a sure lead
     root = tmp_path / "runs"
     _figures_runs(root, "Hopper-v5", [110.0], {"SAC": [50.0, 60.0, 70.0]}, cooperative={"3SAC": [90.0]})
@@ -218,7 +226,7 @@ def test_iqm_comes_from_rliable(tmp_path):
     assert float(overall["ci_low"]) <= float(overall["iqm"]) <= float(overall["ci_high"])
 
 
-def test_pngs_are_images(runs, tmp_path):
+def test_pngs_are_images(runs, tmp_path, fewer_resamples):
     written = make_report([runs], tmp_path / "r")
     pngs = [p for n, p in written.items() if n.endswith(".png")]
     assert {p.name for p in pngs} == {"curves_Hopper-v5.png", "agents_cspc_0.png", "agents_cspc_1.png",
@@ -247,7 +255,7 @@ def _write_scalars(run, rows: dict):
         (run / "scalars" / f"{key}.csv").write_text("".join(f"{s},{v}\n" for s, v in values))
 
 
-def test_diagnostics_figure_of_a_cooperative_run(runs, tmp_path, monkeypatch):
+def test_diagnostics_figure_of_a_cooperative_run(runs, tmp_path, monkeypatch, fewer_resamples):
     """cspc_0 wrote the diagnostics (by hand here): one figure of six panels, linked in the README; cspc_1 wrote
     only what a run writes with ``diagnostics: false`` (eval scores, train returns, local fraction): no figure."""
     from matplotlib.figure import Figure
@@ -287,7 +295,7 @@ def test_diagnostics_figure_of_a_cooperative_run(runs, tmp_path, monkeypatch):
     assert transfers["transfer fired"] == ([240], [150.0]) and transfers["gap f = 100"][1] == [100.0, 100.0]
 
 
-def test_run_without_scalars_is_a_one_line_error(tmp_path):
+def test_run_without_scalars_is_a_one_line_error(tmp_path, fewer_resamples):
     run = tmp_path / "empty_run"
     run.mkdir()
     (run / "recipe.yaml").write_text("name: x\nenv: Hopper-v5\n")
@@ -299,7 +307,7 @@ def test_run_without_scalars_is_a_one_line_error(tmp_path):
     assert out.stderr.strip().count("\n") == 0
 
 
-def test_a_run_that_ends_a_unit_past_its_budget_keeps_its_last_scoring(tmp_path):
+def test_a_run_that_ends_a_unit_past_its_budget_keeps_its_last_scoring(tmp_path, fewer_resamples):
     """CSPC's PPO rollouts and CEM episodes are whole units, so a 3e5 run may end at 300239: with the same
     total_steps as SAC's 300000, its end-of-run scoring still counts at the common budget."""
     root = tmp_path / "runs"
@@ -316,7 +324,7 @@ def test_a_run_that_ends_a_unit_past_its_budget_keeps_its_last_scoring(tmp_path)
     assert float(t1["SAC-long"]["mean"]) == pytest.approx(700.0)
 
 
-def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_path):
+def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_path, fewer_resamples):
     memory = runs / "cspc_0" / "scalars" / "memory"
     memory.mkdir()
     (memory / "local_fraction.csv").write_text("120,0.1\n240,0.25\n")
