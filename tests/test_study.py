@@ -40,8 +40,9 @@ def _study_cmd(path, *args):
 
 @pytest.fixture(scope="module", autouse=True)
 def fewer_resamples():
-    """The study's machinery is under test here, not its statistics (tests/test_report.py's statistics tests, at the shipped 2000):
-    200 bootstrap resamples for the reports it renders in this process (run_study renders in its caller)."""
+    """The study's machinery is under test here, not its statistics (tests/test_report.py's statistics tests,
+    at the shipped 2000): 200 bootstrap resamples for the reports it renders in this process (run_study renders
+    in its caller)."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr("chdrl.report.stats.RESAMPLES", 200)
         yield
