@@ -43,8 +43,8 @@ def _write_run(root, name, method, seed, curves, events=(), env="Hopper-v5", fin
 @pytest.fixture
 def fewer_resamples(monkeypatch):
     """For the tests of a report's structure (tables, rules, figures), not of its statistics: 200 bootstrap
-    resamples instead of the shipped 2000 (suite time: rliable's probability of improvement costs about 2 ms per
-    resample). The statistics tests (comparison CI and probability, IQM from rliable, hand computation) keep 2000."""
+    resamples instead of the shipped 2000 (suite time: a report bootstraps every IQM, comparison and profile).
+    The statistics tests (comparison CI and probability, IQM from rliable, hand computation) keep 2000."""
     monkeypatch.setattr("chdrl.report.stats.RESAMPLES", 200)
 
 
@@ -225,6 +225,22 @@ def test_iqm_comes_from_rliable(tmp_path):
     assert float(overall["iqm"]) == pytest.approx(metrics.aggregate_iqm(np.stack([norm, norm], axis=1)))
     assert float(overall["ci_low"]) <= float(overall["iqm"]) <= float(overall["ci_high"])
 
+
+def test_probability_of_improvement_equals_rliables():
+    """Our pair count is rliable's Mann-Whitney probability to the last bit: on continuous scores, on scores
+    with ties (rounded to a coarse grid), with equal samples (rliable's 0.5 case), over several tasks, and
+    with different run counts for x and y (the bootstrap's resamples repeat seeds, so ties are the rule)."""
+    from rliable import metrics
+
+    from chdrl.report.stats import probability_of_improvement
+
+    rng = np.random.default_rng(0)
+    cases = []
+    for n_x, n_y, tasks in [(3, 3, 1), (5, 3, 1), (3, 10, 2), (4, 4, 3)]:
+        x, y = rng.normal(size=(n_x, tasks)), rng.normal(0.3, size=(n_y, tasks))
+        cases += [(x, y), (np.round(x), np.round(y)), (x, x.copy()), (np.round(x[:, :1]) * 0, y[:, :1] * 0)]
+    for x, y in cases:
+        assert probability_of_improvement(x, y) == metrics.probability_of_improvement(x, y)
 
 def test_pngs_are_images(runs, tmp_path, fewer_resamples):
     written = make_report([runs], tmp_path / "r")

@@ -46,16 +46,26 @@ def iqm_ci(scores: np.ndarray) -> tuple[float, float, float]:
     return float(point[0]), float(ci[0, 0]), float(ci[1, 0])
 
 
+def probability_of_improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """P(X > Y) averaged over tasks (columns), ties counted one half: the Mann-Whitney U of ``x`` over
+    ``n_x * n_y``, which is what ``rliable.metrics.probability_of_improvement`` returns. Counted over all
+    pairs in one array operation because rliable's goes through ``scipy.stats.mannwhitneyu`` (~2 ms a
+    call), which made a report's 2000 bootstrap resamples per comparison its slowest part; a test holds
+    the two equal."""
+    x = np.asarray(scores_x, dtype=float)[:, None, :]
+    y = np.asarray(scores_y, dtype=float)[None, :, :]
+    wins = (x > y).sum(axis=(0, 1)) + 0.5 * (x == y).sum(axis=(0, 1))
+    return float(np.mean(wins / (x.shape[0] * y.shape[1])))
+
+
 def improvement(x, y) -> dict[str, float]:
     """``x`` against ``y`` (one env's per-seed figures each): mean(x) - mean(y) and P(X > Y) (rliable's
     Mann-Whitney form), each with a CI from resampling the seeds of ``x`` and of ``y`` independently."""
-    from rliable import metrics
-
     x = np.asarray(x, dtype=float).reshape(-1, 1)
     y = np.asarray(y, dtype=float).reshape(-1, 1)
 
     def both(a, b):
-        return np.array([a.mean() - b.mean(), metrics.probability_of_improvement(a, b)])
+        return np.array([a.mean() - b.mean(), probability_of_improvement(a, b)])
 
     point, ci = _estimates([x, y], both)
     return {"diff": float(point[0]), "diff_low": float(ci[0, 0]), "diff_high": float(ci[1, 0]),
