@@ -1,4 +1,5 @@
-"""Checkpoints: a run killed with SIGKILL and resumed ends exactly like an uninterrupted one."""
+"""Checkpoints: a run killed with SIGKILL, or stopped by SIGTERM / SIGINT (a checkpoint, then exit 143 / 130), and
+resumed ends exactly like an uninterrupted one."""
 
 import json
 import os
@@ -41,14 +42,29 @@ def recipe_file(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope="module")
+def uninterrupted(recipe_file, tmp_path_factory):
+    """``uninterrupted(worker)``: the run never stopped, made once per layout (PPO and CEM in this process or in
+    the worker) and shared by the SIGKILL and the signal tests (suite time)."""
+    made = {}
+
+    def run(worker: bool) -> Path:
+        if worker not in made:
+            folder = tmp_path_factory.mktemp(f"whole_worker_{worker}")
+            out = subprocess.run(_cmd(recipe_file, f"coop.worker={str(worker).lower()}", "--run-dir", folder),
+                                 capture_output=True, text=True, timeout=600)
+            assert out.returncode == 0, out.stderr
+            (made[worker],) = folder.iterdir()
+        return made[worker]
+
+    return run
+
+
 @pytest.mark.parametrize("worker", [False, True], ids=["one_process", "worker"])
-def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, worker):
+def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uninterrupted, worker):
     """Also with PPO and CEM in the worker process: their state and its RNG are in the checkpoint."""
     extra = [f"coop.worker={str(worker).lower()}"]
-    whole = subprocess.run(_cmd(recipe_file, *extra, "--run-dir", tmp_path / "a"), capture_output=True, text=True,
-                           timeout=600)
-    assert whole.returncode == 0, whole.stderr
-    (run_a,) = (tmp_path / "a").iterdir()
+    run_a = uninterrupted(worker)
 
     proc = subprocess.Popen(_cmd(recipe_file, *extra, "--run-dir", tmp_path / "b"), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
@@ -73,6 +89,35 @@ def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, wor
     assert _scalars(run_a) == _scalars(run_b)  # no missing or duplicated scalar rows
     assert (run_a / "events.jsonl").read_text() == (run_b / "events.jsonl").read_text()
     assert len(list_checkpoints(run_b)) == 2  # the last K kept
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_writes_a_checkpoint_and_resume_continues_exactly(tmp_path, recipe_file, uninterrupted, sig, code):
+    """The signal goes to the whole process group (a terminal's Ctrl-C reaches the worker too): the worker
+    ignores it, the main process checkpoints at the end of the turn, says where, and exits 128 + signal."""
+    proc = subprocess.Popen(_cmd(recipe_file, "coop.worker=true", "checkpoint.every=null", "--run-dir", tmp_path),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:  # past the warm-up's first SAC rows
+        rows = next(tmp_path.glob("*/scalars/sac/eval_score.csv"), None)
+        if rows is not None and len(rows.read_text().split()) >= 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before the signal"
+    os.killpg(proc.pid, sig)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == code, err
+    last = err.strip().splitlines()[-1]
+    assert f"stopped by {signal.Signals(sig).name}" in last and "checkpoint written" in last, last
+    (run,) = tmp_path.iterdir()
+    (ckpt,) = list_checkpoints(run)
+    assert str(ckpt) in last and not (run / "summary.json").exists()
+    if sig != signal.SIGTERM:
+        return  # suite time: both signals set the one flag (safety.StopSignals); the SIGTERM case resumes exactly
+    out = subprocess.run(_cmd("--resume", run), capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    # same curves as the run that was never stopped (checkpoint.every differs only in what is on disk)
+    assert _scalars(run) == _scalars(uninterrupted(True))
 
 
 def test_interrupted_write_leaves_previous_checkpoint_loadable(tmp_path, monkeypatch):

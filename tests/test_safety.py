@@ -1,13 +1,11 @@
-"""Runs stop safely: a non-finite value (exit 3), SIGTERM / SIGINT (a checkpoint, then 143 / 130), bad files and
-unwritable run directories (one line, exit 2), a failing ``torch.compile`` (eager, one warning), quiet libraries."""
+"""Runs stop safely: a non-finite value (exit 3), bad files and unwritable run directories (one line, exit 2), a
+failing ``torch.compile`` (eager, one warning), quiet libraries. (Signals: tests/test_resume.py.)"""
 
 import errno
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import gymnasium as gym
@@ -93,61 +91,6 @@ def test_a_learning_rate_far_too_large_is_one_line_not_a_torch_traceback(tmp_pat
     last = out.stderr.strip().splitlines()[-1]
     assert last.startswith("chdrl: stopped: agent 'sac': non-finite") and "summed step" in last
     assert "Traceback" not in out.stderr
-
-
-@pytest.fixture(scope="module")
-def cspc_file(tmp_path_factory):
-    from test_resume import OVERRIDES
-
-    path = tmp_path_factory.mktemp("recipe") / "cspc_tiny.yaml"
-    raw = load_recipe(ROOT / "recipes/cspc_hopper.yaml", OVERRIDES).to_dict()
-    path.write_text(yaml.safe_dump(raw))
-    return path
-
-
-@pytest.fixture(scope="module")
-def uninterrupted(cspc_file, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("whole")
-    out = subprocess.run([sys.executable, "-m", "chdrl.cli", "train", str(cspc_file), "coop.worker=true",
-                          "--run-dir", str(folder), "--no-progress"], capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr
-    return _only_run(folder)
-
-
-def _scalars(run: Path) -> dict[str, str]:
-    return {str(p.relative_to(run)): p.read_text() for p in sorted((run / "scalars").rglob("*.csv"))
-            if p.name != "wall_time_s.csv"}
-
-
-@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
-def test_a_signal_writes_a_checkpoint_and_resume_continues_exactly(tmp_path, cspc_file, uninterrupted, sig, code):
-    """The signal goes to the whole process group (a terminal's Ctrl-C reaches the worker too): the worker
-    ignores it, the main process checkpoints at the end of the turn, says where, and exits 128 + signal."""
-    proc = subprocess.Popen([sys.executable, "-m", "chdrl.cli", "train", str(cspc_file), "coop.worker=true",
-                             "checkpoint.every=null", "--run-dir", str(tmp_path), "--no-progress"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    deadline = time.time() + 300
-    while time.time() < deadline and proc.poll() is None:  # past the warm-up's first SAC rows
-        runs = [p for p in tmp_path.iterdir() if p.is_dir()]
-        if runs and (runs[0] / "scalars/sac/eval_score.csv").exists() and len(_rows(runs[0])) >= 2:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "the run ended before the signal"
-    os.killpg(proc.pid, sig)
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == code, err
-    last = err.strip().splitlines()[-1]
-    assert f"stopped by {signal.Signals(sig).name}" in last and "checkpoint written" in last, last
-    run = _only_run(tmp_path)
-    (ckpt,) = list_checkpoints(run)
-    assert str(ckpt) in last and not (run / "summary.json").exists()
-    if sig != signal.SIGTERM:
-        return  # suite time: both signals set the one flag (safety.StopSignals); the SIGTERM case resumes exactly
-    out = subprocess.run([sys.executable, "-m", "chdrl.cli", "train", "--resume", str(run), "--no-progress"],
-                         capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr
-    # same curves as the run that was never stopped (checkpoint.every differs only in what is on disk)
-    assert _scalars(run) == _scalars(uninterrupted)
 
 
 def test_failing_compile_falls_back_to_eager_with_one_warning(tmp_path, monkeypatch, capsys):
