@@ -37,7 +37,6 @@ import pickle
 from contextlib import contextmanager
 from typing import Literal
 
-import cma
 import numpy as np
 import torch
 from pydantic import Field, PositiveFloat, PositiveInt
@@ -108,6 +107,8 @@ class CMAESAgent(PopulationAgent):
             raise ChdrlError(f"agents.{name}.diagonal: false keeps a full covariance of mu_phi's {x0.size} parameters "
                              f"(n x n); use diagonal: true above {FULL_COVARIANCE_MAX_PARAMS} parameters")
         self._np_state = None  # this agent's numpy RNG state (pycma draws from np.random)
+        import cma  # here, not at the top: pycma imports matplotlib.pyplot and scipy.stats (~1.7 s a process)
+
         with self._own_numpy_rng():
             self.es = cma.CMAEvolutionStrategy(x0, config.sigma_init, {
                 "popsize": config.pop_size, "seed": ctx.seed + 7_919, "CMA_diagonal": config.diagonal,
