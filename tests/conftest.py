@@ -32,8 +32,9 @@ def checkpoint_roundtrip(state):
 
 
 # `make test` runs one file per xdist worker (--dist loadfile --no-loadscope-reorder): the files go out in this
-# order, the slowest first (summed test + fixture seconds from `make test`'s durations, session 15), so neither
-# worker is left with a long file at the end while the other idles. Order only changes the suite's wall time.
+# order, the slowest first (summed test + fixture seconds from `make test`'s durations, session 15; test_resume.py
+# second since the signal tests joined it, session 18), so neither worker is left with a long file at the end
+# while the other idles. Order only changes the suite's wall time.
 SLOWEST_FIRST = ("test_study.py", "test_resume.py", "test_cooperative.py", "test_learning.py", "test_safety.py",
                  "test_bench_smoke.py", "test_report.py", "test_worker.py", "test_agent_interface.py",
                  "test_new_instances.py", "test_td3.py", "test_cli.py", "test_diagnostics.py", "test_parallel_episodes.py",

@@ -242,6 +242,7 @@ def test_probability_of_improvement_equals_rliables():
     for x, y in cases:
         assert probability_of_improvement(x, y) == metrics.probability_of_improvement(x, y)
 
+
 def test_pngs_are_images(runs, tmp_path, fewer_resamples):
     written = make_report([runs], tmp_path / "r")
     pngs = [p for n, p in written.items() if n.endswith(".png")]
