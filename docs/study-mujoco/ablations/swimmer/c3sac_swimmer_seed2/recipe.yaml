@@ -1,0 +1,126 @@
+name: c3sac_swimmer
+method: C3SAC
+env: Swimmer-v5
+seed: 2
+total_steps: 300000
+threads: auto
+flush_denormal: true
+device: cpu
+run_dir: runs
+diagnostics: true
+network:
+  hidden:
+  - 400
+  - 300
+  activation: relu
+eval:
+  episodes: 5
+  every: 10000
+  max_episode_steps: null
+  same_start_states: true
+memory:
+  global_capacity: 1000000
+  local_capacity: 20000
+  p_local: 0.3
+  min_local: 10000
+  use_local: true
+  share_global: true
+  local_during_warmup: false
+  storage: memory
+checkpoint:
+  every: 50000
+  keep: 2
+loggers: []
+agents:
+  sac:
+    type: sac
+    hidden: null
+    variant: value
+    lr: 0.001
+    batch_size: 100
+    gamma: 0.99
+    polyak: 0.995
+    alpha: 0.2
+    auto_alpha: false
+    random_steps: 10000
+    update_after: 1000
+    updates_per_step: 1.0
+    frames_per_batch: 1
+    log_std_min: -20.0
+    log_std_max: 2.0
+    log_std_bound: tanh
+    q_batch: full
+    loss_function: l2
+    impl: lean
+    precision: float32
+    compile: default
+    fused_adam: true
+  sac_2:
+    type: sac
+    hidden: null
+    variant: value
+    lr: 0.001
+    batch_size: 100
+    gamma: 0.99
+    polyak: 0.995
+    alpha: 0.2
+    auto_alpha: false
+    random_steps: 0
+    update_after: 1000
+    updates_per_step: 1.0
+    frames_per_batch: 1
+    log_std_min: -20.0
+    log_std_max: 2.0
+    log_std_bound: tanh
+    q_batch: full
+    loss_function: l2
+    impl: lean
+    precision: float32
+    compile: default
+    fused_adam: true
+  sac_3:
+    type: sac
+    hidden: null
+    variant: value
+    lr: 0.001
+    batch_size: 100
+    gamma: 0.99
+    polyak: 0.995
+    alpha: 0.2
+    auto_alpha: false
+    random_steps: 0
+    update_after: 1000
+    updates_per_step: 1.0
+    frames_per_batch: 1
+    log_std_min: -20.0
+    log_std_max: 2.0
+    log_std_bound: tanh
+    q_batch: full
+    loss_function: l2
+    impl: lean
+    precision: float32
+    compile: default
+    fused_adam: true
+coop:
+  global_agent: sac
+  order:
+  - sac_2
+  - sac_3
+  - sac
+  warmup_steps: 50000
+  iteration_steps: 10000
+  gap: 100.0
+  transfers:
+  - src: sac
+    dst: sac_2
+    member: null
+    value: true
+  - src: sac
+    dst: sac_3
+    member: null
+    value: true
+  cooperative_exploration: true
+  global_updates: all_steps
+  transfer_after_warmup: true
+  worker: true
+  backend: process
