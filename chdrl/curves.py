@@ -1,4 +1,4 @@
-"""The pool curve: a cooperative run's score at each scoring step, as the paper plots CSPC."""
+"""The pool curve: a cooperative run's score at each scoring step, as the paper plots CSPC; its final-k."""
 
 from __future__ import annotations
 
@@ -12,3 +12,12 @@ def pool_curve(curves: dict[str, list[tuple[int, float]]]) -> list[tuple[int, fl
         if i + 1 == len(rows) or rows[i + 1][0] != step:
             out.append((step, max(latest.values())))
     return out
+
+
+FINAL_K = 3  # final-k: the mean of the curve's last this many scorings
+
+
+def final_k(curve: list[tuple[int, float]], k: int = FINAL_K) -> float:
+    """The mean of the last ``k`` scores of a curve: where a run ends up, less noisy than its last scoring."""
+    tail = [v for _, v in curve[-k:]]
+    return sum(tail) / len(tail)

@@ -1,8 +1,13 @@
 import io
+import json
 import os
 
 import pytest
 import torch
+
+from chdrl.config import load_recipe
+from chdrl.loop import train
+from chdrl.runlog import RunLog
 
 torch.set_num_threads(1)
 # threads: auto (the recipes' default) divides CHDRL_CORES among a run's processes: one thread each here, so
@@ -12,7 +17,8 @@ os.environ.setdefault("CHDRL_CORES", "1")
 
 def tiny_recipe(agent: dict, *, env="Pendulum-v1", steps=2000, hidden=(32, 32), every=None, episodes=2, **top):
     base = {"name": f"test_{agent['type']}", "env": env, "seed": 0, "total_steps": steps,
-            "network": {"hidden": list(hidden)}, "eval": {"episodes": episodes, "every": every or steps},
+            "network": {"hidden": list(hidden)},
+            "eval": {"episodes": episodes, "every": every or steps, "heldout_episodes": 1},
             "memory": {"global_capacity": 50_000}, "agents": {agent["type"]: agent}}
     base.update(top)
     return base
@@ -21,6 +27,29 @@ def tiny_recipe(agent: dict, *, env="Pendulum-v1", steps=2000, hidden=(32, 32), 
 @pytest.fixture
 def make_tiny_recipe():
     return tiny_recipe
+
+
+def tiny_coop_recipe(recipe_path, extra=(), steps=3000, warmup=1000, T=600):
+    """Pendulum episodes are 200 steps: PPO rollouts of 200 and CEM episodes divide T exactly."""
+    base = load_recipe(recipe_path)
+    over = ["env=Pendulum-v1", f"total_steps={steps}", f"coop.warmup_steps={warmup}", f"coop.iteration_steps={T}",
+            "network.hidden=[16,16]", "eval.episodes=1", "memory.global_capacity=20000", "memory.min_local=200",
+            "coop.worker=false", "eval.heldout_episodes=1"]  # one process here (tests/test_worker.py covers the worker)
+    for name, cfg in base.agents.items():
+        if cfg.type == "sac":
+            over += [f"agents.{name}.random_steps=200", f"agents.{name}.update_after=200",
+                     f"agents.{name}.batch_size=32", f"agents.{name}.compile=false"]  # eager: no compile time
+        elif cfg.type == "ppo":
+            over += [f"agents.{name}.rollout_steps=200", f"agents.{name}.epochs=2", f"agents.{name}.value_epochs=2"]
+    return load_recipe(recipe_path, over + list(extra))
+
+
+def run_recipe(tmp_path, recipe):
+    log = RunLog(recipe, root=tmp_path)
+    summary = train(recipe, log, progress=False)
+    log.close()
+    events = [json.loads(l) for l in (log.dir / "events.jsonl").read_text().splitlines()]
+    return summary, events, log.dir
 
 
 def checkpoint_roundtrip(state):
@@ -32,9 +61,9 @@ def checkpoint_roundtrip(state):
 
 
 # `make test` runs one file per xdist worker (--dist loadfile --no-loadscope-reorder): the files go out in this
-# order, the slowest first (summed test + fixture seconds from `make test`'s durations, session 15; test_resume.py
-# second since the signal tests joined it, session 18), so neither worker is left with a long file at the end
-# while the other idles. Order only changes the suite's wall time.
+# order, the slowest first (summed test + fixture seconds from `make test`'s durations; test_resume.py second,
+# with its signal tests), so neither worker is left with a long file at the end while the other idles. Order
+# only changes the suite's wall time.
 SLOWEST_FIRST = ("test_study.py", "test_resume.py", "test_cooperative.py", "test_learning.py", "test_safety.py",
                  "test_bench_smoke.py", "test_report.py", "test_worker.py", "test_agent_interface.py",
                  "test_new_instances.py", "test_td3.py", "test_cli.py", "test_diagnostics.py", "test_parallel_episodes.py",

@@ -9,35 +9,13 @@ from chdrl.config import load_recipe
 from chdrl.errors import RecipeError
 from chdrl.loop import train
 from chdrl.runlog import RunLog
+from conftest import run_recipe as _run, tiny_coop_recipe as _tiny
 
 ROOT = Path(__file__).resolve().parents[1]
 ABLATIONS = sorted((ROOT / "recipes" / "ablations").glob("*.yaml"))
 # For runs whose test is about scheduling, transfers or scoring, not SAC's update count: SAC's gradient steps
 # are about half of a tiny run's time (cProfile); `transfers_on` keeps one per step and asserts the count
 FEWER_UPDATES = "agents.sac.updates_per_step=0.25"
-
-
-def _tiny(recipe_path, extra=(), steps=3000, warmup=1000, T=600):
-    """Pendulum episodes are 200 steps: PPO rollouts of 200 and CEM episodes divide T exactly."""
-    base = load_recipe(recipe_path)
-    over = ["env=Pendulum-v1", f"total_steps={steps}", f"coop.warmup_steps={warmup}", f"coop.iteration_steps={T}",
-            "network.hidden=[16,16]", "eval.episodes=1", "memory.global_capacity=20000", "memory.min_local=200",
-            "coop.worker=false"]  # one process here; tests/test_worker.py covers the worker
-    for name, cfg in base.agents.items():
-        if cfg.type == "sac":
-            over += [f"agents.{name}.random_steps=200", f"agents.{name}.update_after=200",
-                     f"agents.{name}.batch_size=32", f"agents.{name}.compile=false"]  # eager: no compile time
-        elif cfg.type == "ppo":
-            over += [f"agents.{name}.rollout_steps=200", f"agents.{name}.epochs=2", f"agents.{name}.value_epochs=2"]
-    return load_recipe(recipe_path, over + list(extra))
-
-
-def _run(tmp_path, recipe):
-    log = RunLog(recipe, root=tmp_path)
-    summary = train(recipe, log, progress=False)
-    log.close()
-    events = [json.loads(l) for l in (log.dir / "events.jsonl").read_text().splitlines()]
-    return summary, events, log.dir
 
 
 @pytest.fixture(scope="module")

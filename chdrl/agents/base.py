@@ -7,9 +7,9 @@ The cooperative loop treats agents alike through this interface:
   (paper: distinctive update, Algorithm 3 lines 14-17), when a rollout or a generation completes.
 * ``train(n, memory)`` makes ``n`` gradient steps from a replay memory (off-policy agents only;
   Algorithm 3 lines 1-10).
-* ``evaluate(k, seed)`` is the mean return of ``k`` deterministic episodes on a separate env (not counted);
-  with a ``seed`` the evaluation env is reseeded first, so every agent scored with that seed meets the
-  same ``k`` start states.
+* ``evaluate(k, seed, sampled)`` is the mean return of ``k`` episodes on a separate env (not counted, but
+  tallied: ``evaluation_steps``), deterministic unless ``sampled``; with a ``seed`` the evaluation env is
+  reseeded first, so every agent scored with that seed meets the same ``k`` start states.
 * ``get_mean_policy`` / ``set_mean_policy`` move mu_phi (paper: "what to transfer").
 
 :class:`Agent` declares every method the loops call, with a default where a kind of agent has nothing
@@ -21,6 +21,7 @@ implements :class:`Agent` by messages instead).
 
 from __future__ import annotations
 
+import contextlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from enum import Enum
@@ -29,8 +30,11 @@ from typing import Any, ClassVar, Iterator
 import torch
 from tensordict import TensorDict, TensorDictBase
 
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
 from chdrl.envs import env_dims, make_env
-from chdrl.evaluation import evaluate_policy
+from chdrl.errors import ChdrlError
+from chdrl.evaluation import play_episodes
 from chdrl.nets import MeanPolicy, deterministic_actor
 
 
@@ -40,6 +44,9 @@ class Experience:
     episodes: list[TensorDictBase] = field(default_factory=list)  # finished episodes
     info: dict[str, float] = field(default_factory=dict)  # losses etc. from an own update, if any
     partial: TensorDictBase | None = None  # the unfinished episode cut at the end of a turn (truncated)
+    # True on the chunk that ends the explore call (an agent that ends on its own unit, e.g. a whole CEM
+    # generation, says so); None: the call ends on the chunk that completes the asked steps
+    last: bool | None = None
 
 
 @dataclass
@@ -53,6 +60,10 @@ class AgentContext:
     device: str = "cpu"
     max_episode_steps: int | None = None
     flush_denormal: bool = True  # the run's setting (a population's parallel episodes apply it too)
+    whole_generations: bool = False  # a population agent's turn ends on a whole generation (coop.turns: reference)
+
+
+SAMPLED_EVAL_SEED_OFFSET = 20_011  # the sampled evaluations' own torch stream: the agent's seed + this
 
 
 class AgentKind(str, Enum):
@@ -89,12 +100,22 @@ class Agent(ABC):
         """Gradient steps from a replay memory; only off-policy agents learn this way."""
         return {}
 
-    def start_evaluate(self, episodes: int, seed: int | None = None) -> None:
+    def start_evaluate(self, episodes: int, seed: int | None = None, sampled: bool = False) -> None:
         """Begin an evaluation that :meth:`evaluate` completes (agents elsewhere start it early; here: nothing)."""
 
     @abstractmethod
-    def evaluate(self, episodes: int, seed: int | None = None) -> float:
-        """Mean return of ``episodes`` deterministic episodes on the evaluation env (not counted)."""
+    def evaluate(self, episodes: int, seed: int | None = None, sampled: bool = False) -> float:
+        """Mean return of ``episodes`` episodes on the evaluation env (not counted): deterministic, or with
+        sampled actions (``eval.sampled_agents``), drawn from a random stream of the agent's own."""
+
+    def evaluation_steps(self) -> int:
+        """The env steps this agent's evaluations took so far (not counted in the summed steps)."""
+        return 0
+
+    def reinject_member(self, params: TensorDictBase, member: int) -> bool:
+        """Write ``params`` into population ``member`` unless it holds them already (``coop.reinject``);
+        True when it wrote. Population agents only."""
+        raise TypeError(f"agent '{self.name}' ({self.kind.value}) has no population members to write into")
 
     def losses(self) -> dict[str, float]:
         """The last own update's losses, for logging."""
@@ -155,6 +176,8 @@ class EnvAgent(Agent):
         self.action_spec = self.env.action_spec
         self.accepted_transfer = False
         self.env_steps = 0
+        self.eval_steps = 0
+        self._eval_rng: torch.Tensor | None = None  # the sampled evaluations' own torch stream (None: not started)
 
     def new_mean_policy(self) -> MeanPolicy:
         return MeanPolicy(self.obs_dim, self.act_dim, self.hidden, self.ctx.activation).to(self.device)
@@ -164,10 +187,47 @@ class EnvAgent(Agent):
     def mean_policy(self) -> MeanPolicy:
         """The mu_phi that represents this agent (for CEM: the best member of the last generation)."""
 
-    def evaluate(self, episodes: int, seed: int | None = None) -> float:
+    @property
+    def sampling_policy(self):
+        """The policy that sampled scoring plays (the agent's stochastic policy); None: the agent has none."""
+        return None
+
+    @contextlib.contextmanager
+    def _own_draws(self):
+        """Sampled evaluation draws from the agent's own torch stream (seeded from the agent's seed), so scoring
+        leaves the training streams as they were: a run's training is the same whether or not it samples there."""
+        outer = torch.get_rng_state()
+        own = self._eval_rng
+        if own is None:
+            own = torch.Generator().manual_seed(self.ctx.seed + SAMPLED_EVAL_SEED_OFFSET).get_state()
+        torch.set_rng_state(own)
+        try:
+            yield
+        finally:
+            self._eval_rng = torch.get_rng_state()
+            torch.set_rng_state(outer)
+
+    def evaluate(self, episodes: int, seed: int | None = None, sampled: bool = False) -> float:
         if seed is not None:
             self.eval_env.set_seed(seed)
-        return evaluate_policy(self.eval_env, deterministic_actor(self.mean_policy, self.action_spec), episodes)
+        if not sampled:
+            score, steps = play_episodes(self.eval_env, deterministic_actor(self.mean_policy, self.action_spec),
+                                         episodes)
+        else:
+            policy = self.sampling_policy
+            if policy is None:
+                raise ChdrlError(f"eval.sampled_agents: agent '{self.name}' has no stochastic policy to sample "
+                                 f"from; remove it from eval.sampled_agents")
+            if self.device.type != "cpu":
+                raise ChdrlError(f"eval.sampled_agents: sampled scoring runs on device: cpu only (agent "
+                                 f"'{self.name}' is on {self.device}); remove it from eval.sampled_agents")
+            with self._own_draws(), set_exploration_type(ExplorationType.RANDOM):
+                score, steps = play_episodes(self.eval_env, policy, episodes)
+        self.eval_steps += steps
+        return score
+
+    def evaluation_steps(self) -> int:
+        return self.eval_steps
 
     def get_mean_policy(self) -> TensorDict:
         return TensorDict.from_module(self.mean_policy).detach().clone()
@@ -186,13 +246,16 @@ class EnvAgent(Agent):
 
     def state_dict(self) -> dict[str, Any]:
         return {"env_steps": self.env_steps, "accepted_transfer": self.accepted_transfer,
-                "env_rng": env_rng_state(self.env), "eval_env_rng": env_rng_state(self.eval_env)}
+                "env_rng": env_rng_state(self.env), "eval_env_rng": env_rng_state(self.eval_env),
+                "eval_steps": self.eval_steps, "eval_rng": self._eval_rng}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.env_steps = state["env_steps"]
         self.accepted_transfer = state["accepted_transfer"]
         set_env_rng_state(self.env, state["env_rng"])
         set_env_rng_state(self.eval_env, state["eval_env_rng"])
+        self.eval_steps = state.get("eval_steps", 0)  # (checkpoints written before the tally: from here on)
+        self._eval_rng = state.get("eval_rng")
 
     def close(self) -> None:
         for env in (self.env, self.eval_env):

@@ -45,6 +45,10 @@ class OnPolicyAgent(CollectorAgent):
     def value_network(self):
         return self.critic
 
+    @property
+    def sampling_policy(self):
+        return self.actor
+
     def explore(self, n_steps: int) -> Iterator[Experience]:
         """Whole rollouts until >= n_steps; each rollout is followed by an update."""
         for batch, episodes, partial in self._batches(n_steps):

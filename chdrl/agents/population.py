@@ -13,6 +13,8 @@ import math
 from typing import Iterator
 
 import torch
+from tensordict import TensorDict, TensorDictBase
+from torch.nn.utils import parameters_to_vector
 
 from chdrl.agents.base import AgentKind, EnvAgent, Experience, episode_return
 from chdrl.evaluation import MAX_ROLLOUT
@@ -50,9 +52,11 @@ class PopulationAgent(EnvAgent):
 
     @torch.no_grad()
     def explore(self, n_steps: int) -> Iterator[Experience]:
-        """One deterministic episode per member until >= n_steps (whole episodes)."""
-        made = 0
-        while made < n_steps:
+        """One deterministic episode per member until >= n_steps (whole episodes), and on to the end of the
+        generation when the turn runs whole generations (``AgentContext.whole_generations``)."""
+        whole = self.ctx.whole_generations
+        made, done = 0, n_steps <= 0
+        while not done:
             i = self._next_member()
             episode = self._play(i)
             self.fitness[i] = episode_return(episode)
@@ -61,5 +65,21 @@ class PopulationAgent(EnvAgent):
             steps = episode.shape[0]
             made += steps
             self.env_steps += steps
-            info = self._end_generation() if self._next_member() is None else {}
-            yield Experience(steps, [episode], info)
+            generation_done = self._next_member() is None
+            info = self._end_generation() if generation_done else {}
+            done = made >= n_steps and (generation_done or not whole)
+            yield Experience(steps, [episode], info, last=done)
+
+    def _vector_of(self, params: TensorDictBase) -> torch.Tensor:
+        """Transferred mu_phi parameters as one flat float32 vector, in mu_phi's order."""
+        module = self.new_mean_policy()
+        TensorDict.from_module(module).data.copy_(params)
+        return parameters_to_vector(module.parameters()).detach()
+
+    def reinject_member(self, params: TensorDictBase, member: int) -> bool:
+        """Write ``params`` into ``member`` of the current generation unless it holds them already (a new
+        generation drew it anew since); it is then played, and its episode gated, as any member's."""
+        if torch.equal(self._member_vector(member).float(), self._vector_of(params)):
+            return False
+        self.set_mean_policy(params, member=member)
+        return True

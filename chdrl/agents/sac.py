@@ -80,8 +80,9 @@ class SACAgent(OffPolicyAgent):
             fast_inductor_bool_masks()  # a torch inductor CPU gap, see chdrl/compat.py
             self._forward = torch.compile(self.loss, mode=config.compile)
             self._compile_checked = False
+        self._sampler = sampling_actor(self.actor.module[0].module, self.action_spec)  # the same draws, leaner
         self.collector = Collector(
-            self.env, sampling_actor(self.actor.module[0].module, self.action_spec),  # the same draws, leaner
+            self.env, self._sampler,
             frames_per_batch=config.frames_per_batch, total_frames=-1,
             init_random_frames=config.random_steps, device=ctx.device, auto_register_policy_transforms=False)
         self.updates = 0
@@ -90,6 +91,10 @@ class SACAgent(OffPolicyAgent):
     @property
     def value_network(self):
         return self.value
+
+    @property
+    def sampling_policy(self):
+        return self._sampler
 
     def _loss(self, batch: TensorDictBase) -> tuple[TensorDictBase, torch.Tensor]:
         out = self._forward(batch)

@@ -120,6 +120,20 @@ def _check_agent_fields(agents: dict[str, AgentConfig]) -> None:
             raise RecipeError(f"recipe key 'agents.{name}.log_std_min': {low} must be below log_std_max {high}")
 
 
+def _check_sampled_agents(names: list[str], agents: dict[str, AgentConfig]) -> None:
+    """``eval.sampled_agents`` names agents of the recipe that have a stochastic policy to sample from."""
+    for i, name in enumerate(names):
+        if name not in agents:
+            raise RecipeError(f"recipe key 'eval.sampled_agents.{i}': unknown agent '{name}'; agents of this "
+                              f"recipe: {', '.join(agents)}")
+        from chdrl.agents import AGENTS, AgentKind
+
+        cls = AGENTS.get(agents[name].type)
+        if cls is not None and cls.kind is AgentKind.POPULATION:
+            raise RecipeError(f"recipe key 'eval.sampled_agents.{i}': '{name}' is a population agent, whose members "
+                              f"act deterministically; list only agents with a stochastic policy (sac, ppo, ...)")
+
+
 def _agent_configs(kind: str | None = None) -> dict[str, type[AgentConfig]]:
     """The registered agent config classes, with every built-in agent's among them when ``kind`` is not (yet).
 
@@ -151,6 +165,7 @@ def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
     _check_env(model.env)
     _check_device_options(model.device, agents)
     _check_agent_fields(agents)
+    _check_sampled_agents(model.eval.sampled_agents, agents)
     if model.coop is None and len(agents) != 1:
         raise RecipeError("a recipe with several agents needs a 'coop' section (the hierarchy); see recipes/cspc_hopper.yaml")
     if model.coop is not None:

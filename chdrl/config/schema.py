@@ -31,6 +31,12 @@ class EvalConfig(Section):
     # reference: every scoring of every agent runs on the same K start states (an evaluation env seeded
     # seed + 100 each time), so the gap test f compares like with like; false: one continuing stream per agent
     same_start_states: bool = True
+    # agents scored with sampled actions (the reference scores SAC and PPO so: its test_policy samples); their
+    # draws come from a stream of their own, so scoring leaves training as it was. []: every agent deterministic
+    sampled_agents: list[str] = Field(default_factory=list)
+    # at the run's end: the reported agent's final policy, and the policy its best in-run score selected, each
+    # scored deterministically on this many episodes from held-out start states (chdrl/heldout.py); 0: off
+    heldout_episodes: NonNegativeInt = 20
 
 
 class MemoryConfig(Section):
@@ -153,6 +159,19 @@ class CoopConfig(Section):
     # reference: right after T_g all agents are scored and the transfers decided once, before the first
     # iteration (PPO and CEM may start it from SAC's policy); false: only the global agent is scored there
     transfer_after_warmup: bool = True
+    # reference: after a transfer into a population member, every later turn of the population agent starts
+    # by writing the source's newest transferred policy into that member again (its engines.py never resets
+    # the "transferred" flags); false: the member is written once, at the transfer
+    reinject: bool = False
+    # fixed: every turn lasts T (iteration_steps). reference: the iteration's first agent (the population
+    # agent) runs whole generations from a target that starts at T and becomes min(turn_cap, steps it made)
+    # once it made more than T; the iteration's other turns last as many steps as that first turn made
+    turns: Literal["fixed", "reference"] = "fixed"
+    turn_cap: PositiveInt = 10_000  # the reference's bound on the first agent's target (its engines.py: 1e4)
+    warmup_turn_steps: PositiveInt | None = None  # the warm-up's turn length (each scored); None: iteration_steps
+    # per_step: the global agent's updates for a local turn follow each chunk of it (pipelined with the worker);
+    # after_local_turn: one block of them after the turn (the reference's sac.update(cem_timesteps))
+    update_timing: Literal["per_step", "after_local_turn"] = "per_step"
     # the second core: on-policy / population agents explore, update and are evaluated in a worker
     # process, pipelined with the global agent's updates (chdrl/loop/worker.py)
     worker: bool = False

@@ -55,7 +55,8 @@ def setup_torch(recipe) -> int:
 def agent_context(recipe, index: int = 0) -> AgentContext:
     return AgentContext(env_id=recipe.env, seed=recipe.seed + 1_000 * index, hidden=list(recipe.network.hidden),
                         activation=recipe.network.activation, device=recipe.device,
-                        max_episode_steps=recipe.eval.max_episode_steps, flush_denormal=recipe.flush_denormal)
+                        max_episode_steps=recipe.eval.max_episode_steps, flush_denormal=recipe.flush_denormal,
+                        whole_generations=recipe.coop is not None and recipe.coop.turns == "reference")
 
 
 def build_agents(recipe) -> dict:

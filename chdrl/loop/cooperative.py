@@ -17,8 +17,9 @@ from chdrl.agents import AgentKind
 from chdrl.checkpoint import checkpoint_dir, rng_state, set_rng_state
 from chdrl.config import recipe_differences
 from chdrl.config.schema import CoopConfig
-from chdrl.curves import pool_curve
+from chdrl.curves import final_k, pool_curve
 from chdrl.errors import ChdrlError
+from chdrl.heldout import HELDOUT_SEED, heldout_score
 from chdrl.loop.common import agent_context, build_agents, setup_torch
 from chdrl.loop.diagnostics import Diagnostics, probe_states
 from chdrl.loop.hooks import (CheckpointHook, DistinctiveUpdateHook, GlobalLearnerStepper, GlobalReplayHook,
@@ -71,8 +72,9 @@ class Run:
                                                backend=recipe.coop.backend)
         self.pool = pool = Pool(agents, coop.global_agent, list(coop.order or recipe.agents))
         self.memory = memory = _memory(recipe, pool, run_log.dir)
-        self.collector = collector = CooperativeCollector(pool, coop.warmup_steps, coop.iteration_steps,
-                                                          recipe.total_steps)
+        self.collector = collector = CooperativeCollector(
+            pool, coop.warmup_steps, coop.iteration_steps, recipe.total_steps, turns=coop.turns,
+            turn_cap=coop.turn_cap, warmup_turn_steps=coop.warmup_turn_steps)
         glob = pool.global_agent
         self.trainer = trainer = Trainer(
             collector=collector, total_frames=recipe.total_steps, frame_skip=1, optim_steps_per_batch=None,
@@ -86,15 +88,18 @@ class Run:
             probe = probe_states(recipe.env, recipe.seed, max_episode_steps=recipe.eval.max_episode_steps)
             self.diagnostics = Diagnostics(pool, memory, run_log, probe.to(recipe.device), recipe.memory.local_capacity)
         self.relay = MemoryRelayHook(pool, memory, run_log, recipe.memory.local_during_warmup, self.diagnostics)
-        self.replay = GlobalReplayHook(pool, memory, all_steps=coop.global_updates == "all_steps")
+        self.replay = GlobalReplayHook(pool, memory, all_steps=coop.global_updates == "all_steps",
+                                       block_local_turns=coop.update_timing == "after_local_turn")
         self.scores = ScoreHook(pool, memory, run_log, recipe.eval.episodes, self.bar, self.replay,
                                 eval_seed=recipe.seed + EVAL_SEED_OFFSET if recipe.eval.same_start_states else None,
                                 after_warmup=coop.transfer_after_warmup and len(pool.agents) > 1,
-                                diagnostics=self.diagnostics)
+                                diagnostics=self.diagnostics, sampled=tuple(recipe.eval.sampled_agents))
         self.transfer = None
         if coop.cooperative_exploration and coop.transfers:
             self.transfer = PolicyTransferHook(pool, coop.transfers, coop.gap, on_event=self._log_event,
-                                               on_decision=self.diagnostics.on_decision if self.diagnostics else None)
+                                               on_decision=self.diagnostics.on_decision if self.diagnostics else None,
+                                               reinject=coop.reinject)
+            collector.turn_start.append(self.transfer.on_turn_start)  # coop.reinject: before each turn
         ck = recipe.checkpoint
         self.checkpoints = CheckpointHook(pool, run_log.dir, ck.every, ck.keep, self.state_dict)
         # Within a stage, hooks run in the order registered: a batch's episodes reach memory (LGM) before a local
@@ -110,7 +115,10 @@ class Run:
 
     def _log_event(self, event) -> None:
         self.run_log.event(**asdict(event))
-        self.run_log.scalar("coop", "transfers", len(self.transfer.events), event.summed_step)
+        if event.kind == "reinjection":
+            self.run_log.scalar("coop", "reinjections", len(self.transfer.reinjections), event.summed_step)
+        else:
+            self.run_log.scalar("coop", "transfers", len(self.transfer.events), event.summed_step)
 
     def _hooks(self) -> dict:
         hooks = {"relay": self.relay, "replay": self.replay, "scores": self.scores, "checkpoints": self.checkpoints}
@@ -160,6 +168,7 @@ class Run:
                     self.scores.score(list(self.pool.agents))  # initial test scores S_s, S_p, S_c
                 if self.pool.summed_steps < self.recipe.total_steps:
                     self.trainer.train()
+                self.finals = self._finals()  # before the agents (and a worker holding some) close
         except NonFiniteError as exc:
             if exc.summed_step is None:
                 exc.summed_step = self.pool.summed_steps
@@ -176,17 +185,44 @@ class Run:
             self.worker.close()
             self.worker = None
 
+    def _elite(self) -> str:
+        final = {name: curve[-1][1] for name, curve in self.scores.curves.items()}
+        return max(final, key=final.get)
+
+    def _finals(self) -> dict:
+        """What the summary reads off the agents at the run's end: evaluation steps and the held-out scores."""
+        recipe, agents = self.recipe, self.pool.agents
+        out = {"evaluation_steps": {n: a.evaluation_steps() for n, a in agents.items()}, "heldout": None}
+        episodes = recipe.eval.heldout_episodes
+        if episodes:
+            elite, best = self._elite(), self.scores.best
+
+            def score(name, params):
+                return heldout_score(recipe.env, params, recipe.agents[name].hidden or recipe.network.hidden,
+                                     recipe.network.activation, episodes, recipe.eval.max_episode_steps)
+            final, steps = score(elite, agents[elite].get_mean_policy())
+            at_best, best_steps = score(best.agent, best.params)
+            out["heldout"] = {"episodes": episodes, "seed": HELDOUT_SEED, "agent": elite, "final": final,
+                              "best": at_best, "best_agent": best.agent, "best_step": best.summed_step,
+                              "best_in_run_score": best.score, "env_steps": steps + best_steps}
+        return out
+
     def summary(self) -> dict:
         recipe, pool, curves = self.recipe, self.pool, self.scores.curves
         final = {name: curve[-1][1] for name, curve in curves.items()}
         best = {name: max(s for _, s in curve) for name, curve in curves.items()}
-        elite = max(final, key=final.get)
+        elite = self._elite()
+        curve = pool_curve(curves)
+        finals = getattr(self, "finals", None) or {"evaluation_steps": None, "heldout": None}
         wall = self.run_log.elapsed()
         return self.run_log.summary(
             method=recipe.method, env=recipe.env, seed=recipe.seed, summed_steps=pool.summed_steps,
             iterations=pool.iteration, final_score=final[elite], best_score=max(best.values()), elite_agent=elite,
-            final_scores=final, best_scores=best, curve=pool_curve(curves), curves=curves,
-            transfers=len(self.transfer.events) if self.transfer else 0, global_updates=self.replay.updates,
+            final_k=final_k(curve), heldout=finals["heldout"], evaluation_steps=finals["evaluation_steps"],
+            sampled_agents=list(recipe.eval.sampled_agents),
+            final_scores=final, best_scores=best, curve=curve, curves=curves,
+            transfers=len(self.transfer.events) if self.transfer else 0,
+            reinjections=len(self.transfer.reinjections) if self.transfer else 0, global_updates=self.replay.updates,
             local_fraction=self.memory.local_fraction if self.memory is not None else None,
             episodes=self.relay.episodes, local_episodes=self.relay.local_episodes,
             agent_steps={n: a.env_steps for n, a in pool.agents.items()},

@@ -16,6 +16,7 @@ Each hook takes what it needs from the batch the Trainer hands it: the schedule'
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from tensordict import TensorDict, TensorDictBase
 from torchrl.trainers import OptimizationStepper
@@ -29,7 +30,10 @@ from chdrl.trainer_hook import ITERATION_SCORES, TrainerHook
 
 
 class MemoryRelayHook(TrainerHook):
-    """Every finished episode goes to global memory, and to local memory when the gating rule holds."""
+    """Every finished episode goes to global memory, and to local memory when the gating rule holds.
+
+    It also logs each turn's length (``<agent>/turn_steps`` at the turn's end), which ``coop.turns`` decides.
+    """
 
     stage = "batch_process"
 
@@ -38,9 +42,14 @@ class MemoryRelayHook(TrainerHook):
         self.local_during_warmup, self.diagnostics = local_during_warmup, diagnostics
         self.episodes = {name: 0 for name in pool.agents}
         self.local_episodes = {name: 0 for name in pool.agents}
+        self.turn_steps = 0  # env steps of the turn in progress
 
     def __call__(self, batch: TensorDictBase) -> TensorDictBase:
         chunk, pool = chunk_of(batch), self.pool
+        self.turn_steps += chunk.experience.steps
+        if chunk.last_of_turn:
+            self.run_log.scalar(chunk.agent, "turn_steps", self.turn_steps, pool.summed_steps)
+            self.turn_steps = 0
         agent = pool.agents[chunk.agent]
         step = pool.summed_steps
         # R_m; during the warm-up the reference writes nothing to local memory (its threshold is unset then)
@@ -64,7 +73,7 @@ class MemoryRelayHook(TrainerHook):
             self.run_log.scalar(chunk.agent, key, value, step)
         return batch
 
-    def state_dict(self):
+    def state_dict(self):  # (checkpoints are taken at turn ends: no turn in progress)
         return {"episodes": dict(self.episodes), "local_episodes": dict(self.local_episodes)}
 
     def load_state_dict(self, state_dict):
@@ -77,22 +86,31 @@ class GlobalReplayHook(TrainerHook):
 
     ``all_steps`` (Algorithm 1 line 6): the global agent updates for every agent's steps; ``own_steps``
     (3SAC): only for its own. The debt is counted before the optimisation of the batch (``pre_epoch``), after
-    the batch's episodes reached the memory (``batch_process``).
+    the batch's episodes reached the memory (``batch_process``). ``block_local_turns`` (``coop.update_timing:
+    after_local_turn``, the reference's ``sac.update(cem_timesteps)``): a local turn's updates are owed as one
+    block with its last chunk.
     """
 
     stage = "pre_epoch"
 
-    def __init__(self, pool: Pool, memory, all_steps: bool = True):
-        self.pool, self.memory, self.all_steps = pool, memory, all_steps
+    def __init__(self, pool: Pool, memory, all_steps: bool = True, block_local_turns: bool = False):
+        self.pool, self.memory, self.all_steps, self.block_local_turns = pool, memory, all_steps, block_local_turns
         self.remaining = 0
         self.updates = 0
+        self.held = 0  # a local turn's env steps whose updates wait for its end (block_local_turns)
 
     def __call__(self, batch: TensorDictBase) -> TensorDictBase:
         chunk, agent = chunk_of(batch), self.pool.global_agent
         self.remaining = 0
         if self.memory is not None and agent.kind is AgentKind.OFF_POLICY and (
                 self.all_steps or self.pool.is_global(chunk.agent)):
-            self.remaining = agent.updates_due(chunk.experience.steps, self.pool.summed_steps, len(self.memory))
+            steps = chunk.experience.steps
+            if self.block_local_turns and not self.pool.is_global(chunk.agent):
+                self.held += steps
+                if not chunk.last_of_turn:
+                    return batch
+                steps, self.held = self.held, 0
+            self.remaining = agent.updates_due(steps, self.pool.summed_steps, len(self.memory))
         return batch
 
     def sample(self, batch: TensorDictBase) -> TensorDictBase:
@@ -109,10 +127,11 @@ class GlobalReplayHook(TrainerHook):
         trainer.register_op("process_optim_batch", self.sample)
 
     def state_dict(self):
-        return {"updates": self.updates}
+        return {"updates": self.updates, "held": self.held}
 
     def load_state_dict(self, state_dict):
         self.updates = state_dict["updates"]
+        self.held = state_dict.get("held", 0)
 
 
 _NO_METRICS = TensorDict()
@@ -174,26 +193,36 @@ class ScoreHook(TrainerHook):
     stage = "post_steps_log"  # TorchRL's stage for evaluation metrics, after the batch's optimisation
 
     def __init__(self, pool: Pool, memory, run_log, episodes: int, bar, replay: GlobalReplayHook,
-                 eval_seed: int | None = None, after_warmup: bool = False, diagnostics=None):
+                 eval_seed: int | None = None, after_warmup: bool = False, diagnostics=None,
+                 sampled: tuple[str, ...] = ()):
         self.pool, self.memory, self.run_log = pool, memory, run_log
         self.episodes, self.bar, self.replay, self.diagnostics = episodes, bar, replay, diagnostics
-        self.eval_seed, self.after_warmup = eval_seed, after_warmup
+        self.eval_seed, self.after_warmup, self.sampled = eval_seed, after_warmup, frozenset(sampled)
         self.curves: dict[str, list[tuple[int, float]]] = {name: [] for name in pool.agents}
+        self.best: BestPolicy | None = None  # the policy behind the run's best score so far (held-out scoring)
+
+    def _evaluate_args(self, name: str) -> tuple:
+        return (self.episodes, self.eval_seed) + ((True,) if name in self.sampled else ())
 
     def score(self, names) -> dict[str, float]:
         step = self.pool.summed_steps
         self.run_log.scalar("coop", "wall_time_s", self.run_log.elapsed(), step)  # reached step, before scoring
         agents = self.pool.agents
         for name in names:  # agents in a worker process evaluate while the others do
-            agents[name].start_evaluate(self.episodes, self.eval_seed)
-        scores = {name: agents[name].evaluate(self.episodes, self.eval_seed) for name in names}
+            agents[name].start_evaluate(*self._evaluate_args(name))
+        scores = {name: agents[name].evaluate(*self._evaluate_args(name)) for name in names}
         for name in names:
             agent, score = agents[name], scores[name]
             self.pool.scores[name] = score
             self.curves[name].append((step, score))
             self.run_log.scalar(name, "eval_score", score, step)
+            if name in self.sampled:  # this score is of sampled actions (eval.sampled_agents)
+                self.run_log.scalar(name, "eval_sampled", 1.0, step)
             for key, value in agent.losses().items():
                 self.run_log.scalar(name, key, value, step)
+        top = max(names, key=scores.get)  # the max average return selects this policy, as it was scored
+        if self.best is None or scores[top] > self.best.score:
+            self.best = BestPolicy(top, step, scores[top], agents[top].get_mean_policy())
         if self.memory is not None:
             self.run_log.scalar("memory", "local_fraction", self.memory.local_fraction, step)
             self.run_log.scalar("memory", "len_local", self.memory.len_local, step)
@@ -221,10 +250,30 @@ class ScoreHook(TrainerHook):
             batch.set_non_tensor(ITERATION_SCORES, dict(self.pool.scores))
 
     def state_dict(self):
-        return {"curves": self.curves}
+        return {"curves": self.curves, "best": None if self.best is None else self.best.state_dict()}
 
     def load_state_dict(self, state_dict):
         self.curves = state_dict["curves"]
+        best = state_dict.get("best")  # (checkpoints written before held-out scoring: from here on)
+        self.best = None if best is None else BestPolicy.from_state_dict(best)
+
+
+@dataclass
+class BestPolicy:
+    """A copy of the mean policy that set the run's best score, taken when it set it (held-out scoring)."""
+
+    agent: str
+    summed_step: int
+    score: float
+    params: TensorDictBase
+
+    def state_dict(self) -> dict:
+        return {"agent": self.agent, "summed_step": self.summed_step, "score": self.score,
+                "params": self.params.to_dict()}
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> "BestPolicy":
+        return cls(state["agent"], state["summed_step"], state["score"], TensorDict(state["params"], batch_size=[]))
 
 
 class CheckpointHook(TrainerHook):

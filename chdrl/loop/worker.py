@@ -128,9 +128,9 @@ def raise_reply(kind: str, value):
 def stream_chunks(replies: Iterator[tuple[str, Any]], n_steps: int) -> Iterator[Experience]:
     """The chunks of one ``explore`` from a worker's replies, up to and including its end marker.
 
-    The end marker is read together with the chunk that completes ``n_steps`` (explore's contract), so
-    the stream is finished, and the worker free for the next request, by the time that chunk reaches the
-    caller's hooks (which may evaluate this agent right away).
+    The end marker is read together with the last chunk (the one marked ``last``, else the one that completes
+    ``n_steps``: explore's contract), so the stream is finished, and the worker free for the next request, by
+    the time that chunk reaches the caller's hooks (which may evaluate this agent right away).
     """
     made = 0
     for kind, value in replies:
@@ -139,7 +139,7 @@ def stream_chunks(replies: Iterator[tuple[str, Any]], n_steps: int) -> Iterator[
         if kind == "ok":  # the end marker without a last chunk: explore(0)
             return
         made += value.steps
-        if made >= n_steps:
+        if value.last if value.last is not None else made >= n_steps:
             end = next(replies)  # the end marker (or what went wrong after the last chunk)
             if end[0] != "ok":
                 raise_reply(*end)
@@ -227,16 +227,22 @@ class RemoteAgent(Agent):
             self.env_steps += exp.steps
             yield exp
 
-    def start_evaluate(self, episodes: int, seed: int | None = None) -> None:
+    def start_evaluate(self, episodes: int, seed: int | None = None, sampled: bool = False) -> None:
         """Begin the evaluation in the worker; :meth:`evaluate` then collects the score."""
-        self._worker.send("evaluate", self.name, episodes, seed)
+        self._worker.send("evaluate", self.name, episodes, seed, *((True,) if sampled else ()))
         self._pending_eval = True
 
-    def evaluate(self, episodes: int, seed: int | None = None) -> float:
+    def evaluate(self, episodes: int, seed: int | None = None, sampled: bool = False) -> float:
         if self._pending_eval:
             self._pending_eval = False
             return self._worker.receive()
-        return self._call("evaluate", episodes, seed)
+        return self._call("evaluate", episodes, seed, *((True,) if sampled else ()))
+
+    def evaluation_steps(self) -> int:
+        return self._call("evaluation_steps")
+
+    def reinject_member(self, params, member: int) -> bool:
+        return self._call("reinject_member", params, member)
 
     def losses(self) -> dict[str, float]:
         return self._call("losses")

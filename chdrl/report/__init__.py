@@ -17,8 +17,9 @@ from chdrl.report.plots import plot_agents, plot_diagnostics, plot_methods, plot
 from chdrl.report.runs import ReportError, RunRecord, find_runs, load_run
 from chdrl.report.tables import (NORMALISATION, VERDICTS, ablations, ablations_markdown, comparison,
                                  comparison_markdown, cooperation, cooperation_csv_rows, cooperation_markdown,
-                                 env_budgets, iqm, iqm_markdown, steps_label, table1, table1_markdown, table2,
-                                 table2_markdown, to_csv, verdict_sentences)
+                                 env_budgets, figures_markdown, figures_table, iqm, iqm_markdown, steps_label, table1,
+                                 table1_markdown, table2, table2_markdown, to_csv, verdict_sentences, warmup_agreement,
+                                 warmup_markdown)
 from chdrl.report import stats
 
 
@@ -26,6 +27,8 @@ def _run_line(run: RunRecord, budgets: dict[str, int]) -> str:
     line = f"- `{run.path}` ({run.method}, {run.env}, seed {run.seed}, {steps_label(run.budget)} summed steps"
     if not run.finished:
         line += ", unfinished"
+    if run.cpu:
+        line += f", {run.cpu}"
     if run.budget > budgets[run.env]:
         line += f"; scored up to {steps_label(budgets[run.env])}"
     return line + ")"
@@ -43,11 +46,15 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
     out.mkdir(parents=True, exist_ok=True)
     budgets = env_budgets(runs)
     t1, t2, t3, cmp, abl = table1(runs), table2(runs), iqm(runs), comparison(runs), ablations(runs)
+    figs, warm = figures_table(runs), warmup_agreement(runs)
     files = {"table1.csv": to_csv(t1), "table1.md": table1_markdown(t1),
+             "figures.csv": to_csv(figs), "figures.md": figures_markdown(figs),
              "table2.csv": to_csv([{**r, "final_scores": ";".join(f"{a}={s}" for a, s in r["final_scores"].items())}
                                    for r in t2]),
              "table2.md": table2_markdown(t2), "iqm.csv": to_csv(t3), "iqm.md": iqm_markdown(t3),
              "comparison.csv": to_csv(cmp), "comparison.md": comparison_markdown(cmp)}
+    if warm:
+        files.update({"warmup.csv": to_csv(warm), "warmup.md": warmup_markdown(warm)})
     if abl:
         files.update({"ablations.csv": to_csv(abl), "ablations.md": ablations_markdown(abl)})
     coop = cooperation(runs)
@@ -77,22 +84,38 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
               "Every method of an env is compared at one summed-step budget, the smallest final summed step "
               "among that env's runs; a run that went further is scored on its evaluations up to the budget only: "
               + ", ".join(f"{env} {steps_label(b)}" for env, b in budgets.items()) + ".\n",
-              "## Table 1: max average return at the env's budget (mean ± std over seeds)\n", table1_markdown(t1)]
+              "## Table 1: max average return at the env's budget (mean ± std over seeds)\n", table1_markdown(t1),
+              "## Every figure, beside the max average return (mean ± std over seeds)\n",
+              "The max average return is the highest of all scorings, and for a pool of the highest over its agents, "
+              "on the start states that also decide the transfers: it flatters a pool that is scored more often and "
+              "by more agents. The figures after it carry no such selection: the max read on the env's common grid "
+              "(the scoring steps of its most sparsely scored run, each run's latest score at or before each), "
+              "final-k (the mean of the last 3 scorings), and the held-out scores (chdrl/heldout.py: the final "
+              "policy of the reported agent, and the policy its best in-run score selected, each scored "
+              "deterministically on held-out start states at the run's end; 'not recorded' for runs that predate "
+              "them). Evaluation steps: the env steps a run spent on its scorings (not counted in its budget).\n",
+              figures_markdown(figs)]
     if cmp:
         index += ["## Cooperative (CSPC) minus the best single-agent method, at the env's budget\n",
-                  f"On two figures: the max average return (Table 1's, the paper's comparison) and the final "
-                  f"average return (the last evaluation by the budget: where a run ends up). Best single agent: the "
+                  f"On every figure: the max average return (Table 1's, the paper's comparison), the final "
+                  f"average return (the last evaluation by the budget: where a run ends up), and the figures with no "
+                  f"selection bias (final-k, the max on the common grid, the held-out scores; a held-out comparison "
+                  f"only where every run of both methods recorded it). Best single agent: the "
                   f"single-agent method with the highest mean of that figure. "
-                  f"Difference of means and probability of improvement P(CSPC > single) (Mann-Whitney form), "
+                  f"Difference of means and probability of improvement P(method > single) (Mann-Whitney form), "
                   f"{ci}. {VERDICTS}\n",
                   comparison_markdown(cmp), verdict_sentences(cmp)]
     if abl:
         index += ["## CSPC minus each ablation, at the env's budget: what the part an ablation removes is worth\n",
-                  f"Difference of means and P(CSPC > ablation) on the max average return and on the final "
-                  f"average return, {ci}. {VERDICTS}\n",
+                  f"Difference of means and P(CSPC > ablation) on each figure, {ci}. {VERDICTS}\n",
                   ablations_markdown(abl)]
     index += [f"## Interquartile mean of the max average return at the env's budget ({ci}, stratified over envs)\n",
               iqm_markdown(t3), f"Normalised scores (the 'all envs' rows, the performance profile): {NORMALISATION}.\n"]
+    if warm:
+        index += ["## Warm-up agreement\n",
+                  "A seed's warm-up is the same code path for every cooperative method with the same agents and "
+                  "warm-up keys, so on one CPU kind their global agent's warm-up must agree exactly: its training "
+                  "returns always, its scores where both score it alike.\n", warmup_markdown(warm)]
     if t2:
         index += ["## Table 2: elite agent per seed (best final score at the run's end)\n", table2_markdown(t2)]
     if coop:

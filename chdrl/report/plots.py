@@ -70,13 +70,13 @@ def plot_agents(run: RunRecord, out: Path) -> Path:
         (line,) = ax.plot(steps, scores, marker=".", label=agent)
         colors[agent] = line.get_color()
     top = ax.get_xaxis_transform()  # x in data, y in axes fraction: a tick at the top edge
-    for event in run.events:  # a transfer: a line and a tick in the receiver's colour at its summed step
+    for event in run.transfers:  # a transfer: a line and a tick in the receiver's colour at its summed step
         color = colors.get(event["dst"], "grey")
         ax.axvline(event["summed_step"], color=color, alpha=0.5, linewidth=1, linestyle="--")
         ax.plot([event["summed_step"]], [1.0], marker="v", color=color, transform=top, clip_on=False)
-    if run.events:
+    if run.transfers:
         ax.plot([], [], color="grey", linestyle="--", marker="v", label="transfer (receiver's colour)")
-    n = len(run.events)
+    n = len(run.transfers)
     ax.set_title(f"{run.method} {run.env} seed {run.seed}: {n} transfer{'' if n == 1 else 's'}")
     return _save(fig, ax, out / f"agents_{run.path.name}.png")
 

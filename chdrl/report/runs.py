@@ -9,7 +9,7 @@ from pathlib import Path
 
 import yaml
 
-from chdrl.curves import pool_curve as _pool_curve
+from chdrl.curves import FINAL_K, final_k, pool_curve as _pool_curve
 from chdrl.errors import ChdrlError
 
 
@@ -28,6 +28,7 @@ class RunRecord:
     summary: dict | None = None  # summary.json; None: the run did not finish
     total_steps: int | None = None  # the recipe's budget
     global_agent: str | None = None  # a cooperative recipe's ``coop.global_agent``
+    recipe: dict = field(default_factory=dict)  # the run's resolved recipe.yaml
 
     @property
     def finished(self) -> bool:
@@ -48,6 +49,42 @@ class RunRecord:
         if self.finished and self.budget <= budget:
             return list(self.pool_curve)
         return [(s, v) for s, v in self.pool_curve if s <= budget]
+
+    @property
+    def transfers(self) -> list[dict]:
+        """The transfer events (``events.jsonl`` also holds re-injections, ``kind: reinjection``)."""
+        return [e for e in self.events if e.get("kind", "transfer") == "transfer"]
+
+    @property
+    def reinjections(self) -> list[dict]:
+        return [e for e in self.events if e.get("kind") == "reinjection"]
+
+    @property
+    def heldout(self) -> dict | None:
+        """The run's held-out scores (``summary.json``), or None: not recorded (a run that predates them)."""
+        return (self.summary or {}).get("heldout")
+
+    @property
+    def cpu(self) -> str | None:
+        """The CPU kind that finished the run (``summary.json``'s machine), or None."""
+        machine = (self.summary or {}).get("machine") or {}
+        return machine.get("cpu") and f"{machine['cpu']} ({machine.get('cpu_capability', '?')})"
+
+    def final_k_at(self, budget: int, k: int = FINAL_K) -> float:
+        """The mean of the pool curve's last ``k`` scorings by ``budget``."""
+        return final_k(self.pool_curve_to(budget), k)
+
+    def max_on_grid(self, grid: list[int], budget: int) -> float:
+        """The max average return read on ``grid`` only: at each grid step the pool's latest score at or before
+        it (the curve as a step function), the highest of those."""
+        curve, out, i, latest = self.pool_curve_to(budget), [], 0, None
+        for g in sorted(grid):
+            while i < len(curve) and curve[i][0] <= g:
+                latest = curve[i][1]
+                i += 1
+            if latest is not None:
+                out.append(latest)
+        return max(out)
 
     def max_average_return_at(self, budget: int) -> float:
         """Table 1's figure at a budget: the highest evaluation score reached by ``budget`` summed steps."""
@@ -90,6 +127,27 @@ class RunRecord:
     def cooperative(self) -> bool:
         return len(self.curves) > 1
 
+    def warmup_key(self) -> tuple | None:
+        """What decides a cooperative run's warm-up: its agents, T_g, the warm-up's turn length, its global
+        agent's scoring; None for a single-agent run. Two runs with one key compute the same warm-up."""
+        coop = self.recipe.get("coop")
+        if not coop or not self.global_agent:
+            return None
+        turn = coop.get("warmup_turn_steps") or coop.get("iteration_steps")
+        return (json.dumps(self.recipe.get("agents"), sort_keys=True), json.dumps(self.recipe.get("network"), sort_keys=True),
+                self.recipe.get("env"), self.recipe.get("seed"), coop.get("warmup_steps"), turn)
+
+    def warmup_rows(self, name: str) -> list[tuple[int, float]]:
+        """The global agent's scalar ``name`` (``train_return``, ``eval_score``) up to the end of the warm-up."""
+        path = self.path / "scalars" / self.global_agent / f"{name}.csv"
+        end = (self.recipe.get("coop") or {}).get("warmup_steps", 0)
+        return [(s, v) for s, v in read_curve(path) if s <= end] if path.is_file() else []
+
+    @property
+    def sampled_global(self) -> bool:
+        """Whether the global agent's scores are of sampled actions (``eval.sampled_agents``)."""
+        return self.global_agent in ((self.recipe.get("eval") or {}).get("sampled_agents") or [])
+
 
 def read_curve(path: Path) -> list[tuple[int, float]]:
     rows = []
@@ -128,7 +186,7 @@ def load_run(path: str | Path) -> RunRecord:
     return RunRecord(path=path, method=recipe.get("method") or recipe.get("name", path.name),
                      env=recipe.get("env", "?"), seed=int(recipe.get("seed", 0)), curves=curves, events=events,
                      summary=summary, total_steps=recipe.get("total_steps"),
-                     global_agent=(recipe.get("coop") or {}).get("global_agent"))
+                     global_agent=(recipe.get("coop") or {}).get("global_agent"), recipe=recipe)
 
 
 def find_runs(paths) -> list[RunRecord]:

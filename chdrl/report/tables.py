@@ -12,28 +12,42 @@
 * Cooperation: per cooperative run, how its agents worked together: the transfers fired per pair, how often
   each agent held the pool's best score, each agent's best score, the local memory's fraction of the global
   agent's batches and each agent's mean share of the local memory (from its diagnostics, when it wrote them).
-* Ablations (issue 16): the full method (CSPC) minus each other cooperative method of its env (CSPC-LM,
+* Figures: every figure of :data:`METRICS` per method and env, the unbiased ones (held-out, final-k, common
+  grid) beside the max average return, and the evaluation steps a run spent on its scorings.
+* Ablations: the full method (CSPC) minus each other cooperative method of its env (CSPC-LM,
   CSPC-CE, 3SAC, ...): what the part an ablation removes is worth there, with the same CI and verdict.
 
 The budget of an env is the smallest final summed step among its runs; a run that went further is
 scored on its evaluations up to that budget only. Normalised scores (IQM over envs, performance
 profiles) are min-max per env: 0 is the lowest evaluation score any run of the env recorded up to the
-budget (in practice an untrained policy's), 1 the best max average return any run of it reached.
+budget (in practice an untrained policy's), 1 the best max average return any run of it reached; envs
+listed in ``references.json`` are normalised by fixed references instead (a random policy's held-out
+return, the paper's SAC score).
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import json
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 
 from chdrl.report import stats
 from chdrl.report.runs import RunRecord, read_curve
 
-NORMALISATION = ("min-max per env: 0 = the lowest evaluation score any run of the env recorded up to the env's "
-                 "budget, 1 = the best max average return any run of the env reached by it")
+NORMALISATION = ("by fixed references where the env has them (chdrl/report/references.json): 0 = a uniformly random "
+                 "policy's mean return on the held-out start states, 1 = the paper's SAC score for the env (a -v2 figure "
+                 "at 1e6 steps, REFERENCE_NOTES.md); elsewhere min-max per env: 0 = the lowest evaluation score any run "
+                 "of the env recorded up to the env's budget, 1 = the best max average return any run of it reached by it")
+REFERENCES = Path(__file__).with_name("references.json")
+
+
+def references() -> dict[str, dict]:
+    """The fixed references per env: ``random`` (measured, with the command in the file) and ``paper_sac``."""
+    return json.loads(REFERENCES.read_text())["envs"] if REFERENCES.is_file() else {}
 
 
 def group(runs: list[RunRecord]) -> dict[tuple[str, str], list[RunRecord]]:
@@ -61,14 +75,74 @@ def steps_label(n: int) -> str:
     return f"{mantissa}e{len(text) - 1}"
 
 
-# the figures a comparison can be made on: Table 1's (the paper's) and the end of the run's
-METRICS = {"max": "max average return", "final": "final average return"}
+# the figures a comparison can be made on: Table 1's (the paper's), the end of the run's, and those that carry
+# no selection bias: the held-out scores (chdrl/heldout.py), final-k and the max on the env's common grid
+METRICS = {"max": "max average return", "final": "final average return", "final_k": "final-k (last 3 scorings)",
+           "common": "max average return on the common grid", "heldout_best": "held-out score of the best policy",
+           "heldout_final": "held-out score of the final policy"}
+NOT_RECORDED = "not recorded"  # a held-out cell of runs that predate held-out scoring
 
 
-def figures(members: list[RunRecord], budget: int, metric: str = "max") -> np.ndarray:
-    """Per seed: the max average return by ``budget`` (``max``) or the last evaluation by it (``final``)."""
-    get = RunRecord.max_average_return_at if metric == "max" else RunRecord.final_return_at
+def common_grid(runs: list[RunRecord], env: str, budget: int) -> list[int]:
+    """The env's common grid: the scoring steps (by ``budget``) of its most sparsely scored run. Every run of the
+    env is read there (its latest score at or before each step), so every method gets as many looks."""
+    of_env = [r for r in runs if r.env == env]
+    sparsest = min(of_env, key=lambda r: (len(r.pool_curve_to(budget)), r.method, r.seed))
+    return [s for s, _ in sparsest.pool_curve_to(budget)]
+
+
+def _heldout(run: RunRecord, which: str) -> float:
+    h = run.heldout
+    return float(h[which]) if h else float("nan")
+
+
+def figures(members: list[RunRecord], budget: int, metric: str = "max", grid: list[int] | None = None) -> np.ndarray:
+    """Per seed, one figure by ``budget`` (``METRICS``); the held-out ones are NaN where not recorded, and
+    ``common`` needs the env's ``grid``."""
+    if metric == "common":
+        return np.array([r.max_on_grid(grid, budget) for r in members])
+    if metric in ("heldout_best", "heldout_final"):
+        return np.array([_heldout(r, metric.split("_")[1]) for r in members])
+    get = {"max": RunRecord.max_average_return_at, "final": RunRecord.final_return_at,
+           "final_k": RunRecord.final_k_at}[metric]
     return np.array([get(r, budget) for r in members])
+
+
+def figures_table(runs: list[RunRecord]) -> list[dict]:
+    """Per (method, env): the mean and std over seeds of every figure of :data:`METRICS`, and the evaluation
+    steps a run spent on the scorings that decided transfers and R_m (mean over the seeds that recorded them)."""
+    budgets, rows = env_budgets(runs), []
+    grids = {env: common_grid(runs, env, b) for env, b in budgets.items()}
+    for (method, env), members in group(runs).items():
+        row = {"method": method, "env": env, "budget": budgets[env], "seeds": len(members)}
+        for metric in METRICS:
+            values = figures(members, budgets[env], metric, grids[env])
+            recorded = values[~np.isnan(values)]
+            row[metric] = float(recorded.mean()) if len(recorded) else None
+            row[f"{metric}_std"] = float(recorded.std(ddof=1)) if len(recorded) > 1 else None
+            row[f"{metric}_n"] = len(recorded)
+        steps = [sum(r.summary["evaluation_steps"].values()) for r in members
+                 if r.summary and r.summary.get("evaluation_steps")]
+        row["evaluation_steps"] = float(np.mean(steps)) if steps else None
+        rows.append(row)
+    return rows
+
+
+def figures_markdown(rows: list[dict]) -> str:
+    heads = " | ".join(METRICS.values())
+    lines = [f"| method | env | budget | {heads} | evaluation steps |", "| --- " * (len(METRICS) + 4) + "|"]
+    for r in rows:
+        cells = []
+        for metric in METRICS:
+            if r[metric] is None:
+                cells.append(NOT_RECORDED)
+                continue
+            spread = f" ± {r[f'{metric}_std']:.1f}" if r[f"{metric}_std"] is not None else ""
+            cells.append(f"{r[metric]:.1f}{spread} (n={r[f'{metric}_n']})")
+        steps = NOT_RECORDED if r["evaluation_steps"] is None else f"{r['evaluation_steps']:.0f}"
+        lines.append(f"| {r['method']} | {r['env']} | {steps_label(r['budget'])} | " + " | ".join(cells)
+                     + f" | {steps} |")
+    return "\n".join(lines) + "\n"
 
 
 def _is_cooperative(members: list[RunRecord]) -> bool:
@@ -92,12 +166,15 @@ def table2(runs: list[RunRecord]) -> list[dict]:
 
 def normalised(runs: list[RunRecord]) -> dict[tuple[str, str], np.ndarray]:
     """Each (method, env)'s per-seed figures at the env's budget, min-max normalised per env."""
-    budgets, groups = env_budgets(runs), group(runs)
+    budgets, groups, refs = env_budgets(runs), group(runs), references()
     out = {}
     for env, budget in budgets.items():
         of_env = [r for r in runs if r.env == env]
-        low = min(r.lowest_score_to(budget) for r in of_env)
-        high = max(r.max_average_return_at(budget) for r in of_env)
+        if env in refs:
+            low, high = refs[env]["random"], refs[env]["paper_sac"]
+        else:
+            low = min(r.lowest_score_to(budget) for r in of_env)
+            high = max(r.max_average_return_at(budget) for r in of_env)
         scale = high - low if high > low else 1.0
         for (method, e), members in groups.items():
             if e == env:
@@ -142,9 +219,12 @@ def comparison(runs: list[RunRecord], metrics=tuple(METRICS)) -> list[dict]:
     budgets, groups, rows = env_budgets(runs), group(runs), []
     for metric in metrics:
         for env, budget in budgets.items():
-            entries = {m: figures(members, budget, metric) for (m, e), members in groups.items() if e == env}
-            coop = [m for (m, e), members in groups.items() if e == env and _is_cooperative(members)]
-            single = [m for (m, e), members in groups.items() if e == env and not any(r.cooperative for r in members)]
+            grid = common_grid(runs, env, budget)
+            entries = {m: figures(members, budget, metric, grid) for (m, e), members in groups.items() if e == env}
+            entries = {m: v for m, v in entries.items() if not np.isnan(v).any()}  # held-out: recorded runs only
+            coop = [m for (m, e), members in groups.items() if e == env and _is_cooperative(members) and m in entries]
+            single = [m for (m, e), members in groups.items()
+                      if e == env and not any(r.cooperative for r in members) and m in entries]
             if not coop or not single:
                 continue
             best = max(single, key=lambda m: entries[m].mean())
@@ -185,11 +265,16 @@ def ablations(runs: list[RunRecord], reference: str = "CSPC", metrics=tuple(METR
         for env, budget in budgets.items():
             if (reference, env) not in groups:
                 continue
-            full = figures(groups[(reference, env)], budget, metric)
+            grid = common_grid(runs, env, budget)
+            full = figures(groups[(reference, env)], budget, metric, grid)
+            if np.isnan(full).any():
+                continue
             for (method, e), members in groups.items():
                 if e != env or method == reference or not _is_cooperative(members):
                     continue
-                ablated = figures(members, budget, metric)
+                ablated = figures(members, budget, metric, grid)
+                if np.isnan(ablated).any():
+                    continue
                 rows.append(_difference(full, ablated, metric=metric, env=env, budget=budget, method=reference,
                                         ablation=method, ablation_seeds=len(ablated),
                                         ablation_mean=float(ablated.mean())))
@@ -233,7 +318,7 @@ def cooperation(runs: list[RunRecord]) -> list[dict]:
     rows = []
     for run in sorted((r for r in runs if r.cooperative), key=lambda r: (r.method, r.env, r.seed)):
         fired: dict[str, int] = {}
-        for e in run.events:
+        for e in run.transfers:
             pair = f"{e['src']}->{e['dst']}"
             fired[pair] = fired.get(pair, 0) + 1
         leads = dict.fromkeys(run.curves, 0)  # who holds the pool's best score at each scoring
@@ -241,7 +326,7 @@ def cooperation(runs: list[RunRecord]) -> list[dict]:
             leads[max(latest, key=latest.get)] += 1
         memory = run.path / "scalars" / "memory"
         steps, alone, n_alone = own_steps_alone(runs, run)
-        rows.append({"method": run.method, "env": run.env, "seed": run.seed, "transfers": len(run.events),
+        rows.append({"method": run.method, "env": run.env, "seed": run.seed, "transfers": len(run.transfers), "reinjections": len(run.reinjections),
                      "fired": fired, "leads": leads,
                      "best_scores": {a: max(v for _, v in c) for a, c in run.curves.items()},
                      "local_fraction": _last(memory / "local_fraction.csv"),
@@ -270,8 +355,44 @@ def cooperation_markdown(rows: list[dict]) -> str:
         shares = ", ".join(f"{a} {v:.2f}" for a, v in sorted(r["local_shares"].items()) if v is not None) or "-"
         own = "-" if r["global_own_steps"] is None else f"{r['global_agent']} {r['global_own_steps']}"
         alone = "-" if r["alone_by_own_steps"] is None else f"{r['alone_by_own_steps']:.1f} (n={r['alone_runs']})"
+        if r.get("reinjections"):
+            fired += f"; re-injections {r['reinjections']}"
         lines.append(f"| {r['method']} | {r['env']} | {r['seed']} | {r['transfers']}: {fired} | {leads} | {best} "
                      f"| {frac} | {shares} | {own} | {alone} |")
+    return "\n".join(lines) + "\n"
+
+
+def warmup_agreement(runs: list[RunRecord]) -> list[dict]:
+    """Each pair of cooperative runs of one env and seed whose warm-ups are the same code path (same agents,
+    T_g and warm-up turns): do the global agent's warm-up training returns agree exactly, and its warm-up scores
+    (where both score it alike)? Runs made on different CPU kinds are listed as such: they need not agree."""
+    rows = []
+    coop = sorted((r for r in runs if r.warmup_key() is not None), key=lambda r: (r.env, r.seed, r.method))
+    for i, a in enumerate(coop):
+        for b in coop[i + 1:]:
+            if a.warmup_key() != b.warmup_key():
+                continue
+            same_cpu = a.cpu is not None and a.cpu == b.cpu
+            train_a, train_b = a.warmup_rows("train_return"), b.warmup_rows("train_return")
+            scores = ("differ by design (one scores sampled actions)" if a.sampled_global != b.sampled_global
+                      else "equal" if a.warmup_rows("eval_score") == b.warmup_rows("eval_score") else "DIFFER")
+            train = (f"equal ({len(train_a)} episodes)" if train_a == train_b and train_a
+                     else "not recorded" if not train_a or not train_b else "DIFFER")
+            rows.append({"env": a.env, "seed": a.seed, "run_a": f"{a.method} ({a.path.name})",
+                         "run_b": f"{b.method} ({b.path.name})", "same_cpu": same_cpu,
+                         "train_returns": train, "scores": scores,
+                         "agree": "DIFFER" not in (train, scores)})
+    return rows
+
+
+def warmup_markdown(rows: list[dict]) -> str:
+    lines = ["| env | seed | run | run | same CPU kind | warm-up training returns | warm-up scores | verdict |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        verdict = ("agree" if r["agree"] else "DO NOT AGREE" + ("" if r["same_cpu"] else
+                                                                  " (different CPU kinds: expected)"))
+        lines.append(f"| {r['env']} | {r['seed']} | {r['run_a']} | {r['run_b']} | {'yes' if r['same_cpu'] else 'no'} "
+                     f"| {r['train_returns']} | {r['scores']} | {verdict} |")
     return "\n".join(lines) + "\n"
 
 

@@ -6,18 +6,21 @@ recipe's hierarchy with ``S_src - S_dst > f``, the mean policy mu_phi of ``src``
 V(s) as its critic when ``src`` has one, and fresh optimizer moments). A receiver from the global
 agent is marked as having accepted a transfer, which opens the local memory to its episodes.
 
-Two flaws of the reference code are fixed here: a transfer happens only on the iteration whose
-scores call for it (its "transferred" flags were never reset, pushing a stale SAC policy into CEM
-every iteration), and PPO's optimizer moments are reset after it receives new weights. All decisions
-of an iteration are taken on the same scores and the policies as they were scored (sources are
-snapshotted before any transfer is applied), so PPO -> CEM moves PPO's own scored policy.
+Re-injection (``coop.reinject``, the reference's behaviour): the authors' code never resets its
+"transferred" flags, so after a transfer into a population member every later turn of the population
+agent starts by writing the source's newest transferred policy into that member again
+(:meth:`PolicyTransferHook.on_turn_start`, run by the schedule before each turn); each such write is an
+event of kind ``reinjection``. Off, a member is written once, at the transfer. PPO's optimizer moments
+are reset after it receives new weights (a reference-code flaw, fixed). All decisions of an iteration
+are taken on the same scores and the policies as they were scored (sources are snapshotted before any
+transfer is applied), so PPO -> CEM moves PPO's own scored policy.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 
 from chdrl.agents import AgentKind
 from chdrl.config.schema import TransferEdge
@@ -36,6 +39,20 @@ class TransferEvent:
     dst_score: float
     gap: float
     value_copied: bool
+    kind: str = "transfer"
+
+
+@dataclass
+class ReinjectionEvent:
+    """A population member written again, at the start of a turn, with the source's newest transferred policy."""
+
+    summed_step: int
+    iteration: int
+    src: str
+    dst: str
+    member: int
+    transferred_at: int  # the summed step of the transfer that stored this policy
+    kind: str = "reinjection"
 
 
 class PolicyTransferHook(TrainerHook):
@@ -43,11 +60,15 @@ class PolicyTransferHook(TrainerHook):
 
     stage = "post_steps_log"
 
-    def __init__(self, pool: Pool, edges: list[TransferEdge], gap: float, on_event=None, on_decision=None):
+    def __init__(self, pool: Pool, edges: list[TransferEdge], gap: float, on_event=None, on_decision=None,
+                 reinject: bool = False):
         self.pool, self.edges, self.gap = pool, list(edges), float(gap)
-        self.on_event = on_event
+        self.on_event = on_event  # every TransferEvent and ReinjectionEvent
         self.on_decision = on_decision  # (src, dst, S_src - S_dst, fired, summed step) for every arrow
         self.events: list[TransferEvent] = []
+        self.reinject = reinject
+        self.reinjections: list[ReinjectionEvent] = []
+        self.stored: dict[tuple[str, int], tuple[str, int, TensorDictBase]] = {}  # (dst, member) -> src, step, mu_phi
 
     def decide(self, scores: dict[str, float]) -> list[TransferEdge]:
         """Arrows whose performance gap exceeds f on these scores (paper: "when to transfer")."""
@@ -74,6 +95,8 @@ class PolicyTransferHook(TrainerHook):
             dst.reset_optimizers()
             if self.pool.is_global(edge.src):
                 dst.accepted_transfer = True
+            if edge.member is not None:
+                self.stored[(edge.dst, edge.member)] = (edge.src, self.pool.summed_steps, policies[edge.src])
             event = TransferEvent(self.pool.summed_steps, self.pool.iteration, edge.src, edge.dst, edge.member,
                                   scores[edge.src], scores[edge.dst], scores[edge.src] - scores[edge.dst], copy_value)
             new.append(event)
@@ -82,13 +105,33 @@ class PolicyTransferHook(TrainerHook):
                 self.on_event(event)
         return new
 
+    def on_turn_start(self, name: str) -> list[ReinjectionEvent]:
+        """``coop.reinject``: before a turn of ``name``, write each member it received into the newest stored
+        policy of that member's source again (where a new generation drew the member anew since)."""
+        if not self.reinject:
+            return []
+        new = []
+        for (dst, member), (src, at, params) in sorted(self.stored.items()):
+            if dst == name and self.pool.agents[dst].reinject_member(params, member):
+                event = ReinjectionEvent(self.pool.summed_steps, self.pool.iteration, src, dst, member, at)
+                new.append(event)
+                self.reinjections.append(event)
+                if self.on_event is not None:
+                    self.on_event(event)
+        return new
+
     def __call__(self, batch: TensorDictBase) -> None:
         scores = batch.get_non_tensor(ITERATION_SCORES, None)
         if scores is not None:
             self.step(scores)
 
     def state_dict(self):
-        return {"events": [asdict(e) for e in self.events]}
+        return {"events": [asdict(e) for e in self.events], "reinjections": [asdict(e) for e in self.reinjections],
+                "stored": [[dst, member, src, at, params.to_dict()]
+                           for (dst, member), (src, at, params) in self.stored.items()]}
 
     def load_state_dict(self, state_dict):
         self.events = [TransferEvent(**e) for e in state_dict["events"]]
+        self.reinjections = [ReinjectionEvent(**e) for e in state_dict.get("reinjections", [])]
+        self.stored = {(dst, member): (src, at, TensorDict(params, batch_size=[]))
+                       for dst, member, src, at, params in state_dict.get("stored", [])}
