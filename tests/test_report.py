@@ -219,10 +219,15 @@ def test_iqm_comes_from_rliable(tmp_path):
                                            lambda s: np.array([metrics.aggregate_iqm(s)]), reps=2000)
     assert float(rows["Hopper-v5"]["ci_low"]) == pytest.approx(ci["x"][0, 0])
     assert float(rows["Hopper-v5"]["ci_high"]) == pytest.approx(ci["x"][1, 0])
-    # over both envs, min-max normalised per env (0 = lowest evaluation score, 1 = best figure): the same per env
-    norm = (np.array(values) - 0.0) / 100.0
+    # over both envs, normalised by the fixed references (0 = a random policy's held-out return, 1 = the
+    # paper's SAC score; chdrl/report/references.json)
+    from chdrl.report.tables import references
+
+    refs = references()
+    norm = [(np.array(values) * k - refs[env]["random"]) / (refs[env]["paper_sac"] - refs[env]["random"])
+            for env, k in (("Hopper-v5", 1), ("Walker2d-v5", 2))]
     overall = rows["all envs (normalised)"]
-    assert float(overall["iqm"]) == pytest.approx(metrics.aggregate_iqm(np.stack([norm, norm], axis=1)))
+    assert float(overall["iqm"]) == pytest.approx(metrics.aggregate_iqm(np.stack(norm, axis=1)))
     assert float(overall["ci_low"]) <= float(overall["iqm"]) <= float(overall["ci_high"])
 
 
@@ -374,7 +379,7 @@ def test_comparison_on_the_final_return_too(runs, tmp_path):
     out = tmp_path / "report"
     make_report([runs], out)
     rows = {r["metric"]: r for r in _csv(out / "comparison.csv")}
-    assert set(rows) == {"max", "final"}
+    assert set(rows) == {"max", "final", "final_k", "common"}  # no held-out comparison: not recorded here
     # SAC: best 50, 70, 20 but last 40, 70, 20; CSPC by 200: pool's best at 120 is 80 (seed 0) and 110 (seed 1)
     assert float(rows["max"]["single_mean"]) == pytest.approx((50 + 70 + 20) / 3)
     assert float(rows["final"]["single_mean"]) == pytest.approx((40 + 70 + 20) / 3)
@@ -382,3 +387,55 @@ def test_comparison_on_the_final_return_too(runs, tmp_path):
     assert float(rows["final"]["diff"]) == pytest.approx(95.0 - 130 / 3)
     assert "| final average return | Hopper-v5 | 200 | CSPC 95.0 (n=2) | SAC 43.3 (n=3) |" in (
         out / "comparison.md").read_text()
+
+
+def test_figures_beside_the_max_average_return(tmp_path, fewer_resamples):
+    """Final-k, the max on the env's common grid, the held-out scores (or 'not recorded'), evaluation steps."""
+    root = tmp_path / "runs"
+    # CSPC scored often (a peak at 150 that the sparse grid 0, 100, 200 does not look at); SAC every 100
+    for seed in (0, 1):
+        _write_run(root, f"cspc_{seed}", "CSPC", seed, {"sac": [(0, 0.0), (50, 10.0), (100, 20.0), (150, 90.0),
+                                                                 (200, 30.0 + seed)],
+                                                         "ppo": [(0, 0.0), (100, 5.0), (200, 6.0)]})
+        summary = {"summed_steps": 200, "heldout": {"final": 25.0 + seed, "best": 40.0 + seed},
+                   "evaluation_steps": {"sac": 1000, "ppo": 500}}
+        (root / f"cspc_{seed}" / "summary.json").write_text(json.dumps(summary))
+        _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 50.0), (200, 40.0)]})
+    out = tmp_path / "r"
+    make_report([root], out)
+    rows = {r["method"]: r for r in _csv(out / "figures.csv")}
+    cspc, sac = rows["CSPC"], rows["SAC"]
+    assert float(cspc["max"]) == 90.0 and float(cspc["common"]) == pytest.approx(30.5)  # max(0, 20, 30.x)
+    assert float(cspc["final_k"]) == pytest.approx(((20 + 90 + 30) + (20 + 90 + 31)) / 6)
+    assert float(cspc["heldout_best"]) == 40.5 and float(cspc["heldout_final"]) == 25.5
+    assert float(cspc["evaluation_steps"]) == 1500
+    assert sac["heldout_best"] == "" and float(sac["common"]) == 50.0
+    text = (out / "figures.md").read_text()
+    assert "not recorded" in text and "held-out score of the best policy" in text
+    assert {r["metric"] for r in _csv(out / "comparison.csv")} == {"max", "final", "final_k", "common"}
+
+
+def _warm_run(root, name, method, train_returns, sampled=False, cpu="AMD EPYC"):
+    run = _write_run(root, name, method, 0, {"sac": [(0, 1.0), (100, 2.0), (300, 5.0)],
+                                              "ppo": [(0, 0.0), (100, 1.0), (300, 3.0)]})
+    recipe = yaml.safe_load((run / "recipe.yaml").read_text())
+    recipe.update({"agents": {"sac": {"type": "sac"}, "ppo": {"type": "ppo"}},
+                   "coop": {"global_agent": "sac", "warmup_steps": 100, "iteration_steps": 100},
+                   "eval": {"sampled_agents": ["sac"] if sampled else []}})
+    (run / "recipe.yaml").write_text(yaml.safe_dump(recipe))
+    (run / "scalars/sac/train_return.csv").write_text("".join(f"{s},{v}\n" for s, v in train_returns))
+    (run / "summary.json").write_text(json.dumps({"summed_steps": 300, "machine": {"cpu": cpu}}))
+
+
+def test_warmup_agreement_check(tmp_path, fewer_resamples):
+    """A seed's warm-up is one code path for CSPC and CSPC-ref: the report says whether a pair agrees."""
+    root = tmp_path / "runs"
+    _warm_run(root, "cspc", "CSPC", [(40, 1.0), (90, 2.0), (200, 7.0)])
+    _warm_run(root, "ref", "CSPC-ref", [(40, 1.0), (90, 2.0), (200, 9.0)], sampled=True)  # differs after T_g only
+    _warm_run(root, "bad", "CSPC-x", [(40, 1.0), (90, 2.5)])
+    make_report([root], tmp_path / "r")
+    rows = {(r["run_a"].split()[0], r["run_b"].split()[0]): r for r in _csv(tmp_path / "r" / "warmup.csv")}
+    assert rows[("CSPC", "CSPC-ref")]["agree"] == "True"
+    assert rows[("CSPC", "CSPC-ref")]["scores"].startswith("differ by design")
+    assert rows[("CSPC", "CSPC-x")]["agree"] == "False" and rows[("CSPC", "CSPC-x")]["train_returns"] == "DIFFER"
+    assert "DO NOT AGREE" in (tmp_path / "r" / "README.md").read_text()

@@ -34,6 +34,18 @@ def _run_line(run: RunRecord, budgets: dict[str, int]) -> str:
     return line + ")"
 
 
+def cpu_kinds(runs: list[RunRecord]) -> str:
+    """Per env, the CPU kinds its runs were finished on, with how many runs each ('not recorded': no machine)."""
+    out = []
+    for env in sorted({r.env for r in runs}):
+        counts: dict[str, int] = {}
+        for r in runs:
+            if r.env == env:
+                counts[r.cpu or "not recorded"] = counts.get(r.cpu or "not recorded", 0) + 1
+        out.append(f"{env}: " + ", ".join(f"{k} {n} run{'s' if n > 1 else ''}" for k, n in sorted(counts.items())))
+    return "; ".join(out)
+
+
 def make_report(paths, out: str | Path, command: str | None = None, include_unfinished: bool = False
                 ) -> dict[str, Path]:
     found = find_runs(paths)
@@ -84,6 +96,8 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
               "Every method of an env is compared at one summed-step budget, the smallest final summed step "
               "among that env's runs; a run that went further is scored on its evaluations up to the budget only: "
               + ", ".join(f"{env} {steps_label(b)}" for env, b in budgets.items()) + ".\n",
+              "CPU kinds (a seed reproduces bit for bit only on one kind; compare a seed's methods on runs of "
+              "one kind): " + cpu_kinds(runs) + ".\n",
               "## Table 1: max average return at the env's budget (mean ± std over seeds)\n", table1_markdown(t1),
               "## Every figure, beside the max average return (mean ± std over seeds)\n",
               "The max average return is the highest of all scorings, and for a pool of the highest over its agents, "
