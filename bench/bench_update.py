@@ -7,6 +7,7 @@ defaults in ``SACConfig`` come from (see bench/RESULTS.md).
 
     python bench/bench_update.py --threads 1 --rounds 3
     python bench/bench_update.py --modes torchrl,lean,lean+bf16 --threads 2
+    python bench/bench_update.py --sizes paper --variant value --modes lean,lean+compile --threads 1 --no-sb3
     python bench/bench_update.py --quick      # smoke run
 """
 
@@ -117,9 +118,11 @@ def main() -> None:
     ap.add_argument("--no-sb3", action="store_true")
     ap.add_argument("--updates", type=int, default=300)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--sizes", default="sb3", choices=["sb3", "paper"],
+                    help="sb3: [256, 256], batch 256; paper: the reference SAC's (400, 300), batch 100")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    hidden, batch, fill = [256, 256], 256, 20_000
+    hidden, batch, fill = ([256, 256], 256, 20_000) if args.sizes == "sb3" else ([400, 300], 100, 20_000)
     if args.quick:
         args.updates, args.rounds, hidden, batch, fill = 5, 1, [16, 16], 32, 500
     modes = [m for m in args.modes.split(",") if m]

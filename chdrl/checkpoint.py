@@ -6,12 +6,20 @@ episodes, so a resumed run continues exactly as the uninterrupted one would (CPU
 Checkpoints live in ``<run_dir>/checkpoints/``, or in a folder of their own (``chdrl train
 --checkpoint-dir``) whose path the run directory records in ``checkpoints.txt``, so a results folder
 can be kept (or committed) without them and ``--resume RUN_DIR`` still finds them.
+
+Loading runs no code: a checkpoint is read with ``torch.load(weights_only=True)``, which rebuilds only
+tensors and plain containers. What else a run's state holds (TensorDicts, numpy arrays and scalars, the
+numpy RNG state) is written in a plain form by :func:`encode` and rebuilt by :func:`decode`. A file
+that needs code to load (a crafted one, or one of format 1, written by an earlier chdrl) is refused
+with one line; ``python -m chdrl.checkpoint convert FILE...`` rewrites format-1 files the user trusts.
 """
 
 from __future__ import annotations
 
+import pickle
 import random
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +29,7 @@ import torch
 from chdrl.atomic import atomic_write
 from chdrl.errors import ChdrlError
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: plain containers only, loaded with weights_only=True (1: a full pickle)
 _NAME = re.compile(r"^checkpoint_(\d+)\.pt$")
 LOCATION_FILE = "checkpoints.txt"
 
@@ -59,13 +67,61 @@ def set_rng_state(state: dict[str, Any]) -> None:
     random.setstate(state["python"])
 
 
+_TAG = "__chdrl__"  # marks an encoded value: {_TAG: kind, ...}
+
+
+def encode(value: Any) -> Any:
+    """``value`` with every TensorDict, numpy array and numpy scalar replaced by plain containers of tensors."""
+    from tensordict import TensorDictBase
+
+    if isinstance(value, torch.Tensor) or value is None or isinstance(value, (bool, int, float, str, bytes)):
+        return value
+    if isinstance(value, dict):
+        return {k: encode(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        out = [encode(v) for v in value]
+        return out if isinstance(value, list) else {_TAG: "tuple", "items": out}
+    if isinstance(value, TensorDictBase):
+        return {_TAG: "tensordict", "data": encode(value.to_dict()), "batch_size": list(value.batch_size)}
+    if isinstance(value, np.ndarray):
+        return {_TAG: "ndarray", "data": torch.from_numpy(np.ascontiguousarray(value)).clone(),
+                "dtype": str(value.dtype)} if value.dtype != object else {_TAG: "list", "items": encode(value.tolist())}
+    if isinstance(value, np.generic):
+        return value.item()
+    raise CheckpointError(f"cannot checkpoint a value of type {type(value).__name__}: a checkpoint holds tensors, "
+                          f"TensorDicts, numpy arrays and plain containers only")
+
+
+def decode(value: Any) -> Any:
+    """The inverse of :func:`encode`."""
+    if isinstance(value, list):
+        return [decode(v) for v in value]
+    if not isinstance(value, dict):
+        return value
+    kind = value.get(_TAG)
+    if kind is None:
+        return {k: decode(v) for k, v in value.items()}
+    if kind == "tuple":
+        return tuple(decode(v) for v in value["items"])
+    if kind == "list":
+        return np.array(decode(value["items"]), dtype=object)
+    if kind == "ndarray":
+        return value["data"].numpy().astype(value["dtype"], copy=False)
+    if kind == "tensordict":
+        from tensordict import TensorDict
+
+        return TensorDict(decode(value["data"]), batch_size=value["batch_size"])
+    raise CheckpointError(f"unknown encoded value '{kind}' in a checkpoint")
+
+
 def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int = 2,
                     folder: Path | None = None) -> Path:
     folder = checkpoint_dir(run_dir, folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"checkpoint_{step:012d}.pt"
     try:  # a reader sees the old set of checkpoints or the new one, never half a file
-        atomic_write(path, lambda fh: torch.save({"format": FORMAT_VERSION, **state}, fh), binary=True)
+        data = {"format": FORMAT_VERSION, **encode(state)}
+        atomic_write(path, lambda fh: torch.save(data, fh), binary=True)
     except (OSError, RuntimeError) as exc:  # a full or failing disk (torch.save wraps some OSErrors in RuntimeError)
         raise CheckpointError(f"cannot write checkpoint '{path}' ({getattr(exc, 'strerror', None) or exc}); free "
                               f"space there or move checkpoints with --checkpoint-dir; earlier checkpoints are "
@@ -84,14 +140,31 @@ def list_checkpoints(run_dir: Path, folder: Path | None = None) -> list[Path]:
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:
+    """A checkpoint's state, read without running any code from the file (``weights_only=True``)."""
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # truncated zip, bad pickle, ...: name the file, not torch's internals
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:  # a global outside the allowed ones: code would run to load it
+        raise CheckpointError(f"checkpoint '{path}' needs code to load (a format-1 checkpoint of an earlier chdrl, "
+                              f"or a file that is not a chdrl checkpoint); chdrl will not run it. If you trust "
+                              f"the file: python -m chdrl.checkpoint convert {path}") from None
+    except Exception as exc:  # truncated zip, ...: name the file, not torch's internals
         raise CheckpointError(f"checkpoint '{path}' is corrupt or truncated ({type(exc).__name__}); "
                               f"delete it to resume from an earlier one") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT_VERSION:
         raise CheckpointError(f"checkpoint '{path}' is not a chdrl checkpoint of format {FORMAT_VERSION}")
-    return state
+    return decode(state)
+
+
+def convert(path: Path) -> Path:
+    """Rewrite a format-1 checkpoint (a full pickle) in format 2. It unpickles the file: only for files you trust."""
+    path = Path(path)
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    if not isinstance(state, dict) or state.get("format") != 1:
+        raise CheckpointError(f"'{path}' is not a format-1 chdrl checkpoint")
+    state.pop("format")
+    data = {"format": FORMAT_VERSION, **encode(state)}
+    atomic_write(path, lambda fh: torch.save(data, fh), binary=True)
+    return path
 
 
 def latest_checkpoint(run_dir: Path, folder: Path | None = None) -> Path:
@@ -102,3 +175,23 @@ def latest_checkpoint(run_dir: Path, folder: Path | None = None) -> Path:
     if not found:
         raise CheckpointError(f"--resume: no checkpoint in '{checkpoint_dir(run_dir, folder)}'; nothing to resume")
     return found[-1]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m chdrl.checkpoint convert FILE...``: format-1 checkpoints you trust, rewritten in format 2."""
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) < 2 or args[0] != "convert":
+        print("usage: python -m chdrl.checkpoint convert CHECKPOINT.pt [...]  (unpickles each file: trusted files "
+              "only)", file=sys.stderr)
+        return 2
+    for name in args[1:]:
+        try:
+            print(f"converted {convert(Path(name))}")
+        except (CheckpointError, OSError, pickle.UnpicklingError, RuntimeError) as exc:
+            print(f"chdrl: error: {exc}", file=sys.stderr)
+            return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -53,11 +53,14 @@ def run_recipe(tmp_path, recipe):
 
 
 def checkpoint_roundtrip(state):
-    """A checkpoint's way: through torch.save / torch.load, so no tensor is shared with the live agent."""
+    """A checkpoint's way (chdrl.checkpoint: encoded, saved, loaded with weights_only, decoded), so no tensor is
+    shared with the live agent."""
+    from chdrl.checkpoint import decode, encode
+
     buffer = io.BytesIO()
-    torch.save(state, buffer)
+    torch.save(encode(state), buffer)
     buffer.seek(0)
-    return torch.load(buffer, weights_only=False)
+    return decode(torch.load(buffer, weights_only=True))
 
 
 # `make test` runs one file per xdist worker (--dist loadfile --no-loadscope-reorder): the files go out in this

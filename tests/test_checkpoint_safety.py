@@ -1,0 +1,72 @@
+"""Checkpoints load without running code from the file (weights_only), and old ones say how to convert."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from chdrl.checkpoint import CheckpointError, convert, decode, encode, load_checkpoint, save_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class _Payload:
+    """Unpickling this runs a shell command: what a crafted checkpoint does."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return os.system, (f"touch {self.marker}",)
+
+
+def _crafted_run(tmp_path) -> tuple[Path, Path]:
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "recipe.yaml").write_text((ROOT / "recipes/pendulum/sac.yaml").read_text())
+    marker = tmp_path / "MARKER"
+    torch.save({"format": 2, "x": _Payload(marker)}, run / "checkpoints" / "checkpoint_000000001000.pt")
+    return run, marker
+
+
+def test_a_crafted_checkpoint_runs_nothing_and_is_one_line(tmp_path):
+    run, marker = _crafted_run(tmp_path)
+    with pytest.raises(CheckpointError, match="needs code to load"):
+        load_checkpoint(run / "checkpoints" / "checkpoint_000000001000.pt")
+    proc = subprocess.run([sys.executable, "-m", "chdrl.cli", "train", "--resume", str(run), "--no-progress"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 2
+    lines = [l for l in proc.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and "checkpoint_000000001000.pt" in lines[0] and "needs code to load" in lines[0]
+    assert not marker.exists()
+
+
+def test_state_round_trips_through_the_plain_form(tmp_path):
+    state = {"td": TensorDict({"a": torch.arange(3.0), "n": {"b": torch.ones(2, 1)}}, batch_size=[]),
+             "np_rng": np.random.RandomState(3).get_state(), "arr": np.arange(4, dtype=np.uint32),
+             "tup": (1, 2.5, "x"), "scalar": np.float32(1.5), "nested": [{"k": None}, b"raw"]}
+    path = save_checkpoint(tmp_path, 7, state)
+    back = load_checkpoint(path)
+    assert torch.equal(back["td"]["n", "b"], state["td"]["n", "b"]) and back["td"].batch_size == torch.Size([])
+    np.random.set_state(back["np_rng"])  # a numpy RNG state numpy accepts
+    assert back["np_rng"][1].dtype == np.uint32 and back["arr"].dtype == np.uint32
+    assert back["tup"] == (1, 2.5, "x") and back["scalar"] == 1.5 and back["nested"] == [{"k": None}, b"raw"]
+    with pytest.raises(CheckpointError, match="cannot checkpoint a value of type object"):
+        encode({"x": object()})
+    assert decode(encode(state["tup"])) == state["tup"]
+
+
+def test_a_format_1_checkpoint_is_refused_then_converted_on_request(tmp_path):
+    path = tmp_path / "checkpoint_000000000005.pt"
+    torch.save({"format": 1, "td": TensorDict({"a": torch.ones(2)}, [2]), "rng": np.random.get_state()}, path)
+    with pytest.raises(CheckpointError, match=r"python -m chdrl.checkpoint convert"):
+        load_checkpoint(path)
+    proc = subprocess.run([sys.executable, "-m", "chdrl.checkpoint", "convert", str(path)], capture_output=True,
+                          text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert torch.equal(load_checkpoint(path)["td"]["a"], torch.ones(2))
