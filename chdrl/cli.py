@@ -18,6 +18,7 @@ from chdrl.errors import ChdrlError
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="chdrl", description="Cooperative heterogeneous deep RL on TorchRL.")
+    parser.add_argument("--version", action="version", version=f"chdrl {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     train = sub.add_parser("train", help="train from a recipe YAML")
     train.add_argument("recipe", nargs="?", help="path to a recipe, e.g. recipes/sac_hopper.yaml")
@@ -55,6 +56,15 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("chdrl")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def _train(args):
     from pathlib import Path
 
@@ -69,6 +79,9 @@ def _train(args):
         if args.overrides:
             raise ChdrlError("--resume continues a run with its own recipe.yaml; drop the overrides")
         run_dir = Path(args.resume)
+        if run_dir.exists() and not (run_dir / "recipe.yaml").is_file():
+            raise ChdrlError(f"--resume: '{run_dir}' is not a chdrl run directory (no recipe.yaml in it); give the "
+                             f"folder a run was made in, e.g. runs/cspc_hopper_seed0_<timestamp>")
         folder = Path(args.checkpoint_dir) / run_dir.name if args.checkpoint_dir else None
         state = load_checkpoint(latest_checkpoint(run_dir, folder))
         if folder is not None:  # later checkpoints, and a later --resume alone, use this folder too

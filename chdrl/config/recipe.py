@@ -37,9 +37,19 @@ class Recipe:
         return out
 
 
+QUOTE = 200  # an error message quotes at most this many characters of the user's input
+
+
+def quote(value: Any, limit: int = QUOTE) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a YAML alias bomb expands to megabytes)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _fmt_loc(prefix: str, loc: tuple) -> str:
     parts = [prefix] if prefix else []
-    parts += [str(p) for p in loc]
+    # pydantic names each member of a union it tried (threads: 'constrained-int', "literal['auto']"): not keys
+    parts += [str(p) for p in loc if isinstance(p, int) or str(p).isidentifier()]
     return ".".join(parts) or "<recipe>"
 
 
@@ -72,7 +82,7 @@ def _validate(model: type[BaseModel], raw: Any, path: str):
     except ValidationError as exc:
         err = exc.errors()[0]
         got = err.get("input")
-        got_s = "" if isinstance(got, dict) else f" (got {got!r})"
+        got_s = "" if isinstance(got, dict) else f" (got {quote(got)})"
         raise RecipeError(f"recipe key '{_fmt_loc(path, err['loc'])}': {err['msg']}{got_s}") from None
 
 
@@ -240,10 +250,13 @@ def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> Any:
     if path.resolve() in chain:
         raise RecipeError(f"recipe file '{path}': 'extends' loops back to itself")
     raw = read_yaml_file(path, "recipe file") or {}
+    if chain and not isinstance(raw, dict):
+        raise RecipeError(f"'extends: {path}' in {chain[-1]}: a recipe to extend must be a YAML mapping, got "
+                          f"{type(raw).__name__}; extend a recipe file such as recipes/cspc_hopper.yaml")
     if isinstance(raw, dict) and "extends" in raw:
         parent = raw.pop("extends")
         if not isinstance(parent, str):
-            raise RecipeError(f"recipe file '{path}': 'extends' must be a file name, got {parent!r}")
+            raise RecipeError(f"recipe file '{path}': 'extends' must be a file name, got {quote(parent)}")
         base = _read_yaml(path.parent / parent, chain + (path.resolve(),))
         raw = _deep_merge(base, raw)
     return raw

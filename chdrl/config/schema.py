@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, NonNegativeInt
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, NonNegativeInt, field_validator
 
 
 class Section(BaseModel):
@@ -181,7 +181,7 @@ class CoopConfig(Section):
 
 
 class RecipeModel(Section):
-    name: str
+    name: str  # the run directory's name starts with it: a plain name (no path separator, not '.' or '..')
     method: str | None = None  # label in reports; defaults to name
     env: str
     seed: NonNegativeInt = 0
@@ -205,3 +205,11 @@ class RecipeModel(Section):
     loggers: list[Literal["tensorboard", "wandb"]] = Field(default_factory=list)  # besides CSV, always written
     agents: dict[str, dict[str, Any]]
     coop: CoopConfig | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, value: str) -> str:
+        if not value or "/" in value or "\\" in value or value in (".", "..") or "\0" in value:
+            raise ValueError("give a plain name (no '/', no '..'), e.g. cspc_hopper: run directories are named "
+                             "<name>_seed<seed>")
+        return value
