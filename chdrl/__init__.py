@@ -8,6 +8,7 @@ The three mechanisms of the paper live in:
   orchestrated by the loop in :mod:`chdrl.loop`.
 """
 
-from chdrl import compat as _compat  # noqa: F401  (upstream work-arounds, see chdrl/compat.py)
+# No torch here: ``chdrl --help`` and ``chdrl --version`` answer without it. The upstream work-arounds
+# (chdrl/compat.py) come with the networks (chdrl/nets.py), which every agent and policy is built from.
 
 __version__ = "0.1.0"

@@ -38,6 +38,10 @@ class CheckpointError(ChdrlError):
     pass
 
 
+class CorruptCheckpoint(CheckpointError):
+    """A checkpoint file that is truncated or damaged (a resume falls back to an older sound one)."""
+
+
 def checkpoint_dir(run_dir: Path, folder: Path | None = None) -> Path:
     """``folder`` if given, else the one recorded in ``<run_dir>/checkpoints.txt``, else ``<run_dir>/checkpoints``."""
     if folder is not None:
@@ -76,6 +80,14 @@ def encode(value: Any) -> Any:
 
     if isinstance(value, torch.Tensor) or value is None or isinstance(value, (bool, int, float, str, bytes)):
         return value
+    if isinstance(value, torch.Size):
+        return {_TAG: "size", "items": list(value)}
+    if isinstance(value, torch.device):
+        return {_TAG: "device", "name": str(value)}
+    metadata = getattr(value, "_metadata", None)
+    if isinstance(value, dict) and metadata is not None:  # a state_dict (TensorDict's: batch sizes live there)
+        return {_TAG: "state_dict", "items": {k: encode(v) for k, v in value.items()},
+                "metadata": encode(dict(metadata))}
     if isinstance(value, dict):
         return {k: encode(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -103,6 +115,16 @@ def decode(value: Any) -> Any:
         return {k: decode(v) for k, v in value.items()}
     if kind == "tuple":
         return tuple(decode(v) for v in value["items"])
+    if kind == "size":
+        return torch.Size(value["items"])
+    if kind == "device":
+        return torch.device(value["name"])
+    if kind == "state_dict":
+        from collections import OrderedDict
+
+        out = OrderedDict((k, decode(v)) for k, v in value["items"].items())
+        out._metadata = OrderedDict(decode(value["metadata"]))
+        return out
     if kind == "list":
         return np.array(decode(value["items"]), dtype=object)
     if kind == "ndarray":
@@ -148,7 +170,7 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
                               f"or a file that is not a chdrl checkpoint); chdrl will not run it. If you trust "
                               f"the file: python -m chdrl.checkpoint convert {path}") from None
     except Exception as exc:  # truncated zip, ...: name the file, not torch's internals
-        raise CheckpointError(f"checkpoint '{path}' is corrupt or truncated ({type(exc).__name__}); "
+        raise CorruptCheckpoint(f"checkpoint '{path}' is corrupt or truncated ({type(exc).__name__}); "
                               f"delete it to resume from an earlier one") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT_VERSION:
         raise CheckpointError(f"checkpoint '{path}' is not a chdrl checkpoint of format {FORMAT_VERSION}")
@@ -175,6 +197,23 @@ def latest_checkpoint(run_dir: Path, folder: Path | None = None) -> Path:
     if not found:
         raise CheckpointError(f"--resume: no checkpoint in '{checkpoint_dir(run_dir, folder)}'; nothing to resume")
     return found[-1]
+
+
+def resume_checkpoint(run_dir: Path, folder: Path | None = None) -> dict[str, Any]:
+    """The state of the newest sound checkpoint of a run; a corrupt or truncated newer one is passed over with one
+    warning line (it stays on disk; the run's next checkpoint replaces the set)."""
+    found = list_checkpoints(run_dir, folder) if Path(run_dir).is_dir() else []
+    latest = latest_checkpoint(run_dir, folder)  # (the one-line errors for no run / no checkpoint)
+    for i, path in enumerate(reversed(found or [latest])):
+        try:
+            return load_checkpoint(path)
+        except CorruptCheckpoint as exc:
+            older = found[-2 - i] if len(found) >= i + 2 else None
+            if older is None:
+                raise
+            print(f"chdrl: warning: {exc.args[0].split(';')[0]}; resuming from the older {older.name}",
+                  file=sys.stderr)
+    raise CheckpointError(f"--resume: no sound checkpoint in '{checkpoint_dir(run_dir, folder)}'")
 
 
 def main(argv: list[str] | None = None) -> int:

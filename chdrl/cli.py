@@ -1,7 +1,10 @@
 """``chdrl train RECIPE [key=value ...]``, ``chdrl study``, ``chdrl report``.
 
-Exit codes: 0 done; 2 bad input (one line on stderr: a recipe, an argument, a file, an unwritable run
-directory); 3 a non-finite value stopped the run; 130 / 143 SIGINT / SIGTERM stopped it after a checkpoint.
+Exit codes (:data:`EXIT_CODES`, also in ``--help`` and the README): 0 done; 1 a failure inside chdrl or a
+library (a traceback: a bug to report); 2 bad input (one line on stderr: a recipe, an argument, a file, an
+unwritable run directory, a run another process writes); 3 a non-finite value stopped the run; 4 the agent
+worker died; 130 / 143 SIGINT / SIGTERM stopped the run after a checkpoint. Nothing heavy is imported
+before the arguments are parsed: ``--help`` and ``--version`` answer without torch.
 """
 
 from __future__ import annotations
@@ -16,11 +19,32 @@ import sys
 from chdrl.errors import ChdrlError
 
 
+EXIT_CODES = {0: "done", 1: "a failure inside chdrl or a library (a traceback: please report it)",
+              2: "bad input: a recipe, an argument, a file, an unwritable folder, a run another process writes "
+                 "(one line on stderr)",
+              3: "a non-finite value (NaN / inf) stopped the run; no checkpoint after it",
+              4: "the agent worker (coop.worker) died; --resume continues from the latest checkpoint",
+              130: "SIGINT (Ctrl-C) stopped the run after a checkpoint", 143: "SIGTERM stopped the run after a checkpoint"}
+
+EPILOG = """examples:
+  chdrl train recipes/cspc_hopper.yaml                      CSPC on Hopper-v5 (a progress bar; runs/<name>_seed0_<time>/)
+  chdrl train recipes/sac_hopper.yaml total_steps=100000 seed=3 agents.sac.lr=3e-4
+  chdrl train --resume runs/cspc_hopper_seed0_20260101-120000   continue from the latest checkpoint
+  chdrl study docs/study-mujoco/hopper.yaml --jobs 2 --checkpoint-dir ../checkpoints
+  chdrl study docs/study-mujoco/hopper.yaml --status
+  chdrl report runs/ --out report/                          tables, learning curves, rliable statistics
+
+exit codes:
+""" + "\n".join(f"  {code:<4} {what}" for code, what in EXIT_CODES.items())
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="chdrl", description="Cooperative heterogeneous deep RL on TorchRL.")
+    parser = argparse.ArgumentParser(prog="chdrl", description="Cooperative heterogeneous deep RL on TorchRL.",
+                                     epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"chdrl {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
-    train = sub.add_parser("train", help="train from a recipe YAML")
+    train = sub.add_parser("train", help="train from a recipe YAML", epilog=EPILOG,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     train.add_argument("recipe", nargs="?", help="path to a recipe, e.g. recipes/sac_hopper.yaml")
     train.add_argument("overrides", nargs="*", help="dotted overrides, e.g. total_steps=100000 agents.sac.lr=3e-4")
     train.add_argument("--run-dir", default=None, help="parent folder of the run directory (default: recipe run_dir)")
@@ -35,10 +59,12 @@ def _parser() -> argparse.ArgumentParser:
                        help="exact run directory name under --run-dir (no timestamp); an existing run is an error")
     train.add_argument("--checkpoint-dir", default=None, metavar="DIR",
                        help="checkpoints in DIR/<run name>/ instead of the run directory (with --resume: read from there)")
-    report = sub.add_parser("report", help="tables and learning curves from run directories")
+    report = sub.add_parser("report", help="tables and learning curves from run directories", epilog=EPILOG,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     report.add_argument("runs", nargs="+", help="run directories, or folders holding them")
     report.add_argument("--out", default="report", help="output folder (default: report/)")
-    study = sub.add_parser("study", help="every (recipe, seed) of a study file, resumable, then its report")
+    study = sub.add_parser("study", help="every (recipe, seed) of a study file, resumable, then its report", epilog=EPILOG,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     study.add_argument("study", help="path to a study YAML (recipes, seeds, total_steps, overrides, out)")
     study.add_argument("--jobs", type=int, default=1, help="how many runs at once (processes)")
     study.add_argument("--checkpoint-dir", default=None, metavar="DIR",
@@ -68,13 +94,14 @@ def _version() -> str:
 def _train(args):
     from pathlib import Path
 
-    from chdrl.checkpoint import latest_checkpoint, list_checkpoints, load_checkpoint, record_checkpoint_dir
+    from chdrl.checkpoint import list_checkpoints, load_checkpoint, record_checkpoint_dir, resume_checkpoint
     from chdrl.config import load_recipe
     from chdrl.loop import train
-    from chdrl.loop.common import check_device
+    from chdrl.loop.common import check_device, check_memory_fits
+    from chdrl.runlock import RunLock
     from chdrl.runlog import RunLog
 
-    state = None
+    state, lock, fresh = None, None, False
     if args.resume is not None:
         if args.overrides:
             raise ChdrlError("--resume continues a run with its own recipe.yaml; drop the overrides")
@@ -83,17 +110,25 @@ def _train(args):
             raise ChdrlError(f"--resume: '{run_dir}' is not a chdrl run directory (no recipe.yaml in it); give the "
                              f"folder a run was made in, e.g. runs/cspc_hopper_seed0_<timestamp>")
         folder = Path(args.checkpoint_dir) / run_dir.name if args.checkpoint_dir else None
-        state = load_checkpoint(latest_checkpoint(run_dir, folder))
-        if folder is not None:  # later checkpoints, and a later --resume alone, use this folder too
-            record_checkpoint_dir(run_dir, folder)
-        recipe = load_recipe(args.recipe or run_dir / "recipe.yaml")
-        run_log = RunLog(recipe, existing=run_dir)
+        if run_dir.is_dir():
+            lock = RunLock(run_dir).acquire()  # one writer per run: before anything is read or changed
+        try:
+            state = resume_checkpoint(run_dir, folder)
+            if folder is not None:  # later checkpoints, and a later --resume alone, use this folder too
+                record_checkpoint_dir(run_dir, folder)
+            recipe = load_recipe(args.recipe or run_dir / "recipe.yaml")
+            run_log = RunLog(recipe, existing=run_dir)
+        except BaseException:
+            if lock is not None:
+                lock.release()
+            raise
         print(f"resuming {run_dir} at summed step {state['summed_steps']}", file=sys.stderr)
     else:
         if args.recipe is None:
             raise ChdrlError("train needs a RECIPE (e.g. recipes/cspc_hopper.yaml) or --resume RUN_DIR")
         recipe = load_recipe(args.recipe, args.overrides)
         check_device(recipe.device)  # before the run directory exists
+        check_memory_fits(recipe)
         if args.run_name is not None and (not args.run_name or Path(args.run_name).name != args.run_name
                                           or args.run_name in (".", "..")):
             raise ChdrlError(f"--run-name {args.run_name!r}: give a plain folder name (no '/'), e.g. sac_hopper_seed0")
@@ -101,18 +136,40 @@ def _train(args):
             raise ChdrlError(f"--checkpoint-dir: '{Path(args.checkpoint_dir) / args.run_name}' already holds "
                              f"checkpoints of an earlier run; delete them or choose another --run-name")
         run_log = RunLog(recipe, root=args.run_dir, name=args.run_name, exact=args.run_name is not None)
-        if args.checkpoint_dir:
-            record_checkpoint_dir(run_log.dir, Path(args.checkpoint_dir) / run_log.dir.name)
+        fresh = True
+        try:
+            lock = RunLock(run_log.dir).acquire()
+            if args.checkpoint_dir:
+                record_checkpoint_dir(run_log.dir, Path(args.checkpoint_dir) / run_log.dir.name)
+        except BaseException:
+            run_log.close()
+            raise
         print(f"run directory: {run_log.dir}", file=sys.stderr)
+    started = []
     try:
         with _library_logs(getattr(args, "verbose", False)):
-            return train(recipe, run_log, progress=not args.no_progress, resume_state=state), run_log.dir
-    except ChdrlError as exc:  # NonFiniteError, RunStopped: name this run in the message
+            return train(recipe, run_log, progress=not args.no_progress, resume_state=state,
+                         on_start=lambda: started.append(True)), run_log.dir
+    except ChdrlError as exc:  # NonFiniteError, RunStopped, WorkerDied: name this run in the message
         if hasattr(exc, "run_dir"):
             exc.run_dir = run_log.dir
         raise
     finally:
         run_log.close()
+        if fresh and not started:  # a start-up failure (nothing trained, no checkpoint): leave no half-made run
+            _remove_unstarted(run_log.dir)
+        if lock is not None:
+            lock.release()
+
+
+def _remove_unstarted(run_dir) -> None:
+    """The run directory of a run that failed before it trained, so that the same command can start it again."""
+    import shutil
+
+    from chdrl.checkpoint import list_checkpoints
+
+    if not list_checkpoints(run_dir):
+        shutil.rmtree(run_dir, ignore_errors=True)
 
 
 def _library_logs(verbose: bool):

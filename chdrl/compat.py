@@ -1,6 +1,6 @@
 """Work-arounds for upstream (tensordict / TorchRL) gaps, each in one place, each naming what it fixes.
 
-Imported by :mod:`chdrl` itself, so every entry point gets them.
+Imported by :mod:`chdrl.nets`, which every agent's and policy's networks come from.
 """
 
 from __future__ import annotations

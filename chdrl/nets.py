@@ -21,6 +21,8 @@ from torch.distributions.utils import _sum_rightmost
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.modules.tensordict_module.probabilistic import SafeProbabilisticModule
 
+from chdrl import compat as _compat  # noqa: F401  (upstream work-arounds for these modules' forwards)
+
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 
 

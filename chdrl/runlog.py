@@ -32,6 +32,18 @@ def atomic_write_text(path: Path, text: str) -> None:
                          f"or free space there") from None
 
 
+def _csv_row(row: str) -> int | None:
+    """The summed step of a scalar row "step,value", or None when the row does not parse."""
+    parts = row.split(",")
+    if len(parts) != 2:
+        return None
+    try:
+        float(parts[1])
+        return int(parts[0])
+    except ValueError:
+        return None
+
+
 _LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb"}
 
 
@@ -90,16 +102,39 @@ class RunLog:
         self.start = time.perf_counter()
 
     def resume_at(self, step: int, elapsed_s: float) -> None:
-        """Drop every row logged after the checkpoint at ``step`` (a killed run wrote them), keep the clock."""
+        """Drop every row logged after the checkpoint at ``step`` (a killed run wrote them), keep the clock.
+
+        A row that does not parse (a line half-written when the process died, a damaged file) is dropped too,
+        with one warning line that counts them."""
+        bad = 0
         for csv in (self.dir / "scalars").rglob("*.csv"):
-            rows = [r for r in csv.read_text().splitlines() if r and int(r.split(",")[0]) <= step]
+            rows = []
+            for row in csv.read_text(errors="replace").splitlines():
+                parsed = _csv_row(row)
+                if parsed is None:
+                    bad += bool(row.strip())
+                elif parsed <= step:
+                    rows.append(row)
             atomic_write_text(csv, "".join(r + "\n" for r in rows))
         events = self.dir / "events.jsonl"
-        kept = [e for e in events.read_text().splitlines() if e and json.loads(e)["summed_step"] <= step]
+        kept = []
+        for line in (events.read_text(errors="replace").splitlines() if events.exists() else []):
+            try:
+                at = json.loads(line)["summed_step"]
+            except (ValueError, KeyError, TypeError):
+                bad += bool(line.strip())
+                continue
+            if isinstance(at, int) and at <= step:
+                kept.append(line)
         self._events.close()
         atomic_write_text(events, "".join(e + "\n" for e in kept))
         self._events = open(events, "a")
         self.start = time.perf_counter() - elapsed_s
+        if bad:
+            import sys
+
+            print(f"chdrl: warning: dropped {bad} damaged line(s) (unparsable or half-written) from the run's scalar "
+                  f"and event logs in {self.dir}", file=sys.stderr)
 
     def scalar(self, agent: str, key: str, value: float, step: int) -> None:
         for logger in (self.logger, *self.extra_loggers):

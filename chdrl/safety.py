@@ -3,13 +3,18 @@
 * :class:`NonFiniteError` - an agent met a NaN or infinity in a loss, its parameters, an action or a
   return (a learning rate far too large, a poisoned reward). The loop adds the summed step; the CLI prints
   one line and exits 3. No checkpoint is written then, so the last one on disk stays a sound state.
-* :class:`StopSignals` - SIGTERM / SIGINT set a flag; the checkpoint hook writes a checkpoint at the next
-  point where one can be taken (the end of an exploration turn) and raises :class:`RunStopped`; the CLI
-  exits 143 / 130. A second signal stops at once (``KeyboardInterrupt``), without a checkpoint.
+* :class:`StopSignals` - SIGTERM / SIGINT set a flag and print at once what happens next. The turn in
+  progress is cut at its next chunk (:func:`turn_cut_requested`: each agent ends its turn there as a turn
+  end does, its unfinished episode to global memory as truncated; the global agent's owed gradient steps
+  wait for the resumed run), the checkpoint hook writes a checkpoint at that turn's end and raises
+  :class:`RunStopped`; the CLI exits 143 / 130. A second signal stops at once (``KeyboardInterrupt``),
+  without a checkpoint. A run resumed from such a checkpoint continues the schedule as cut: its curve
+  equals the uninterrupted run's up to the cut, and the run whose turn was cut there, beyond it.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 
@@ -64,8 +69,55 @@ class RunStopped(ChdrlError):
                 f"continue with: chdrl train --resume {self.run_dir or 'RUN_DIR'}")
 
 
+# --- the turn cut: this process's flag, and the agent workers' (multiprocessing Events) it also sets -------
+_cut = threading.Event()
+_peer_flags: list = []  # in the main process: each agent worker's Event
+_followed = None  # in an agent worker: the Event the main process sets
+
+
+def request_turn_cut() -> None:
+    """Every agent of this run (here and in its workers) ends its turn at its next chunk."""
+    _cut.set()
+    for flag in _peer_flags:
+        flag.set()
+
+
+def clear_turn_cut() -> None:
+    _cut.clear()
+    for flag in _peer_flags:
+        flag.clear()
+
+
+def turn_cut_requested() -> bool:
+    """A stop was asked for: the agent exploring now ends its turn after the chunk it is making."""
+    return _cut.is_set() or (_followed is not None and _followed.is_set())
+
+
+def share_turn_cut(flag) -> None:
+    """(Main process) a worker's Event, set and cleared with this process's cut."""
+    _peer_flags.append(flag)
+    if _cut.is_set():
+        flag.set()
+
+
+def unshare_turn_cut(flag) -> None:
+    if flag in _peer_flags:
+        _peer_flags.remove(flag)
+
+
+def follow_turn_cut(flag) -> None:
+    """(Agent worker) obey the main process's Event."""
+    global _followed
+    _followed = flag
+
+
+STOP_NOTICE = ("chdrl: {name} received: the turn in progress ends at its next chunk, then a checkpoint is written "
+               "and the run exits {code} (usually within 25 s); send it again to stop at once without a checkpoint\n")
+
+
 class StopSignals:
-    """While active, SIGTERM / SIGINT only set :attr:`signum` (the first one); a second one interrupts."""
+    """While active, SIGTERM / SIGINT set :attr:`signum` (the first one), say at once what happens next, and cut
+    the turn in progress (:func:`request_turn_cut`); a second one interrupts."""
 
     SIGNALS = (signal.SIGTERM, signal.SIGINT)
 
@@ -77,8 +129,14 @@ class StopSignals:
         if self.signum is not None:  # a second signal: stop now, no checkpoint
             raise KeyboardInterrupt
         self.signum = signum
+        request_turn_cut()
+        try:  # os.write: safe in a signal handler (print may be in the middle of a write to the same stream)
+            os.write(2, STOP_NOTICE.format(name=signal.Signals(signum).name, code=128 + signum).encode())
+        except OSError:
+            pass
 
     def __enter__(self) -> "StopSignals":
+        clear_turn_cut()
         if threading.current_thread() is threading.main_thread():  # handlers can only be set there
             for sig in self.SIGNALS:
                 self._previous[sig] = signal.signal(sig, self._handle)
@@ -88,3 +146,4 @@ class StopSignals:
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
         self._previous.clear()
+        clear_turn_cut()

@@ -43,6 +43,7 @@ from pathlib import Path
 import yaml
 
 from chdrl.errors import ChdrlError, RecipeError
+from chdrl.runlock import lock_holders
 
 KEYS = {"recipes": "a list of recipe files, relative to the study file",
         "seeds": "a list of integer seeds, e.g. [0, 1, 2]",
@@ -163,36 +164,6 @@ def report_runs(study: Study) -> list[Path]:
 
 
 # --- the runs and their state -------------------------------------------------------------------------
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    try:  # a zombie (exited, not yet reaped) is not running anything
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return True
-
-
-def _runs_chdrl(pid: int) -> bool:
-    """The process is a chdrl one (a pid in a lock from another day may be some other program's now)."""
-    try:
-        return b"chdrl" in Path(f"/proc/{pid}/cmdline").read_bytes()
-    except OSError:
-        return not Path("/proc/self").exists()  # no /proc to ask: assume it is
-
-
-def lock_holders(lock: Path) -> list[int]:
-    """The live chdrl processes named in a run's lock file (none: the lock is stale or absent)."""
-    try:
-        pids = [int(p) for p in lock.read_text().split()]
-    except (OSError, ValueError):
-        return []
-    return [p for p in pids if p != os.getpid() and _pid_alive(p) and _runs_chdrl(p)]
 
 
 def take_lock(run: StudyRun) -> None:

@@ -70,3 +70,28 @@ def test_a_format_1_checkpoint_is_refused_then_converted_on_request(tmp_path):
                           text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert torch.equal(load_checkpoint(path)["td"]["a"], torch.ones(2))
+
+
+def test_a_replay_memory_resumes_through_a_checkpoint_file(tmp_path):
+    """TensorDict state_dicts keep their batch sizes in ``_metadata``: the plain form keeps it, so a filled
+    memory loaded from a checkpoint file samples exactly what the saved one would."""
+    from chdrl.memory import LocalGlobalMemory
+
+    def memory():
+        return LocalGlobalMemory(global_capacity=64, local_capacity=16, min_local=4, batch_size=8, seed=3)
+
+    saved = memory()
+    steps = 40
+    saved.add_transitions(TensorDict({
+        "observation": torch.randn(steps, 3), "action": torch.randn(steps, 1),
+        ("next", "observation"): torch.randn(steps, 3), ("next", "reward"): torch.randn(steps, 1),
+        ("next", "done"): torch.zeros(steps, 1, dtype=torch.bool),
+        ("next", "terminated"): torch.zeros(steps, 1, dtype=torch.bool)}, batch_size=[steps]))
+    path = save_checkpoint(tmp_path, 1, {"memory": saved.state_dict(), "device": torch.device("cpu")})
+    state = load_checkpoint(path)
+    assert state["device"] == torch.device("cpu")
+    loaded = memory()
+    loaded.load_state_dict(state["memory"])
+    for _ in range(3):
+        a, b = saved.sample(), loaded.sample()
+        assert torch.equal(a["observation"], b["observation"]) and torch.equal(a["action"], b["action"])

@@ -35,9 +35,24 @@ def _write_run(root, name, method, seed, curves, events=(), env="Hopper-v5", fin
         (run / "scalars" / agent / "eval_score.csv").write_text("".join(f"{s},{v}\n" for s, v in rows))
     (run / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
     if finished:
-        last = max(s for rows in curves.values() for s, _ in rows)
-        (run / "summary.json").write_text(json.dumps({"summed_steps": last}))
+        _summary(run, curves)
     return run
+
+
+def _summary(run, curves=None, **extra):
+    """A summary.json as a run writes it (the keys the report checks), from the run's curves, with ``extra``."""
+    path = run / "summary.json"
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    if curves is None:
+        curves = old["curves"]
+    recipe = yaml.safe_load((run / "recipe.yaml").read_text())
+    final = {a: rows[-1][1] for a, rows in curves.items()}
+    elite = max(final, key=final.get)
+    summary = {"method": recipe["method"], "env": recipe["env"], "seed": recipe["seed"],
+               "summed_steps": max(s for rows in curves.values() for s, _ in rows), "final_score": final[elite],
+               "best_score": max(v for rows in curves.values() for _, v in rows), "elite_agent": elite,
+               "curves": {a: [list(r) for r in rows] for a, rows in curves.items()}}
+    path.write_text(json.dumps({**summary, **extra}))
 
 
 @pytest.fixture
@@ -397,9 +412,8 @@ def test_figures_beside_the_max_average_return(tmp_path, fewer_resamples):
         _write_run(root, f"cspc_{seed}", "CSPC", seed, {"sac": [(0, 0.0), (50, 10.0), (100, 20.0), (150, 90.0),
                                                                  (200, 30.0 + seed)],
                                                          "ppo": [(0, 0.0), (100, 5.0), (200, 6.0)]})
-        summary = {"summed_steps": 200, "heldout": {"final": 25.0 + seed, "best": 40.0 + seed},
-                   "evaluation_steps": {"sac": 1000, "ppo": 500}}
-        (root / f"cspc_{seed}" / "summary.json").write_text(json.dumps(summary))
+        _summary(root / f"cspc_{seed}", summed_steps=200, heldout={"final": 25.0 + seed, "best": 40.0 + seed},
+                 evaluation_steps={"sac": 1000, "ppo": 500})
         _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 50.0), (200, 40.0)]})
     out = tmp_path / "r"
     make_report([root], out)
@@ -424,7 +438,7 @@ def _warm_run(root, name, method, train_returns, sampled=False, cpu="AMD EPYC"):
                    "eval": {"sampled_agents": ["sac"] if sampled else []}})
     (run / "recipe.yaml").write_text(yaml.safe_dump(recipe))
     (run / "scalars/sac/train_return.csv").write_text("".join(f"{s},{v}\n" for s, v in train_returns))
-    (run / "summary.json").write_text(json.dumps({"summed_steps": 300, "machine": {"cpu": cpu}}))
+    _summary(run, summed_steps=300, machine={"cpu": cpu})
 
 
 def test_warmup_agreement_check(tmp_path, fewer_resamples):
@@ -439,3 +453,20 @@ def test_warmup_agreement_check(tmp_path, fewer_resamples):
     assert rows[("CSPC", "CSPC-ref")]["scores"].startswith("differ by design")
     assert rows[("CSPC", "CSPC-x")]["agree"] == "False" and rows[("CSPC", "CSPC-x")]["train_returns"] == "DIFFER"
     assert "DO NOT AGREE" in (tmp_path / "r" / "README.md").read_text()
+
+
+@pytest.mark.parametrize("bad", ["{}", "not json {", '{"method": "SAC", "env": "Hopper-v5", "seed": "zero"}'],
+                         ids=["empty", "not_json", "wrong_types"])
+def test_a_bad_run_is_skipped_with_one_line_and_the_rest_renders(tmp_path, fewer_resamples, bad):
+    root = tmp_path / "runs"
+    for seed in (0, 1):
+        _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 50.0 + seed)]})
+    broken = _write_run(root, "sac_2", "SAC", 2, {"sac": [(0, 0.0), (100, 99.0)]})
+    (broken / "summary.json").write_text(bad)
+    out = subprocess.run([sys.executable, "-m", "chdrl.cli", "report", str(root), "--out", str(tmp_path / "r")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    skips = [l for l in out.stderr.splitlines() if "skipping" in l]
+    assert len(skips) == 1 and "sac_2" in skips[0] and "Traceback" not in out.stderr
+    (row,) = _csv(tmp_path / "r" / "table1.csv")
+    assert row["seeds"] == "2" and float(row["mean"]) == 50.5  # the two sound runs

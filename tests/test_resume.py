@@ -91,12 +91,63 @@ def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uni
     assert len(list_checkpoints(run_b)) == 2  # the last K kept
 
 
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
+def test_a_dead_worker_ends_the_run_in_seconds_and_resume_continues_exactly(tmp_path, recipe_file, uninterrupted):
+    """SIGKILL the agent worker (PPO and CEM): the main process, which would have waited on it forever, stops
+    within seconds with one line naming the agents and the latest checkpoint (exit 4), and --resume then ends
+    exactly like the run that was never stopped."""
+    from chdrl.loop.worker import WORKER_DIED_EXIT
+
+    proc = subprocess.Popen(_cmd(recipe_file, "coop.worker=true", "--run-dir", tmp_path), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        runs = list(tmp_path.glob("*"))
+        if runs and list_checkpoints(runs[0]):
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before its worker could be killed"
+    workers = [c for c in _children(proc.pid)
+               if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()
+               and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()]
+    assert len(workers) == 1, workers
+    killed = time.time()
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    assert time.time() - killed < 30 and proc.returncode == WORKER_DIED_EXIT, err
+    last = err.strip().splitlines()[-1]
+    assert "the agent worker holding ppo, cem died" in last or "the agent worker holding cem, ppo died" in last, last
+    (run,) = tmp_path.iterdir()
+    assert "SIGKILL" in last and str(list_checkpoints(run)[-1]) in last and "--resume" in last
+    resumed = subprocess.run(_cmd("--resume", run), capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    assert _scalars(run) == _scalars(uninterrupted(True))
+
+
+def _rows(run: Path, upto: int) -> dict[str, list[str]]:
+    """Every scalar row at or before summed step ``upto``."""
+    return {name: [r for r in text.splitlines() if int(r.split(",")[0]) <= upto] for name, text in _scalars(run).items()}
+
+
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
-def test_a_signal_writes_a_checkpoint_and_resume_continues_exactly(tmp_path, recipe_file, uninterrupted, sig, code):
+def test_a_signal_says_what_follows_then_checkpoints_and_exits(tmp_path, recipe_file, uninterrupted, sig, code):
     """The signal goes to the whole process group (a terminal's Ctrl-C reaches the worker too): the worker
-    ignores it, the main process checkpoints at the end of the turn, says where, and exits 128 + signal."""
+    ignores it; the main process says at once what happens next, cuts the turn at its next chunk, writes a
+    checkpoint, says where, and exits 128 + signal. The resumed run has the uninterrupted run's rows up to
+    the cut (beyond it: the schedule as cut, test_a_resume_from_a_stop_continues_the_schedule_as_cut)."""
+    import threading
+
     proc = subprocess.Popen(_cmd(recipe_file, "coop.worker=true", "checkpoint.every=null", "--run-dir", tmp_path),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines: list[tuple[float, str]] = []
+    reader = threading.Thread(target=lambda: [lines.append((time.time(), l)) for l in proc.stderr], daemon=True)
+    reader.start()
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None:  # past the warm-up's first SAC rows
         rows = next(tmp_path.glob("*/scalars/sac/eval_score.csv"), None)
@@ -104,20 +155,85 @@ def test_a_signal_writes_a_checkpoint_and_resume_continues_exactly(tmp_path, rec
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the run ended before the signal"
+    sent = time.time()
     os.killpg(proc.pid, sig)
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == code, err
-    last = err.strip().splitlines()[-1]
+    proc.wait(timeout=300)
+    reader.join(timeout=30)
+    assert proc.returncode == code, "".join(l for _, l in lines)
+    notice = [(t, l) for t, l in lines if "the turn in progress ends at its next chunk" in l]
+    assert notice and notice[0][0] - sent < 5, lines  # said at once, not at the turn's end
+    assert f"{signal.Signals(sig).name} received" in notice[0][1] and f"exits {code}" in notice[0][1]
+    last = lines[-1][1].strip()
     assert f"stopped by {signal.Signals(sig).name}" in last and "checkpoint written" in last, last
     (run,) = tmp_path.iterdir()
     (ckpt,) = list_checkpoints(run)
     assert str(ckpt) in last and not (run / "summary.json").exists()
     if sig != signal.SIGTERM:
-        return  # suite time: both signals set the one flag (safety.StopSignals); the SIGTERM case resumes exactly
+        return  # suite time: both signals set the one flag (safety.StopSignals); the SIGTERM case resumes
+    cut = int(ckpt.stem.split("_")[1])
     out = subprocess.run(_cmd("--resume", run), capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
-    # same curves as the run that was never stopped (checkpoint.every differs only in what is on disk)
-    assert _scalars(run) == _scalars(uninterrupted(True))
+    # the same run before the cut (at the cut: the cut turn's end, a scoring the uninterrupted run made later)
+    assert _rows(run, cut - 1) == _rows(uninterrupted(True), cut - 1)
+
+
+def test_a_resume_from_a_stop_continues_the_schedule_as_cut(tmp_path):
+    """A stop mid-turn (here during PPO's turn, between its rollouts, with SAC's gradient steps for the rollout
+    still owed) ends that turn at the next chunk and checkpoints there; the resumed run then equals the run whose
+    turn was cut at that chunk and that went on without stopping: every scalar row and event, bit for bit."""
+    from conftest import tiny_coop_recipe
+
+    from chdrl.loop.cooperative import Run
+    from chdrl.loop.schedule import chunk_of
+    from chdrl.runlog import RunLog
+    from chdrl.safety import RunStopped, clear_turn_cut, request_turn_cut
+
+    recipe = tiny_coop_recipe(ROOT / "recipes/cspc_hopper.yaml", ["agents.sac.updates_per_step=0.25",
+                                                                  "checkpoint.every=null"],
+                              steps=2800, warmup=600, T=600)
+    AT = 1400  # after PPO's first rollout of its turn (1200-1800): the next rollout, ending at 1600, ends the turn
+
+    def cut_hook(run: Run, stop: bool):
+        fired = []
+
+        def hook(batch):
+            if not fired and run.pool.summed_steps >= AT:
+                fired.append(run.pool.summed_steps)
+                if stop:
+                    run.checkpoints.signals._handle(signal.SIGTERM, None)  # what the signal handler does
+                else:
+                    request_turn_cut()
+            elif fired and len(fired) == 1 and chunk_of(batch).last_of_turn:
+                fired.append(run.pool.summed_steps)
+                clear_turn_cut()  # (the cut run goes on)
+        run.trainer.register_op("post_steps_log", hook)
+        return fired
+
+    log_a = RunLog(recipe, root=tmp_path / "a")
+    run_a = Run(recipe, log_a, progress=False)
+    fired = cut_hook(run_a, stop=False)
+    run_a.train()
+    log_a.close()
+    assert fired == [AT, 1600]
+    ppo_turns = (log_a.dir / "scalars/ppo/turn_steps.csv").read_text().split()
+    assert ppo_turns[0] == "1600,400.0"  # the cut turn: 400 of its 600 steps
+
+    log_b = RunLog(recipe, root=tmp_path / "b")
+    run_b = Run(recipe, log_b, progress=False)
+    cut_hook(run_b, stop=True)
+    with pytest.raises(RunStopped) as stopped:
+        run_b.train()
+    log_b.close()
+    assert stopped.value.summed_step == 1600
+    state = load_checkpoint(latest_checkpoint(log_b.dir))
+    assert state["hooks"]["replay"]["owed"] > 0  # the rollout's gradient steps: made after the resume
+    log_b = RunLog(recipe, existing=log_b.dir)
+    resumed = Run(recipe, log_b, progress=False)
+    resumed.load_state_dict(state)
+    resumed.train()
+    log_b.close()
+    assert _scalars(log_a.dir) == _scalars(log_b.dir)
+    assert (log_a.dir / "events.jsonl").read_text() == (log_b.dir / "events.jsonl").read_text()
 
 
 def test_interrupted_write_leaves_previous_checkpoint_loadable(tmp_path, monkeypatch):
@@ -147,6 +263,9 @@ def test_resume_bad_input_exit_2(tmp_path, recipe_file, capsys):
     assert out.returncode == 2 and "not found" in out.stderr and "Traceback" not in out.stderr
     (tmp_path / "empty").mkdir()
     assert main(["train", "--resume", str(tmp_path / "empty"), "--no-progress"]) == 2  # the same entry point
+    assert "not a chdrl run directory" in capsys.readouterr().err
+    (tmp_path / "empty" / "recipe.yaml").write_text(recipe_file.read_text())
+    assert main(["train", "--resume", str(tmp_path / "empty"), "--no-progress"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
 
 

@@ -36,6 +36,7 @@ from chdrl.envs import env_dims, make_env
 from chdrl.errors import ChdrlError
 from chdrl.evaluation import play_episodes
 from chdrl.nets import MeanPolicy, deterministic_actor
+from chdrl.safety import turn_cut_requested
 
 
 @dataclass
@@ -279,7 +280,8 @@ class CollectorAgent(EnvAgent):
         self._assembler = EpisodeAssembler()
 
     def _batches(self, n_steps: int):
-        """Collector batches until >= n_steps env steps, each with the episodes it finished."""
+        """Collector batches until >= n_steps env steps (or a stop cuts the turn), each with the episodes it
+        finished, the unfinished one at the turn's end, and whether the turn ends with it."""
         if self._iter is None:
             self._iter = iter(self.collector)
         self.collector.reset()
@@ -290,7 +292,10 @@ class CollectorAgent(EnvAgent):
             made += batch.numel()
             self.env_steps += batch.numel()
             episodes = self._assembler.push(batch)
-            yield batch, episodes, (self._assembler.flush_truncated() if made >= n_steps else None)
+            end = made >= n_steps or turn_cut_requested()  # a stop cuts the turn here (chdrl.safety)
+            yield batch, episodes, (self._assembler.flush_truncated() if end else None), end
+            if end:
+                return
 
     def close(self) -> None:
         self.collector.shutdown()

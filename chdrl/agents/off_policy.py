@@ -23,8 +23,8 @@ class OffPolicyAgent(CollectorAgent):
 
     def explore(self, n_steps: int) -> Iterator[Experience]:
         try:
-            for batch, episodes, partial in self._batches(n_steps):
-                yield Experience(batch.numel(), episodes, partial=partial)
+            for batch, episodes, partial, end in self._batches(n_steps):
+                yield Experience(batch.numel(), episodes, partial=partial, last=end)
         except NonFiniteError as exc:  # the sampling policy met a non-finite mean or std
             exc.agent = exc.agent or self.name
             raise

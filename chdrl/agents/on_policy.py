@@ -51,11 +51,11 @@ class OnPolicyAgent(CollectorAgent):
 
     def explore(self, n_steps: int) -> Iterator[Experience]:
         """Whole rollouts until >= n_steps; each rollout is followed by an update."""
-        for batch, episodes, partial in self._batches(n_steps):
+        for batch, episodes, partial, end in self._batches(n_steps):
             # a shallow copy: the update's keys (advantage, value_target) must not reach the batch the episode
             # assembler may still hold (a rollout inside one episode is kept whole, then joined with the next)
             info = self.update(batch.reshape(-1).copy())
-            yield Experience(batch.numel(), episodes, info, partial)
+            yield Experience(batch.numel(), episodes, info, partial, last=end)
 
     def update(self, rollout: TensorDictBase) -> dict[str, float]:
         raise NotImplementedError
@@ -77,7 +77,8 @@ class OnPolicyAgent(CollectorAgent):
     def state_dict(self):
         return {**super().state_dict(), "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
                 "pi_optimizer": self.pi_optimizer.state_dict(), "vf_optimizer": self.vf_optimizer.state_dict(),
-                "updates": self.updates, "collector": self.collector.state_dict()}
+                "updates": self.updates, "collector": self.collector.state_dict(),
+                "last_losses": dict(self._last_info)}  # logged at the next scoring, also after a resume
 
     def load_state_dict(self, state):
         super().load_state_dict(state)
@@ -87,3 +88,4 @@ class OnPolicyAgent(CollectorAgent):
         self.vf_optimizer.load_state_dict(state["vf_optimizer"])
         self.updates = state["updates"]
         self.collector.load_state_dict(state["collector"])
+        self._last_info = dict(state.get("last_losses", {}))

@@ -19,7 +19,7 @@ from torch.nn.utils import parameters_to_vector
 from chdrl.agents.base import AgentKind, EnvAgent, Experience, episode_return
 from chdrl.evaluation import MAX_ROLLOUT
 from chdrl.nets import load_vector
-from chdrl.safety import NonFiniteError
+from chdrl.safety import NonFiniteError, turn_cut_requested
 
 
 class PopulationAgent(EnvAgent):
@@ -67,7 +67,7 @@ class PopulationAgent(EnvAgent):
             self.env_steps += steps
             generation_done = self._next_member() is None
             info = self._end_generation() if generation_done else {}
-            done = made >= n_steps and (generation_done or not whole)
+            done = (made >= n_steps and (generation_done or not whole)) or turn_cut_requested()  # (a stop: chdrl.safety)
             yield Experience(steps, [episode], info, last=done)
 
     def _vector_of(self, params: TensorDictBase) -> torch.Tensor:

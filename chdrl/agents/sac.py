@@ -87,6 +87,7 @@ class SACAgent(OffPolicyAgent):
             init_random_frames=config.random_steps, device=ctx.device, auto_register_policy_transforms=False)
         self.updates = 0
         self._last_losses: TensorDictBase | None = None
+        self._restored_losses: dict[str, float] = {}
 
     @property
     def value_network(self):
@@ -147,7 +148,7 @@ class SACAgent(OffPolicyAgent):
 
     def losses(self) -> dict[str, float]:
         if self._last_losses is None:
-            return {}
+            return dict(self._restored_losses)  # (a resumed run before its first update: the checkpoint's)
         keys = [k for k in ("loss_actor", "loss_qvalue", "loss_value", "alpha", "entropy")
                 if k in self._last_losses.keys()]
         return {k: float(self._last_losses[k].detach()) for k in keys}
@@ -161,7 +162,7 @@ class SACAgent(OffPolicyAgent):
     def state_dict(self):
         return {**super().state_dict(), "loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "updates": self.updates, "update_credit": self._update_credit,
-                "collector": self.collector.state_dict()}
+                "collector": self.collector.state_dict(), "last_losses": self.losses()}
 
     def load_state_dict(self, state):
         super().load_state_dict(state)
@@ -169,3 +170,4 @@ class SACAgent(OffPolicyAgent):
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates, self._update_credit = state["updates"], state["update_credit"]
         self.collector.load_state_dict(state["collector"])
+        self._last_losses, self._restored_losses = None, dict(state.get("last_losses", {}))

@@ -117,7 +117,8 @@ class TD3Agent(OffPolicyAgent):
         return {**super().state_dict(), "loss": self.loss.state_dict(),
                 "actor_optimizer": self.actor_optimizer.state_dict(),
                 "critic_optimizer": self.critic_optimizer.state_dict(), "updates": self.updates,
-                "update_credit": self._update_credit, "collector": self.collector.state_dict()}
+                "update_credit": self._update_credit, "collector": self.collector.state_dict(),
+                "last_losses": self.losses()}  # logged at the next scoring, also after a resume
 
     def load_state_dict(self, state):
         super().load_state_dict(state)
@@ -126,6 +127,7 @@ class TD3Agent(OffPolicyAgent):
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.updates, self._update_credit = state["updates"], state["update_credit"]
         self.collector.load_state_dict(state["collector"])
+        self._last_losses = {k: torch.tensor(v) for k, v in state.get("last_losses", {}).items()}
 
 
 register_agent_config("td3", TD3Config)

@@ -25,6 +25,47 @@ def check_device(device: str) -> None:
                          f"(torch.cuda.is_available() is False); set device: cpu")
 
 
+def available_memory() -> int | None:
+    """Bytes this machine can still give a process (``MemAvailable`` in ``/proc/meminfo``); None: unknown."""
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_memory_fits(recipe) -> None:
+    """The replay memory's in-RAM storage (allocated at full capacity on its first write) fits in this machine's
+    available memory; else a one-line error naming the key, before the run directory exists."""
+    from chdrl.agents import AGENTS
+    from chdrl.agents.base import AgentKind
+
+    m = recipe.memory
+    if m.storage != "memory" or not any(AGENTS[c.type].kind is AgentKind.OFF_POLICY for c in recipe.agents.values()):
+        return
+    available = available_memory()
+    if available is None:
+        return
+    import gymnasium as gym
+
+    from chdrl.memory import bytes_per_transition
+
+    spec_env = gym.make(recipe.env)
+    try:
+        obs, act = int(np.prod(spec_env.observation_space.shape)), int(np.prod(spec_env.action_space.shape))
+    finally:
+        spec_env.close()
+    local = m.local_capacity if recipe.coop is not None and m.use_local else 0
+    need = bytes_per_transition(obs, act) * (m.global_capacity + local)
+    if need > available:
+        key = "memory.global_capacity" if m.global_capacity >= local else "memory.local_capacity"
+        raise ChdrlError(f"recipe key '{key}': the replay memory needs {need / 2**30:.1f} GiB in RAM "
+                         f"({m.global_capacity} + {local} transitions of {recipe.env}), this machine has "
+                         f"{available / 2**30:.1f} GiB available; lower it, or set memory.storage=memmap")
+
+
 def run_processes(recipe) -> int:
     """Processes a run starts: the main one, plus the agent worker when the recipe has one with agents in it."""
     from chdrl.agents import AGENTS

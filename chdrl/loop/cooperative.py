@@ -14,7 +14,7 @@ from dataclasses import asdict
 from torchrl.trainers import Trainer
 
 from chdrl.agents import AgentKind
-from chdrl.checkpoint import checkpoint_dir, rng_state, set_rng_state
+from chdrl.checkpoint import checkpoint_dir, list_checkpoints, rng_state, set_rng_state
 from chdrl.config import recipe_differences
 from chdrl.config.schema import CoopConfig
 from chdrl.curves import final_k, pool_curve
@@ -25,7 +25,7 @@ from chdrl.loop.diagnostics import Diagnostics, probe_states
 from chdrl.loop.hooks import (CheckpointHook, DistinctiveUpdateHook, GlobalLearnerStepper, GlobalReplayHook,
                               MemoryRelayHook, ScoreHook)
 from chdrl.loop.schedule import CooperativeCollector
-from chdrl.loop.worker import start_worker
+from chdrl.loop.worker import WorkerDied, start_worker
 from chdrl.memory import LocalGlobalMemory
 from chdrl.pool import Pool
 from chdrl.progress import progress_bar
@@ -172,6 +172,10 @@ class Run:
         except NonFiniteError as exc:
             if exc.summed_step is None:
                 exc.summed_step = self.pool.summed_steps
+            raise
+        except WorkerDied as exc:  # name the checkpoint a --resume continues from
+            found = list_checkpoints(self.run_log.dir, self.checkpoints.folder)
+            exc.checkpoint = found[-1] if found else None
             raise
         finally:
             self.checkpoints.signals = None

@@ -24,7 +24,7 @@ from torchrl.trainers import OptimizationStepper
 from chdrl.agents import AgentKind, episode_return
 from chdrl.loop.schedule import chunk_of
 from chdrl.pool import Pool
-from chdrl.safety import NonFiniteError, RunStopped
+from chdrl.safety import NonFiniteError, RunStopped, turn_cut_requested
 from chdrl.trainer_hook import ITERATION_SCORES, TrainerHook
 
 
@@ -98,10 +98,11 @@ class GlobalReplayHook(TrainerHook):
         self.remaining = 0
         self.updates = 0
         self.held = 0  # a local turn's env steps whose updates wait for its end (block_local_turns)
+        self.owed = 0  # gradient steps a stop cut short (chdrl.safety), made with the next batch (after a resume)
 
     def __call__(self, batch: TensorDictBase) -> TensorDictBase:
         chunk, agent = chunk_of(batch), self.pool.global_agent
-        self.remaining = 0
+        self.remaining, self.owed = self.owed, 0
         if self.memory is not None and agent.kind is AgentKind.OFF_POLICY and (
                 self.all_steps or self.pool.is_global(chunk.agent)):
             steps = chunk.experience.steps
@@ -110,13 +111,16 @@ class GlobalReplayHook(TrainerHook):
                 if not chunk.last_of_turn:
                     return batch
                 steps, self.held = self.held, 0
-            self.remaining = agent.updates_due(steps, self.pool.summed_steps, len(self.memory))
+            self.remaining += agent.updates_due(steps, self.pool.summed_steps, len(self.memory))
         return batch
 
     def sample(self, batch: TensorDictBase) -> TensorDictBase:
         # torchrl 0.14: an op that returns None does not end Trainer.optim_steps (the collector batch is used
         # instead); only StopIteration does, so the quota of owed updates ends with it.
         if self.remaining <= 0:
+            raise StopIteration
+        if turn_cut_requested():  # a stop: the checkpoint comes first, the rest of these steps after the resume
+            self.owed, self.remaining = self.remaining, 0
             raise StopIteration
         self.remaining -= 1
         self.updates += 1
@@ -127,11 +131,12 @@ class GlobalReplayHook(TrainerHook):
         trainer.register_op("process_optim_batch", self.sample)
 
     def state_dict(self):
-        return {"updates": self.updates, "held": self.held}
+        return {"updates": self.updates, "held": self.held, "owed": self.owed}
 
     def load_state_dict(self, state_dict):
         self.updates = state_dict["updates"]
         self.held = state_dict.get("held", 0)
+        self.owed = state_dict.get("owed", 0)
 
 
 _NO_METRICS = TensorDict()

@@ -19,7 +19,7 @@ from typing import Any, Iterator
 
 from chdrl.agents import Experience
 from chdrl.errors import ChdrlError
-from chdrl.loop.worker import build_host, explore_replies, handle, raise_reply, stream_chunks
+from chdrl.loop.worker import WorkerDied, build_host, explore_replies, handle, raise_reply, stream_chunks
 
 
 class AgentHost:
@@ -57,6 +57,7 @@ class RayAgentWorker:
 
     def __init__(self, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool = False,
                  cores: int = 2):
+        self.names = [spec[0] for spec in specs]
         self.ray = ray = connect_ray(cores)
         self.actor = ray.remote(num_cpus=threads)(AgentHost).remote(specs, threads, flush_denormal)
         self._pending: list = []  # replies owed for requests sent with ``send`` (evaluations started early)
@@ -64,8 +65,15 @@ class RayAgentWorker:
     def send(self, op: str, name: str | None, *args, **kwargs) -> None:
         self._pending.append(self.actor.call.remote(op, name, args, kwargs))
 
+    def _get(self, ref):
+        """``ray.get``; a dead actor (killed, its node lost) raises ``RayActorError``: a :class:`WorkerDied` here."""
+        try:
+            return self.ray.get(ref)
+        except self.ray.exceptions.RayActorError as exc:
+            raise WorkerDied(self.names, f"Ray actor: {type(exc).__name__}") from None
+
     def receive(self):
-        kind, value = self.ray.get(self._pending.pop(0))
+        kind, value = self._get(self._pending.pop(0))
         if kind != "ok":
             raise_reply(kind, value)
         return value
@@ -76,7 +84,14 @@ class RayAgentWorker:
 
     def explore(self, name: str, n_steps: int) -> Iterator[Experience]:
         stream = self.actor.explore.options(num_returns="streaming").remote(name, n_steps)
-        yield from stream_chunks((self.ray.get(ref) for ref in stream), n_steps)
+        yield from stream_chunks(self._replies(stream), n_steps)
+
+    def _replies(self, stream):
+        try:
+            for ref in stream:  # (a dead actor may also end the stream itself with RayActorError)
+                yield self._get(ref)
+        except self.ray.exceptions.RayActorError as exc:
+            raise WorkerDied(self.names, f"Ray actor: {type(exc).__name__}") from None
 
     def close(self) -> None:
         try:

@@ -25,6 +25,7 @@ import traceback
 from typing import Any, Iterator
 
 from chdrl.agents import Agent, AgentKind, Experience
+from chdrl.errors import ChdrlError
 
 _STOP = "__stop__"
 
@@ -81,9 +82,16 @@ def explore_replies(agents: dict, name: str, n_steps: int) -> Iterator[tuple[str
         yield "error", traceback.format_exc()
 
 
-def _serve(requests, replies, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool) -> None:
-    """Worker process main loop: build the agents, then answer requests in order until told to close."""
+def _serve(requests, replies, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool,
+           cut=None) -> None:
+    """Worker process main loop: build the agents, then answer requests in order until told to close. ``cut``:
+    the main process's turn-cut Event (a stop: the agent exploring here ends its turn at its next chunk)."""
     import signal
+
+    from chdrl.safety import follow_turn_cut
+
+    if cut is not None:
+        follow_turn_cut(cut)
 
     # SIGINT / SIGTERM go to the main process, which stops at a checkpoint and then closes this worker (a
     # Ctrl-C in a terminal reaches the whole process group)
@@ -114,6 +122,27 @@ def _serve(requests, replies, specs: list[tuple[str, type, Any, Any]], threads: 
 
 class WorkerError(RuntimeError):
     """An agent raised inside the worker process (the message carries its traceback)."""
+
+
+WORKER_DIED_EXIT = 4  # the CLI's exit code when the agent worker died (documented in the README's exit codes)
+POLL_S = 1.0  # every wait on the worker is a bounded wait of this long, then a check that it is alive
+
+
+class WorkerDied(ChdrlError):
+    """The agent worker (a process or a Ray actor) is gone: killed, out of memory, its node lost (exit 4)."""
+
+    exit_code = WORKER_DIED_EXIT
+
+    def __init__(self, agents: list[str], how: str):
+        super().__init__(agents, how)
+        self.agents, self.how = agents, how
+        self.run_dir = None  # set by the CLI
+        self.checkpoint = None  # the run's latest checkpoint, set by the loop
+
+    def __str__(self) -> str:
+        since = (f"the latest checkpoint is {self.checkpoint}" if self.checkpoint else "no checkpoint was written yet")
+        return (f"the agent worker holding {', '.join(self.agents)} died ({self.how}); the run stopped; {since}; "
+                f"continue with: chdrl train --resume {self.run_dir or 'RUN_DIR'}")
 
 
 def raise_reply(kind: str, value):
@@ -153,18 +182,45 @@ class AgentWorker:
 
     def __init__(self, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool = False):
         ctx = mp.get_context("spawn")  # no fork of a process that holds torch / MuJoCo state
+        self.names = [spec[0] for spec in specs]
         self.requests, self.replies = ctx.Queue(), ctx.Queue()
+        self.cut = ctx.Event()  # set with the main process's turn cut (chdrl.safety)
         self.process = ctx.Process(target=_serve, daemon=True, name="chdrl-agent-worker",
-                                   args=(self.requests, self.replies, specs, threads, flush_denormal))
+                                   args=(self.requests, self.replies, specs, threads, flush_denormal, self.cut))
         self.process.start()
         # The worker ignores SIGTERM (see _serve), so multiprocessing's exit-time terminate() could not stop it
         # if close() was never reached; this runs before that (atexit is last in, first out).
         atexit.register(self._kill_if_alive)
+        from chdrl.safety import share_turn_cut
+
+        share_turn_cut(self.cut)
         self._reply()  # "ready": the agents are built
         self.pending = 0  # replies owed for requests sent with ``send`` (evaluations started early)
 
+    def _get(self) -> tuple[str, Any]:
+        """The next reply; a bounded wait at a time, so a dead worker ends the run instead of hanging it."""
+        while True:
+            try:
+                return self.replies.get(timeout=POLL_S)
+            except queue.Empty:
+                if not self.process.is_alive():
+                    try:  # a reply it sent just before it ended
+                        return self.replies.get(timeout=POLL_S)
+                    except queue.Empty:
+                        raise self._died() from None
+
+    def _died(self) -> WorkerDied:
+        code = self.process.exitcode
+        if code is not None and code < 0:
+            import signal
+
+            how = f"killed by {signal.Signals(-code).name}" if -code in signal.valid_signals() else f"signal {-code}"
+        else:
+            how = f"exit code {code}"
+        return WorkerDied(self.names, f"pid {self.process.pid}, {how}")
+
     def _reply(self):
-        kind, value = self.replies.get()
+        kind, value = self._get()
         if kind in ("error", "nonfinite"):
             raise_reply(kind, value)
         return value
@@ -184,7 +240,7 @@ class AgentWorker:
     def explore(self, name: str, n_steps: int) -> Iterator[Experience]:
         """The agent's chunks as the worker makes them (it runs ahead while the caller works on one)."""
         self.send("explore", name, n_steps)
-        replies = iter(self.replies.get, None)
+        replies = iter(self._get, None)
         try:
             yield from stream_chunks(replies, n_steps)
         finally:
@@ -196,11 +252,14 @@ class AgentWorker:
             self.process.join(timeout=10)
 
     def close(self) -> None:
+        from chdrl.safety import unshare_turn_cut
+
         atexit.unregister(self._kill_if_alive)
+        unshare_turn_cut(self.cut)
         if self.process.is_alive():
             try:
                 self.call("close", None)
-            except (WorkerError, EOFError, OSError):
+            except (WorkerError, WorkerDied, EOFError, OSError):
                 pass
             self.process.join(timeout=30)
         if self.process.is_alive():

@@ -11,6 +11,7 @@ An included unfinished run (e.g. one stopped by hand) counts with the summed ste
 from __future__ import annotations
 
 import shlex
+import sys
 from pathlib import Path
 
 from chdrl.report.plots import plot_agents, plot_diagnostics, plot_methods, plot_profiles
@@ -48,7 +49,13 @@ def cpu_kinds(runs: list[RunRecord]) -> str:
 
 def make_report(paths, out: str | Path, command: str | None = None, include_unfinished: bool = False
                 ) -> dict[str, Path]:
-    found = find_runs(paths)
+    skipped: list[str] = []
+    found = find_runs(paths, on_skip=skipped.append)
+    if not found and skipped:  # nothing readable: the reason, in one line
+        raise ReportError(skipped[0] if len(skipped) == 1 else f"no run could be read ({len(skipped)} runs): "
+                                                                 f"{skipped[0]}; ...")
+    for message in skipped:  # the rest still renders
+        print(f"chdrl report: skipping a run: {message}", file=sys.stderr)
     runs = [r for r in found if r.finished or include_unfinished]
     unfinished = [r for r in found if r not in runs]
     if not runs:

@@ -162,12 +162,36 @@ def read_curve(path: Path) -> list[tuple[int, float]]:
     return rows
 
 
+# what every summary.json a chdrl run writes holds, and the report reads (key: accepted types)
+SUMMARY_KEYS = {"method": (str,), "env": (str,), "seed": (int,), "summed_steps": (int,), "best_score": (int, float),
+                "final_score": (int, float), "elite_agent": (str,), "curves": (dict,)}
+
+
+def check_summary(summary, path: Path) -> None:
+    """A ``summary.json`` a chdrl run wrote: a mapping with :data:`SUMMARY_KEYS` of their types; else ReportError."""
+    if not isinstance(summary, dict):
+        raise ReportError(f"'{path}' is not a chdrl run summary (a JSON object expected, got {type(summary).__name__})")
+    missing = [k for k in SUMMARY_KEYS if k not in summary]
+    if missing:
+        raise ReportError(f"'{path}' is not a chdrl run summary: it lacks {', '.join(missing)}")
+    wrong = [k for k, kinds in SUMMARY_KEYS.items()
+             if not isinstance(summary[k], kinds) or isinstance(summary[k], bool)]
+    if wrong:
+        raise ReportError(f"'{path}': {', '.join(f'{k} is a {type(summary[k]).__name__}' for k in wrong)} "
+                          f"(not what a chdrl run writes)")
+
+
 def load_run(path: str | Path) -> RunRecord:
     path = Path(path)
     recipe_file = path / "recipe.yaml"
     if not recipe_file.is_file():
         raise ReportError(f"'{recipe_file}' not found: '{path}' is not a chdrl run directory")
-    recipe = yaml.safe_load(recipe_file.read_text()) or {}
+    try:
+        recipe = yaml.safe_load(recipe_file.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ReportError(f"'{recipe_file}' is not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(recipe, dict):
+        raise ReportError(f"'{recipe_file}' is not a chdrl recipe (a YAML mapping expected)")
     curves = {}
     scalars = path / "scalars"
     for csv in sorted(scalars.glob("*/eval_score.csv")) if scalars.is_dir() else []:
@@ -177,29 +201,47 @@ def load_run(path: str | Path) -> RunRecord:
     if not curves:
         raise ReportError(f"'{scalars}/<agent>/eval_score.csv': no evaluation scalars in run '{path}'")
     events_file = path / "events.jsonl"
-    events = [json.loads(l) for l in events_file.read_text().splitlines() if l.strip()] if events_file.is_file() else []
+    try:
+        events = [json.loads(l) for l in events_file.read_text().splitlines() if l.strip()] if events_file.is_file() else []
+    except json.JSONDecodeError as exc:
+        raise ReportError(f"'{events_file}' holds a line that is not JSON ({exc.msg})") from None
     summary_file = path / "summary.json"
     try:
         summary = json.loads(summary_file.read_text()) if summary_file.is_file() else None
     except json.JSONDecodeError as exc:
         raise ReportError(f"'{summary_file}' is not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    if summary is not None:
+        check_summary(summary, summary_file)
     return RunRecord(path=path, method=recipe.get("method") or recipe.get("name", path.name),
                      env=recipe.get("env", "?"), seed=int(recipe.get("seed", 0)), curves=curves, events=events,
                      summary=summary, total_steps=recipe.get("total_steps"),
                      global_agent=(recipe.get("coop") or {}).get("global_agent"), recipe=recipe)
 
 
-def find_runs(paths) -> list[RunRecord]:
-    """Run directories given directly, or found one level below a given folder."""
+def find_runs(paths, on_skip=None) -> list[RunRecord]:
+    """Run directories given directly, or found one level below a given folder. A run that cannot be read (a
+    damaged summary.json or scalar file) is left out with one line through ``on_skip`` (default: stderr)."""
+    import sys
+
+    def skip(message: str) -> None:
+        if on_skip is not None:
+            on_skip(message)
+        else:
+            print(f"chdrl report: skipping a run: {message}", file=sys.stderr)
+
     runs = []
     for p in map(Path, paths):
         if not p.exists():
             raise ReportError(f"'{p}' not found")
         if (p / "recipe.yaml").is_file():
-            runs.append(load_run(p))
+            candidates = [p]
         else:
-            found = sorted(d for d in p.iterdir() if (d / "recipe.yaml").is_file())
-            if not found:
+            candidates = sorted(d for d in p.iterdir() if (d / "recipe.yaml").is_file())
+            if not candidates:
                 raise ReportError(f"'{p}' holds no run directory (no recipe.yaml in it or below it)")
-            runs.extend(load_run(d) for d in found)
+        for d in candidates:
+            try:
+                runs.append(load_run(d))
+            except ReportError as exc:
+                skip(str(exc))
     return runs
