@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Ray vs local processes, one machine, side by side in one run (issue 14):
+# Ray vs local processes, one machine, side by side in one run:
 #  1. a 2-run study (recipes/pendulum/sac.yaml, seeds 0 and 1, 3000 steps): --jobs 2 vs --backend ray (local Ray);
 #  2. CSPC on Pendulum-v1 (recipes/pendulum/cspc.yaml, 10000 summed steps) with its agent worker as a process
 #     (coop.backend: process) vs a Ray actor (coop.backend: ray); the two must give the same curves.

@@ -5,7 +5,7 @@ counts the transitions whose stored action TanhNormal.log_prob re-scores more th
 exact score of its draw. Zero means the workaround computes exactly what the code before it computed, bit for
 bit, on such rollouts.
 
-    python bench/pre_tanh_incidence.py /work/study-checkpoints/cspc_hopper_seed0/checkpoint_000000300964.pt
+    python bench/pre_tanh_incidence.py <checkpoint folder>/cspc_hopper_seed0/checkpoint_000000300964.pt
 """
 
 from __future__ import annotations

@@ -39,6 +39,9 @@ def main() -> None:
     ap.add_argument("--stop", type=int, default=1200)
     ap.add_argument("--python", action="store_true", help="cProfile (Python functions) instead of torch ops")
     ap.add_argument("--rows", type=int, default=25)
+    ap.add_argument("--recipe", default=None, metavar="PATH",
+                    help="take the network and SAC keys of a shipped recipe (e.g. recipes/sac_hopper.yaml: the "
+                         "paper's sizes, V network, compile) instead of twin-Q SAC at [256, 256], batch 256")
     args = ap.parse_args()
     keys = {}
     for item in args.set:
@@ -48,14 +51,23 @@ def main() -> None:
         keys[key] = yaml.safe_load(value)
     # updates start at warmup // 2: enough steps past the warm-up to reach the --stop-th update
     steps = max(args.warmup // 2 + args.stop + 100, args.warmup + 1) - args.warmup
-    recipe = validate_recipe({
+    raw = {
         "name": "profile_sac", "env": "Hopper-v5", "seed": 0, "total_steps": args.warmup + steps,
         "threads": args.threads, "flush_denormal": args.flush_denormal,
         "network": {"hidden": [256, 256]}, "eval": {"episodes": 1},
         "memory": {"global_capacity": args.warmup + steps + 1, "use_local": False}, "checkpoint": {"every": None},
         "coop": {"global_agent": "sac", "warmup_steps": args.warmup, "iteration_steps": steps},
         "agents": {"sac": {"type": "sac", "variant": "twin_q", "batch_size": 256, "random_steps": args.warmup,
-                           "update_after": args.warmup // 2, **keys}}})
+                           "update_after": args.warmup // 2, **keys}}}
+    if args.recipe:
+        from chdrl.config import load_recipe
+
+        shipped = load_recipe(args.recipe).to_dict()
+        (name,) = shipped["agents"]
+        raw["network"] = shipped["network"]
+        raw["agents"] = {"sac": {**shipped["agents"][name], "random_steps": args.warmup,
+                                 "update_after": args.warmup // 2, **keys}}
+    recipe = validate_recipe(raw)
     prof = cProfile.Profile() if args.python else profile(activities=[ProfilerActivity.CPU])
     learn, calls, clock = sac.SACAgent.learn, [0], {}
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The benchmark runs behind bench/RESULTS.md, one after the other on a quiet machine (`make bench`).
 # Each prints its machine/date header; the output goes to bench/results/<name>.txt. (The sac_vs_sb3 configs
-# name threads and flush_denormal: the defaults have been threads auto and flush_denormal true since issue 11.)
+# name threads and flush_denormal: the defaults are threads auto and flush_denormal true.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}

@@ -95,3 +95,26 @@ def test_a_replay_memory_resumes_through_a_checkpoint_file(tmp_path):
     for _ in range(3):
         a, b = saved.sample(), loaded.sample()
         assert torch.equal(a["observation"], b["observation"]) and torch.equal(a["action"], b["action"])
+
+
+def test_a_study_does_not_run_a_crafted_checkpoint_it_finds(tmp_path):
+    """``chdrl study`` resumes every run folder with a checkpoint: a crafted one in a shared study folder fails
+    that run in one line and runs nothing."""
+    import yaml
+
+    from chdrl.study import load_study, plan
+
+    study = tmp_path / "study.yaml"
+    study.write_text(yaml.safe_dump({"recipes": [str(ROOT / "recipes/pendulum/sac.yaml")], "seeds": [0],
+                                     "total_steps": 400, "out": "out"}))
+    (run,) = plan(load_study(study))
+    run.dir.mkdir(parents=True)
+    (run.dir / "recipe.yaml").write_text(yaml.safe_dump(run.resolved, sort_keys=False))
+    (run.dir / "checkpoints").mkdir()
+    marker = tmp_path / "MARKER"
+    torch.save({"format": 2, "x": _Payload(marker)}, run.dir / "checkpoints" / "checkpoint_000000000200.pt")
+    proc = subprocess.run([sys.executable, "-m", "chdrl.cli", "study", str(study), "--no-progress"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 2 and "1 of 1 runs failed" in proc.stderr and "exit 2" in proc.stderr, proc.stderr
+    assert "needs code to load" in (tmp_path / "out" / "logs" / f"{run.name}.log").read_text()
+    assert not marker.exists()

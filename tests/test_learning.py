@@ -2,7 +2,7 @@
 
 Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. These tests' own runs
 (torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1456 -> -210 at
-4000 steps (bfloat16: -207; session 6); PPO Pendulum (gamma 0.9) -1311 -> -234 at 20000; CEM InvertedPendulum-v5 6 -> 174 at 20014.
+4000 steps (bfloat16: -207); PPO Pendulum (gamma 0.9) -1311 -> -234 at 20000; CEM InvertedPendulum-v5 6 -> 174 at 20014.
 """
 
 import pytest

@@ -118,3 +118,24 @@ def test_extends_merges_sections_and_replaces_agents(tmp_path):
     (tmp_path / "orphan.yaml").write_text("extends: missing.yaml\n")
     with pytest.raises(RecipeError, match="missing.yaml"):
         load_recipe(tmp_path / "orphan.yaml")
+
+
+def test_every_ant_recipe_plays_gymnasium_v5s_ant():
+    """Ant-v5 as gymnasium ships it, and the same for every method of the study: 105-dim observations (contact
+    forces included), healthy z in [0.2, 1.0], 1000-step episodes; no recipe changes the env or its length."""
+    from chdrl.envs import env_dims, make_env
+
+    ant = [p for p in RECIPES if p.stem.endswith("_ant")]
+    assert {p.stem for p in ant} >= {"cspc_ant", "cspc_reference_ant", "sac_ant", "ppo_ant", "cem_ant"}
+    recipes = [load_recipe(p) for p in ant]
+    assert {r.env for r in recipes} == {"Ant-v5"}
+    assert {r.eval.max_episode_steps for r in recipes} == {None}  # the env's own limit
+    env = make_env("Ant-v5", seed=0)
+    try:
+        gym_env = env._env
+        assert env_dims(env) == (105, 8)
+        assert gym_env.spec.max_episode_steps == 1000 and gym_env.spec.kwargs == {}
+        assert gym_env.unwrapped._healthy_z_range == (0.2, 1.0)
+        assert gym_env.unwrapped._include_cfrc_ext_in_observation
+    finally:
+        env.close()

@@ -158,6 +158,7 @@ def test_a_signal_says_what_follows_then_checkpoints_and_exits(tmp_path, recipe_
     sent = time.time()
     os.killpg(proc.pid, sig)
     proc.wait(timeout=300)
+    assert time.time() - sent < 25  # checkpointed and gone within a scheduler's grace period
     reader.join(timeout=30)
     assert proc.returncode == code, "".join(l for _, l in lines)
     notice = [(t, l) for t, l in lines if "the turn in progress ends at its next chunk" in l]

@@ -36,6 +36,9 @@ def available_memory() -> int | None:
     return None
 
 
+GENEROUS_TRANSITION_BYTES = 4096  # more than a transition of any MuJoCo task (Humanoid-v5: about 2.8 KB)
+
+
 def check_memory_fits(recipe) -> None:
     """The replay memory's in-RAM storage (allocated at full capacity on its first write) fits in this machine's
     available memory; else a one-line error naming the key, before the run directory exists."""
@@ -46,8 +49,9 @@ def check_memory_fits(recipe) -> None:
     if m.storage != "memory" or not any(AGENTS[c.type].kind is AgentKind.OFF_POLICY for c in recipe.agents.values()):
         return
     available = available_memory()
-    if available is None:
-        return
+    local = m.local_capacity if recipe.coop is not None and m.use_local else 0
+    if available is None or (m.global_capacity + local) * GENEROUS_TRANSITION_BYTES <= available:
+        return  # fits whatever the env (no env made for the check)
     import gymnasium as gym
 
     from chdrl.memory import bytes_per_transition
@@ -57,7 +61,6 @@ def check_memory_fits(recipe) -> None:
         obs, act = int(np.prod(spec_env.observation_space.shape)), int(np.prod(spec_env.action_space.shape))
     finally:
         spec_env.close()
-    local = m.local_capacity if recipe.coop is not None and m.use_local else 0
     need = bytes_per_transition(obs, act) * (m.global_capacity + local)
     if need > available:
         key = "memory.global_capacity" if m.global_capacity >= local else "memory.local_capacity"

@@ -1,4 +1,4 @@
-# Issue 15's runs: each new agent alone (TD3, A2C on Hopper-v5; CMA-ES on Swimmer-v5) and each new CHDRL
+# The runs of the new agents: each alone (TD3, A2C on Hopper-v5; CMA-ES on Swimmer-v5) and each new CHDRL
 # instance (TPC: TD3 + PPO + CEM; SAC + A2C + CMA-ES), 1e5 summed env steps, seed 0.
 #   chdrl study docs/agents-1e5/agents.yaml --jobs 2 --checkpoint-dir DIR
 recipes:

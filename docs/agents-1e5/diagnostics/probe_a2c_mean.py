@@ -1,6 +1,6 @@
 """The A2C actor in a checkpoint: its log-std and its pre-tanh mean mu_phi(s) at Hopper-v5's reset state (seed 0).
 
-    python docs/agents-1e5/diagnostics/probe_a2c_mean.py /work/study-checkpoints/a2c_hopper_seed0/checkpoint_000000100032.pt
+    python docs/agents-1e5/diagnostics/probe_a2c_mean.py <checkpoint folder>/a2c_hopper_seed0/checkpoint_000000100032.pt
 """
 
 import sys

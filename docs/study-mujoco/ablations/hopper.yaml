@@ -1,6 +1,6 @@
-# Issue 16's ablations on Hopper-v5, if the MuJoCo study finds CSPC behind there: CSPC-LM (no local memory),
+# The ablations on Hopper-v5, if the MuJoCo study finds CSPC behind there: CSPC-LM (no local memory),
 # CSPC-CE (no transfers), 3SAC and C3SAC, at the study's budget and seeds, beside the study's CSPC and SAC runs.
-#   chdrl study docs/study-mujoco/ablations/hopper.yaml --jobs 2 --checkpoint-dir /work/study-checkpoints
+#   chdrl study docs/study-mujoco/ablations/hopper.yaml --jobs 2 --checkpoint-dir <a folder outside the work tree>
 # Its report (<out>/report) shows them beside every run of the study's own hopper folder (report_with).
 recipes:
   - ../../../recipes/ablations/hopper/cspc_lm.yaml

@@ -1,7 +1,7 @@
-# Issue 16's ablations on Swimmer-v5, if the MuJoCo study finds CSPC behind there: CSPC-LM (no local memory),
+# The ablations on Swimmer-v5, if the MuJoCo study finds CSPC behind there: CSPC-LM (no local memory),
 # CSPC-CE (no transfers), 3SAC and C3SAC, at the study's budget and seeds, beside the study's CSPC and SAC runs;
 # and CSPC-SAC (PPO + CEM), the variant the paper's Swimmer ablation says ends above CSPC (more steps for CEM).
-#   chdrl study docs/study-mujoco/ablations/swimmer.yaml --jobs 2 --checkpoint-dir /work/study-checkpoints
+#   chdrl study docs/study-mujoco/ablations/swimmer.yaml --jobs 2 --checkpoint-dir <a folder outside the work tree>
 # Its report (<out>/report) shows them beside every run of the study's own swimmer folder (report_with).
 recipes:
   - ../../../recipes/ablations/swimmer/cspc_lm.yaml

@@ -1,6 +1,6 @@
-# Issue 16's ablations on Walker2d-v5 (the paper's ablation env): CSPC-LM (no local memory), CSPC-CE (no
+# The ablations on Walker2d-v5 (the paper's ablation env): CSPC-LM (no local memory), CSPC-CE (no
 # transfers), 3SAC and C3SAC, at the MuJoCo study's budget and seeds, beside the study's own CSPC and SAC runs.
-#   chdrl study docs/study-mujoco/ablations/walker2d.yaml --jobs 2 --checkpoint-dir /work/study-checkpoints
+#   chdrl study docs/study-mujoco/ablations/walker2d.yaml --jobs 2 --checkpoint-dir <a folder outside the work tree>
 # Its report (<out>/report) shows them beside every run of the study's own walker2d folder (report_with).
 recipes:
   - ../../../recipes/ablations/cspc_lm.yaml

@@ -1,4 +1,4 @@
-# recipes/ablations/cspc_ce.yaml (set on Walker2d-v5, the paper's ablation env) on Hopper-v5, for issue 16's
+# recipes/ablations/cspc_ce.yaml (set on Walker2d-v5, the paper's ablation env) on Hopper-v5, for the
 # ablations where the MuJoCo study finds CSPC behind.
 extends: ../cspc_ce.yaml
 name: cspc_ce_hopper
