@@ -60,9 +60,10 @@ def uninterrupted(recipe_file, tmp_path_factory):
     return run
 
 
-@pytest.mark.parametrize("worker", [False, True], ids=["one_process", "worker"])
-def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uninterrupted, worker):
-    """Also with PPO and CEM in the worker process: their state and its RNG are in the checkpoint."""
+def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uninterrupted):
+    """One process here; with PPO and CEM in the worker process (their state and its RNG in the checkpoint) the
+    dead-worker test below resumes exactly too."""
+    worker = False
     extra = [f"coop.worker={str(worker).lower()}"]
     run_a = uninterrupted(worker)
 
@@ -135,14 +136,15 @@ def _rows(run: Path, upto: int) -> dict[str, list[str]]:
     return {name: [r for r in text.splitlines() if int(r.split(",")[0]) <= upto] for name, text in _scalars(run).items()}
 
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
-def test_a_signal_says_what_follows_then_checkpoints_and_exits(tmp_path, recipe_file, uninterrupted, sig, code):
+def test_a_signal_says_what_follows_then_checkpoints_and_exits(tmp_path, recipe_file, uninterrupted):
     """The signal goes to the whole process group (a terminal's Ctrl-C reaches the worker too): the worker
     ignores it; the main process says at once what happens next, cuts the turn at its next chunk, writes a
     checkpoint, says where, and exits 128 + signal. The resumed run has the uninterrupted run's rows up to
-    the cut (beyond it: the schedule as cut, test_a_resume_from_a_stop_continues_the_schedule_as_cut)."""
+    the cut (beyond it: the schedule as cut, test_a_resume_from_a_stop_continues_the_schedule_as_cut). SIGINT
+    sets the same flag (tests/test_safety.py: its notice and exit code 130)."""
     import threading
 
+    sig, code = signal.SIGTERM, 143
     proc = subprocess.Popen(_cmd(recipe_file, "coop.worker=true", "checkpoint.every=null", "--run-dir", tmp_path),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
     lines: list[tuple[float, str]] = []
@@ -169,8 +171,6 @@ def test_a_signal_says_what_follows_then_checkpoints_and_exits(tmp_path, recipe_
     (run,) = tmp_path.iterdir()
     (ckpt,) = list_checkpoints(run)
     assert str(ckpt) in last and not (run / "summary.json").exists()
-    if sig != signal.SIGTERM:
-        return  # suite time: both signals set the one flag (safety.StopSignals); the SIGTERM case resumes
     cut = int(ckpt.stem.split("_")[1])
     out = subprocess.run(_cmd("--resume", run), capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr

@@ -206,3 +206,25 @@ def test_threads_auto_divides_the_cores_among_the_runs_processes(monkeypatch):
     assert resolve_threads(validate_recipe(tiny_recipe({"type": "sac"}, threads=3))) == 3
     monkeypatch.delenv("CHDRL_CORES")
     assert resolve_threads(sac) == len(os.sched_getaffinity(0))
+
+
+@pytest.mark.parametrize("sig, code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_a_first_signal_is_announced_and_cuts_the_turn_a_second_stops_at_once(sig, code, capfd):
+    """What tests/test_resume.py's SIGTERM run shows end to end, for both signals: the first sets the flag the
+    checkpoint hook stops on, cuts the turn (each agent polls ``turn_cut_requested``), says what follows
+    (exit 128 + signal); a second raises KeyboardInterrupt (no checkpoint); leaving clears the cut."""
+    import signal as signals
+
+    from chdrl.safety import RunStopped, StopSignals, turn_cut_requested
+
+    number = getattr(signals, sig)
+    with StopSignals() as stop:
+        assert not turn_cut_requested()
+        os.kill(os.getpid(), number)
+        assert stop.signum == number and turn_cut_requested()
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), number)
+    assert not turn_cut_requested()
+    err = capfd.readouterr().err
+    assert f"chdrl: {sig} received: the turn in progress ends at its next chunk" in err and f"exits {code}" in err
+    assert RunStopped(number, 10, "ck.pt").exit_code == code

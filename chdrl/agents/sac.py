@@ -94,6 +94,11 @@ class SACAgent(OffPolicyAgent):
         return self.value
 
     @property
+    def compiled(self) -> bool | None:
+        """The compiled loss ran (``compile`` set and its first step compiled, no fall-back); None: ``compile`` off."""
+        return None if not self.config.compile else self._compile_checked and self._forward is not self.loss
+
+    @property
     def sampling_policy(self):
         return self._sampler
 

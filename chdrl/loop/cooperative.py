@@ -230,5 +230,13 @@ class Run:
             local_fraction=self.memory.local_fraction if self.memory is not None else None,
             episodes=self.relay.episodes, local_episodes=self.relay.local_episodes,
             agent_steps={n: a.env_steps for n, a in pool.agents.items()},
-            wall_time_s=round(wall, 2), steps_per_s=round(pool.summed_steps / max(wall, 1e-9), 2))
+            wall_time_s=round(wall, 2), steps_per_s=round(pool.summed_steps / max(wall, 1e-9), 2),
+            runtime=self._runtime())
+
+    def _runtime(self) -> dict:
+        """What ``auto`` and fall-backs chose on this machine: torch threads per process, denormal flushing, and
+        whether each agent's compiled loss ran (``compile`` falls back to eager with a warning)."""
+        compiled = {n: a.compiled for n, a in self.pool.agents.items() if getattr(a, "compiled", None) is not None}
+        return {"threads": self.threads, "threads_key": self.recipe.threads,
+                "flush_denormal": self.recipe.flush_denormal, "compiled": compiled}
 
