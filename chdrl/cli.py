@@ -3,7 +3,7 @@
 Exit codes (:data:`EXIT_CODES`, also in ``--help`` and the README): 0 done; 1 a failure inside chdrl or a
 library (a traceback: a bug to report); 2 bad input (one line on stderr: a recipe, an argument, a file, an
 unwritable run directory, a run another process writes); 3 a non-finite value stopped the run; 4 the agent
-worker died; 130 / 143 SIGINT / SIGTERM stopped the run after a checkpoint. Nothing heavy is imported
+worker died; 130 / 143 SIGINT / SIGTERM stopped the run after a checkpoint; 138 SIGUSR1 paused it. Nothing heavy is imported
 before the arguments are parsed: ``--help`` and ``--version`` answer without torch.
 """
 
@@ -24,7 +24,9 @@ EXIT_CODES = {0: "done", 1: "a failure inside chdrl or a library (a traceback: p
                  "(one line on stderr)",
               3: "a non-finite value (NaN / inf) stopped the run; no checkpoint after it",
               4: "the agent worker (coop.worker) died; --resume continues from the latest checkpoint",
-              130: "SIGINT (Ctrl-C) stopped the run after a checkpoint", 143: "SIGTERM stopped the run after a checkpoint"}
+              130: "SIGINT (Ctrl-C) stopped the run after a checkpoint (its turn cut)",
+              138: "SIGUSR1 (a study's pause) stopped the run at its turn's end after a checkpoint (resumes exactly)",
+              143: "SIGTERM stopped the run after a checkpoint (its turn cut)"}
 
 EPILOG = """examples:
   chdrl train recipes/cspc_hopper.yaml                      CSPC on Hopper-v5 (a progress bar; runs/<name>_seed0_<time>/)

@@ -113,25 +113,34 @@ def follow_turn_cut(flag) -> None:
 
 STOP_NOTICE = ("chdrl: {name} received: the turn in progress ends at its next chunk, then a checkpoint is written "
                "and the run exits {code} (usually within 25 s); send it again to stop at once without a checkpoint\n")
+PAUSE_NOTICE = ("chdrl: {name} received: the run stops at the end of the turn in progress, after a checkpoint "
+                "(it then resumes exactly), and exits {code}; SIGTERM or SIGINT to stop sooner\n")
+PAUSE = signal.SIGUSR1  # a pause (chdrl study's Ctrl-C): no cut, the stop waits for the turn's end
 
 
 class StopSignals:
     """While active, SIGTERM / SIGINT set :attr:`signum` (the first one), say at once what happens next, and cut
     the turn in progress (:func:`request_turn_cut`); a second one interrupts."""
 
-    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+    SIGNALS = (signal.SIGTERM, signal.SIGINT, PAUSE)
 
     def __init__(self):
         self.signum: int | None = None
         self._previous: dict[int, object] = {}
 
     def _handle(self, signum, frame) -> None:
-        if self.signum is not None:  # a second signal: stop now, no checkpoint
-            raise KeyboardInterrupt
+        if self.signum is not None and not (self.signum == PAUSE and signum != PAUSE):
+            if signum == PAUSE:
+                return  # a second pause changes nothing
+            raise KeyboardInterrupt  # a second signal: stop now, no checkpoint
+        notice = STOP_NOTICE
+        if signum == PAUSE:
+            notice = PAUSE_NOTICE
+        else:  # (also after a pause: stop sooner)
+            request_turn_cut()
         self.signum = signum
-        request_turn_cut()
         try:  # os.write: safe in a signal handler (print may be in the middle of a write to the same stream)
-            os.write(2, STOP_NOTICE.format(name=signal.Signals(signum).name, code=128 + signum).encode())
+            os.write(2, notice.format(name=signal.Signals(signum).name, code=128 + signum).encode())
         except OSError:
             pass
 

@@ -43,6 +43,7 @@ from pathlib import Path
 import yaml
 
 from chdrl.errors import ChdrlError, RecipeError
+from chdrl.launch import child_setup
 from chdrl.runlock import lock_holders
 
 KEYS = {"recipes": "a list of recipe files, relative to the study file",
@@ -322,54 +323,35 @@ def _cores() -> int:
     return available_cores()
 
 
-_PR_SET_PDEATHSIG = 1
-
-
-def child_setup():
-    """A ``preexec_fn``: the run gets its own process group (a Ctrl-C reaches the study only, which then
-    stops each run once, at its next checkpoint) and, on Linux, SIGKILL when the study dies, so that no run
-    outlives it (``PR_SET_PDEATHSIG``)."""
-    prctl = None
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        try:
-            prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up before the fork
-        except (OSError, AttributeError):
-            prctl = None
-    parent = os.getpid()
-
-    def preexec():
-        os.setpgid(0, 0)
-        if prctl is not None:
-            prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-            if os.getppid() != parent:  # the study died before prctl took effect
-                os._exit(1)
-
-    return preexec
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM to the study (a scheduler's): its runs are stopped quickly, each cutting its turn (chdrl.safety)."""
 
 
 def _on_sigterm_interrupt():
-    """SIGTERM to the study stops it as Ctrl-C does (each run at its next checkpoint); returns the old handler."""
+    """SIGTERM to the study stops it as Ctrl-C does, but its runs stop quickly (:class:`_Terminated`); returns
+    the old handler."""
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         return None
 
     def interrupt(signum, frame):
-        raise KeyboardInterrupt
+        raise _Terminated
 
     return signal.signal(signal.SIGTERM, interrupt)
 
 
-def _stop(running: list[StudyRun], patient: bool) -> None:
-    """Stop the runs still going: SIGTERM once (a run checkpoints at its next turn end, then exits); wait for
-    them (``patient``: as long as they need, a second Ctrl-C kills them; else 30 s), then kill what is left."""
+def _stop(running: list[StudyRun], patient: bool, quick: bool = False) -> None:
+    """Stop the runs still going, each once, with a checkpoint: SIGUSR1 (a pause: each run stops at the end of
+    its turn, so its resume continues exactly as if it had never stopped), or with ``quick`` (the study got
+    SIGTERM) SIGTERM (each run cuts its turn at its next chunk: seconds, and the schedule as cut). Wait for them
+    (``patient``: as long as they need, a second Ctrl-C kills them; else 30 s), then kill what is left."""
     alive = [r for r in running if r.proc.poll() is None]
     for run in alive:
-        run.proc.send_signal(signal.SIGTERM)
+        run.proc.send_signal(signal.SIGTERM if quick else signal.SIGUSR1)
     if alive and patient:
-        print(f"chdrl study: stopping {len(alive)} run(s) at their next checkpoint (Ctrl-C again: stop them now)",
+        when = "within seconds (their turns cut)" if quick else "at the end of their turns (they resume exactly)"
+        print(f"chdrl study: stopping {len(alive)} run(s) {when}, after a checkpoint (Ctrl-C again: stop them now)",
               file=sys.stderr)
     try:
         for run in alive:
@@ -507,7 +489,7 @@ def _run_processes(pending: list[StudyRun], study: Study, checkpoint_dir: Path |
                         failed.append(why)
             on_poll(running, ended)
     except BaseException as exc:  # Ctrl-C, SIGTERM (as an exception), a bug: no run goes on without the study
-        _stop(running, patient=isinstance(exc, KeyboardInterrupt))
+        _stop(running, patient=isinstance(exc, KeyboardInterrupt), quick=isinstance(exc, _Terminated))
         raise
     return failed
 
@@ -528,7 +510,7 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
     if address is not None and backend != "ray":
         raise ChdrlError("--address is the Ray cluster to run on; add --backend ray")
     if backend == "ray":
-        from chdrl.study_ray import check_reachable, import_ray
+        from chdrl.ray_runtime import check_reachable, import_ray
 
         import_ray()  # the extra missing, or nothing at --address: say so before anything starts
         if address is not None:
@@ -581,7 +563,8 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
         if backend == "ray":
             from chdrl.study_ray import run_on_ray
 
-            failed = run_on_ray(study, pending, checkpoint_dir, address, on_poll, poll_s, _cores())
+            failed = run_on_ray(study, pending, checkpoint_dir, address, on_poll, poll_s, _cores(), command=command,
+                                take_lock=take_lock, release_lock=release_lock, run_failure=run_failure)
         else:
             failed = _run_processes(pending, study, checkpoint_dir, jobs, on_poll, poll_s)
     finally:

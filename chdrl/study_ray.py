@@ -20,60 +20,18 @@ from __future__ import annotations
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import time
 from pathlib import Path
 
 from chdrl.errors import ChdrlError
+from chdrl.ray_runtime import start_ray
 
 RETRIES = 3  # Ray retries of a run whose node, worker or process died
 
 
 class RunKilled(RuntimeError):
     """The run's process died of a signal (not an error of its own): Ray retries the task."""
-
-
-def import_ray():
-    try:
-        import ray
-    except ImportError:
-        raise ChdrlError("--backend ray needs Ray, which is not installed; install the extra: "
-                         "pip install 'chdrl[ray]'") from None
-    return ray
-
-
-def check_reachable(address: str, timeout_s: float = 5.0) -> None:
-    """A one-line error now for an address nothing answers at, instead of Ray's long retries and traceback."""
-    if address in ("auto", "local"):
-        return
-    hostport = address.split("://", 1)[-1]
-    host, _, port = hostport.rpartition(":")
-    if not host or not port.isdigit():
-        raise ChdrlError(f"--address '{address}' must look like HOST:PORT (e.g. 10.0.0.1:6379) or 'auto'")
-    try:
-        socket.create_connection((host, int(port)), timeout=timeout_s).close()
-    except OSError as exc:
-        raise ChdrlError(f"--address {address}: no Ray cluster answers there ({exc.strerror or exc}); start one "
-                         f"with 'ray start --head' on that node, or drop --address for a local Ray") from None
-
-
-def start_ray(address: str | None, cpus: int):
-    """Connect to ``address``, or start a local Ray with ``cpus`` CPUs; returns (ray, whether we started it)."""
-    ray = import_ray()
-    if ray.is_initialized():
-        return ray, False
-    # A local Ray's workers inherit this process's environment (PYTHONPATH included); on a cluster every node
-    # needs chdrl installed (the same version) and the study folder at the same path.
-    if address is not None:
-        check_reachable(address)
-        ray.init(address=address, log_to_driver=False, include_dashboard=False)
-    else:
-        # Ray starts its workers at nice 15 (raylet's worker_niceness), which starves the runs on a machine with
-        # other work; a local Ray started for a study runs them at normal priority (Ray's own job manager does too).
-        os.environ.setdefault("RAY_worker_niceness", "0")
-        ray.init(num_cpus=cpus, log_to_driver=False, include_dashboard=False)
-    return ray, True
 
 
 def run_resources(recipe) -> dict:
@@ -91,7 +49,7 @@ def train_task(fresh: list[str], resume: list[str], run_dir: str, checkpoints: s
                pid_file: str, cores: int) -> int:
     """One run, on a Ray worker: resume from its last checkpoint if it has one, else start it afresh."""
     from chdrl.checkpoint import list_checkpoints
-    from chdrl.study import child_setup
+    from chdrl.launch import child_setup
 
     run = Path(run_dir)
     found = list_checkpoints(run, Path(checkpoints) if checkpoints else None)
@@ -118,14 +76,13 @@ def train_task(fresh: list[str], resume: list[str], run_dir: str, checkpoints: s
 
 
 def run_on_ray(study, pending: list, checkpoint_dir: Path | None, address: str | None, on_poll, poll_s: float,
-               cores: int) -> list[str]:
+               cores: int, *, command, take_lock, release_lock, run_failure) -> list[str]:
     """Submit every pending run as a Ray task and wait for all; ``on_poll(running, ended)`` after each poll.
 
     Returns the failed runs' descriptions. Ctrl-C / SIGTERM cancels the tasks: each run stops at its next
-    checkpoint (its task sends it SIGTERM), as with processes.
+    checkpoint (its task sends it SIGTERM), as with processes. ``command``, ``take_lock``, ``release_lock`` and
+    ``run_failure`` are the study's own (:mod:`chdrl.study`), so a run means the same on either backend.
     """
-    from chdrl.study import command, release_lock, run_failure, take_lock
-
     ray, started_here = start_ray(address, cores)
     task = ray.remote(train_task)
     refs, ended, failed = {}, [], []

@@ -52,6 +52,21 @@ def run_recipe(tmp_path, recipe):
     return summary, events, log.dir
 
 
+def seeded_pool(recipe, global_agent: str, order: list[str]):
+    """For a fixture (``yield from``): the recipe's agents built after ``torch.manual_seed(0)``, as a Pool with
+    the recipe, closed after the test."""
+    from chdrl.loop.common import build_agents
+    from chdrl.pool import Pool
+
+    torch.manual_seed(0)
+    agents = build_agents(recipe)
+    try:
+        yield Pool(agents, global_agent, order), recipe
+    finally:
+        for agent in agents.values():
+            agent.close()
+
+
 def checkpoint_roundtrip(state):
     """A checkpoint's way (chdrl.checkpoint: encoded, saved, loaded with weights_only, decoded), so no tensor is
     shared with the live agent."""
@@ -64,13 +79,12 @@ def checkpoint_roundtrip(state):
 
 
 # `make test` runs one file per xdist worker (--dist loadfile --no-loadscope-reorder): the files go out in this
-# order, the slowest first (summed test + fixture seconds from `make test`'s durations; test_resume.py second,
-# with its signal tests), so neither worker is left with a long file at the end while the other idles. Order
+# order, the slowest first (summed test + fixture seconds per file, from a `make test` run's junit XML), so neither worker is left with a long file at the end while the other idles. Order
 # only changes the suite's wall time.
-SLOWEST_FIRST = ("test_study.py", "test_resume.py", "test_cooperative.py", "test_learning.py", "test_safety.py",
-                 "test_bench_smoke.py", "test_report.py", "test_worker.py", "test_agent_interface.py",
-                 "test_new_instances.py", "test_td3.py", "test_cli.py", "test_diagnostics.py", "test_parallel_episodes.py",
-                 "test_a2c.py", "test_cmaes.py")
+SLOWEST_FIRST = ("test_study.py", "test_resume.py", "test_learning.py", "test_cooperative.py", "test_bench_smoke.py",
+                 "test_safety.py", "test_worker.py", "test_td3.py", "test_agent_interface.py", "test_new_instances.py",
+                 "test_cli.py", "test_reference_keys.py", "test_hardening.py", "test_report.py", "test_a2c.py",
+                 "test_diagnostics.py", "test_checkpoint_safety.py", "test_cmaes.py", "test_parallel_episodes.py")
 
 
 def pytest_collection_modifyitems(items):

@@ -16,12 +16,10 @@ from chdrl.agents import Experience
 from chdrl.config import load_recipe
 from chdrl.errors import RecipeError
 from chdrl.heldout import heldout_score
-from chdrl.loop.common import build_agents
 from chdrl.loop.hooks import GlobalReplayHook
 from chdrl.loop.schedule import Chunk, CooperativeCollector
-from chdrl.pool import Pool
 from chdrl.transfer import PolicyTransferHook
-from conftest import checkpoint_roundtrip, run_recipe, tiny_coop_recipe
+from conftest import checkpoint_roundtrip, run_recipe, tiny_coop_recipe, seeded_pool
 
 ROOT = Path(__file__).resolve().parents[1]
 CSPC = ROOT / "recipes/cspc_hopper.yaml"
@@ -32,11 +30,7 @@ FEWER_UPDATES = "agents.sac.updates_per_step=0.25"
 def pool():
     recipe = load_recipe(CSPC, ["network.hidden=[32,24]", "agents.ppo.rollout_steps=64", "agents.ppo.epochs=2",
                                 "agents.ppo.value_epochs=2", "agents.cem.pop_size=4", "agents.cem.parents=2"])
-    torch.manual_seed(0)
-    agents = build_agents(recipe)
-    yield Pool(agents, "sac", ["cem", "ppo", "sac"]), recipe
-    for a in agents.values():
-        a.close()
+    yield from seeded_pool(recipe, "sac", ["cem", "ppo", "sac"])
 
 
 def _vec(module):

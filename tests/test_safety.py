@@ -228,3 +228,21 @@ def test_a_first_signal_is_announced_and_cuts_the_turn_a_second_stops_at_once(si
     err = capfd.readouterr().err
     assert f"chdrl: {sig} received: the turn in progress ends at its next chunk" in err and f"exits {code}" in err
     assert RunStopped(number, 10, "ck.pt").exit_code == code
+
+
+def test_a_pause_waits_for_the_turn_end_and_a_later_stop_cuts_it(capfd):
+    """SIGUSR1 (chdrl study's Ctrl-C): the checkpoint hook's flag without a cut, so the run stops at its turn's
+    end and resumes exactly (exit 138); a second pause changes nothing; a SIGTERM after it cuts the turn."""
+    import signal as signals
+
+    from chdrl.safety import RunStopped, StopSignals, turn_cut_requested
+
+    with StopSignals() as stop:
+        os.kill(os.getpid(), signals.SIGUSR1)
+        os.kill(os.getpid(), signals.SIGUSR1)
+        assert stop.signum == signals.SIGUSR1 and not turn_cut_requested()
+        os.kill(os.getpid(), signals.SIGTERM)
+        assert stop.signum == signals.SIGTERM and turn_cut_requested()
+    err = capfd.readouterr().err
+    assert err.count("SIGUSR1 received: the run stops at the end of the turn in progress") == 1
+    assert "SIGTERM received" in err and RunStopped(signals.SIGUSR1, 1, "c").exit_code == 138

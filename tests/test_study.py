@@ -148,6 +148,31 @@ def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, 
     assert f"Pendulum-v1 at {TOTAL} steps" in readme and "tiny_cspc" in readme
 
 
+def test_ctrl_c_pauses_a_study_whose_runs_then_resume_exactly(recipes, reference):
+    """Ctrl-C to a study pauses its runs (SIGUSR1: each stops at the end of its turn, after a checkpoint, with
+    no cut), so the study run again ends with the uninterrupted study's curves, whenever it was paused."""
+    path = _write_study(recipes.parent / "paused", "results")
+    out = path.parent / "results"
+    proc = subprocess.Popen(_study_cmd(path, "--only", "tiny_cspc_seed0"), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:  # mid-run: past the warm-up's first scoring
+        rows = out / "tiny_cspc_seed0" / "scalars" / "sac" / "eval_score.csv"
+        if rows.is_file() and len(rows.read_text().split()) >= 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the study ended before it could be paused"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130 and "at the end of their turns (they resume exactly)" in err, err
+    log = (out / "logs" / "tiny_cspc_seed0.log").read_text()
+    assert "SIGUSR1 received" in log and "stopped by SIGUSR1" in log, log
+    again = run_study(path, jobs=1, progress=False, only=["tiny_cspc_seed0"])
+    assert again.resumed == ["tiny_cspc_seed0"]
+    curves = {k: v for k, v in _eval_curves(out).items() if k.startswith("tiny_cspc_seed0/")}
+    assert curves and curves == {k: v for k, v in _eval_curves(reference).items() if k in curves}
+
+
 @pytest.mark.parametrize("change, words", [
     ({"report_with": "../ref"}, "key 'report_with' must be a list of other run directories"),
     ({"sedes": [0]}, "unknown key 'sedes' (did you mean 'seeds'?)"),

@@ -14,12 +14,10 @@ from chdrl.agents.td3 import TD3Agent, TD3Config
 from chdrl.config import load_recipe, validate_recipe
 from chdrl.config.schema import TransferEdge
 from chdrl.loop import train
-from chdrl.loop.common import build_agents
 from chdrl.nets import squash
-from chdrl.pool import Pool
 from chdrl.runlog import RunLog
 from chdrl.transfer import PolicyTransferHook
-from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe
+from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe, seeded_pool
 
 KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "done"), ("next", "terminated"))
 
@@ -53,11 +51,7 @@ def tpc():
     recipe = load_recipe("recipes/chdrl_tpc_hopper.yaml", [
         "network.hidden=[32,24]", "agents.td3.random_steps=20", "agents.td3.batch_size=16",
         "agents.ppo.rollout_steps=64", "agents.ppo.epochs=2", "agents.ppo.value_epochs=2"])
-    torch.manual_seed(0)
-    agents = build_agents(recipe)
-    yield Pool(agents, "td3", ["cem", "ppo", "td3"]), recipe
-    for a in agents.values():
-        a.close()
+    yield from seeded_pool(recipe, "td3", ["cem", "ppo", "td3"])
 
 
 def test_td3_to_ppo_and_cem_moves_mu_phi_only(tpc):

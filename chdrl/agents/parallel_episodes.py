@@ -58,7 +58,7 @@ class ParallelEpisodes:
     """Serves ``episode(i)`` for a population agent, playing the generation's unscored members in parallel."""
 
     def __init__(self, agent, workers: int):
-        from chdrl.loop.ray_worker import connect_ray
+        from chdrl.ray_runtime import connect_ray
 
         self.agent, self.workers = agent, workers
         self.ray = connect_ray(workers)

@@ -14,11 +14,10 @@ samples one batch per gradient step, and a round trip per batch would cost more 
 
 from __future__ import annotations
 
-import os
 from typing import Any, Iterator
 
 from chdrl.agents import Experience
-from chdrl.errors import ChdrlError
+from chdrl.ray_runtime import connect_ray
 from chdrl.loop.worker import WorkerDied, build_host, explore_replies, handle, raise_reply, stream_chunks
 
 
@@ -33,23 +32,6 @@ class AgentHost:
 
     def explore(self, name: str, n_steps: int) -> Iterator[tuple[str, Any]]:
         yield from explore_replies(self.agents, name, n_steps)
-
-
-def connect_ray(cores: int):
-    """This run's Ray: the cluster at ``RAY_ADDRESS`` if set, else a local one with ``cores`` CPUs."""
-    try:
-        import ray
-    except ImportError:
-        raise ChdrlError("coop.backend: ray needs Ray, which is not installed; install the extra: "
-                         "pip install 'chdrl[ray]', or set coop.backend: process") from None
-    if not ray.is_initialized():
-        address = os.environ.get("RAY_ADDRESS")
-        if address is None:
-            os.environ.setdefault("RAY_worker_niceness", "0")  # Ray's nice 15 would starve the actor
-            ray.init(num_cpus=cores, log_to_driver=False, include_dashboard=False)
-        else:
-            ray.init(address=address, log_to_driver=False, include_dashboard=False)
-    return ray
 
 
 class RayAgentWorker:
