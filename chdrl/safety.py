@@ -10,6 +10,9 @@
   :class:`RunStopped`; the CLI exits 143 / 130. A second signal stops at once (``KeyboardInterrupt``),
   without a checkpoint. A run resumed from such a checkpoint continues the schedule as cut: its curve
   equals the uninterrupted run's up to the cut, and the run whose turn was cut there, beyond it.
+  SIGUSR1 is a pause (what ``chdrl study`` sends its runs on Ctrl-C): no cut, the checkpoint comes at the
+  turn's end, so the resumed run is the uninterrupted one (exit 138); a SIGTERM / SIGINT after it stops
+  sooner, cutting the turn.
 """
 
 from __future__ import annotations
@@ -120,7 +123,8 @@ PAUSE = signal.SIGUSR1  # a pause (chdrl study's Ctrl-C): no cut, the stop waits
 
 class StopSignals:
     """While active, SIGTERM / SIGINT set :attr:`signum` (the first one), say at once what happens next, and cut
-    the turn in progress (:func:`request_turn_cut`); a second one interrupts."""
+    the turn in progress (:func:`request_turn_cut`); a second one interrupts. SIGUSR1 (:data:`PAUSE`) sets
+    :attr:`signum` without a cut."""
 
     SIGNALS = (signal.SIGTERM, signal.SIGINT, PAUSE)
 

@@ -95,7 +95,7 @@ def _serve(requests, replies, specs: list[tuple[str, type, Any, Any]], threads: 
 
     # SIGINT / SIGTERM go to the main process, which stops at a checkpoint and then closes this worker (a
     # Ctrl-C in a terminal reaches the whole process group)
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1):  # (SIGUSR1: a pause, chdrl.safety)
         signal.signal(sig, signal.SIG_IGN)
     parent = mp.parent_process()
     try:
