@@ -96,7 +96,7 @@ def _version() -> str:
 def _train(args):
     from pathlib import Path
 
-    from chdrl.checkpoint import list_checkpoints, load_checkpoint, record_checkpoint_dir, resume_checkpoint
+    from chdrl.checkpoint import list_checkpoints, record_checkpoint_dir, resume_checkpoint
     from chdrl.config import load_recipe
     from chdrl.loop import train
     from chdrl.loop.common import check_device, check_memory_fits

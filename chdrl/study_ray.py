@@ -24,7 +24,6 @@ import subprocess
 import time
 from pathlib import Path
 
-from chdrl.errors import ChdrlError
 from chdrl.ray_runtime import start_ray
 
 RETRIES = 3  # Ray retries of a run whose node, worker or process died

@@ -10,7 +10,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from chdrl.checkpoint import CheckpointError, convert, decode, encode, load_checkpoint, save_checkpoint
+from chdrl.checkpoint import CheckpointError, decode, encode, load_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,13 +1,11 @@
 """The cooperative loop on a cheap env: step accounting, update counts, transfers on and off, ablations."""
 
-import json
 from pathlib import Path
 
 import pytest
 
 from chdrl.config import load_recipe
 from chdrl.errors import RecipeError
-from chdrl.loop import train
 from chdrl.runlog import RunLog
 from conftest import run_recipe as _run, tiny_coop_recipe as _tiny
 

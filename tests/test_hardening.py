@@ -2,7 +2,6 @@
 nothing half-made (a run directory that neither starts nor resumes, two writers on one run)."""
 
 import json
-import os
 import re
 import subprocess
 import sys
