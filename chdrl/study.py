@@ -17,8 +17,9 @@ with ``summed_steps >= total_steps``) is skipped, one with a checkpoint is resum
 cleared first): the same command continues an interrupted study where it stopped. Each run is a
 ``python -m chdrl.cli train`` process, ``jobs`` at once, with ``CHDRL_CORES`` (this process's cores:
 its own ``CHDRL_CORES`` if set, else its CPU affinity; divided by ``jobs``) in its environment, in its
-own process group; on Linux each dies with the study (``PR_SET_PDEATHSIG``). Ctrl-C stops every run at
-its next checkpoint (a second one: at once). A lock file ``<out>/logs/<run>.lock`` (the study's pid and
+own process group; on Linux each dies with the study (``PR_SET_PDEATHSIG``). Ctrl-C pauses every run at
+the end of its turn, after a checkpoint (SIGUSR1: the run resumes exactly); SIGTERM to the study stops them
+within seconds, their turns cut (SIGTERM); a second Ctrl-C stops them at once. A lock file ``<out>/logs/<run>.lock`` (the study's pid and
 the run's) keeps a second study off a run that a live one is running. At the end the report of the
 finished runs goes to ``<out>/report/``. ``--only RUN ...`` (run names or globs) runs just those, in
 the order named, e.g. the ones that fit in the hours a machine is free; the report is then rendered only
