@@ -17,7 +17,8 @@ with ``summed_steps >= total_steps``) is skipped, one with a checkpoint is resum
 cleared first): the same command continues an interrupted study where it stopped. Each run is a
 ``python -m chdrl.cli train`` process, ``jobs`` at once, with ``CHDRL_CORES`` (this process's cores:
 its own ``CHDRL_CORES`` if set, else its CPU affinity; divided by ``jobs``) in its environment, in its
-own process group; on Linux each dies with the study (``PR_SET_PDEATHSIG``). Ctrl-C pauses every run at
+own process group; on Linux each dies with the study (``PR_SET_PDEATHSIG``). Ctrl-C (or SIGUSR1, for a
+study in the background, which ignores SIGINT) pauses every run at
 the end of its turn, after a checkpoint (SIGUSR1: the run resumes exactly); SIGTERM to the study stops them
 within seconds, their turns cut (SIGTERM); a second Ctrl-C stops them at once. A lock file ``<out>/logs/<run>.lock`` (the study's pid and
 the run's) keeps a second study off a run that a live one is running. At the end the report of the
@@ -328,18 +329,23 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM to the study (a scheduler's): its runs are stopped quickly, each cutting its turn (chdrl.safety)."""
 
 
-def _on_sigterm_interrupt():
-    """SIGTERM to the study stops it as Ctrl-C does, but its runs stop quickly (:class:`_Terminated`); returns
-    the old handler."""
+def _on_signals_interrupt() -> dict | None:
+    """SIGTERM to the study stops it as Ctrl-C does, but its runs stop quickly (:class:`_Terminated`). SIGUSR1
+    pauses it as Ctrl-C does: a study started in the background (``nohup ... &``) ignores SIGINT, so SIGUSR1 is
+    its pause. Returns the old handlers."""
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         return None
 
-    def interrupt(signum, frame):
+    def terminate(signum, frame):
         raise _Terminated
 
-    return signal.signal(signal.SIGTERM, interrupt)
+    def pause(signum, frame):
+        raise KeyboardInterrupt
+
+    return {signal.SIGTERM: signal.signal(signal.SIGTERM, terminate),
+            signal.SIGUSR1: signal.signal(signal.SIGUSR1, pause)}
 
 
 def _stop(running: list[StudyRun], patient: bool, quick: bool = False) -> None:
@@ -559,7 +565,7 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
         bar.set_postfix(postfix, refresh=False)
         bar.update(max(0, sum(base.values()) - bar.n))
 
-    previous = _on_sigterm_interrupt()
+    previous = _on_signals_interrupt()
     try:
         if backend == "ray":
             from chdrl.study_ray import run_on_ray
@@ -570,8 +576,8 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
             failed = _run_processes(pending, study, checkpoint_dir, jobs, on_poll, poll_s)
     finally:
         bar.close()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for signum, handler in (previous or {}).items():
+            signal.signal(signum, handler)
     report = None
     whole = not only or all(reached_budget(r.dir, total) for r in runs)  # --only: no report of part of a study
     if whole and any((r.dir / "summary.json").is_file() for r in runs):

@@ -173,6 +173,27 @@ def test_ctrl_c_pauses_a_study_whose_runs_then_resume_exactly(recipes, reference
     assert curves and curves == {k: v for k, v in _eval_curves(reference).items() if k in curves}
 
 
+def test_sigusr1_pauses_a_study_as_ctrl_c_does():
+    """A study under ``nohup ... &`` ignores SIGINT: SIGUSR1 is its pause, the same KeyboardInterrupt path that
+    the Ctrl-C test above follows to the end (SIGTERM stays the quick stop); the old handlers come back."""
+    from chdrl.study import _Terminated, _on_signals_interrupt
+
+    before = signal.getsignal(signal.SIGUSR1), signal.getsignal(signal.SIGTERM)
+    previous = _on_signals_interrupt()
+    try:
+        with pytest.raises(KeyboardInterrupt) as info:
+            os.kill(os.getpid(), signal.SIGUSR1)
+            time.sleep(5)
+        assert not isinstance(info.value, _Terminated)
+        with pytest.raises(_Terminated):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    assert (signal.getsignal(signal.SIGUSR1), signal.getsignal(signal.SIGTERM)) == before
+
+
 @pytest.mark.parametrize("change, words", [
     ({"report_with": "../ref"}, "key 'report_with' must be a list of other run directories"),
     ({"sedes": [0]}, "unknown key 'sedes' (did you mean 'seeds'?)"),
