@@ -228,7 +228,10 @@ def _study(args) -> None:
         result = run_study(args.study, jobs=args.jobs, checkpoint_dir=args.checkpoint_dir,
                            progress=not args.no_progress, backend=args.backend, address=args.address,
                            only=args.only)
-    except KeyboardInterrupt:  # the runs stopped with the study: say how to go on
+    except KeyboardInterrupt as exc:  # the runs stopped with the study: say how to go on
+        if getattr(exc, "not_started", None) is not None:  # chdrl.study.StudyPaused: a run paused from outside
+            print(f"chdrl study: a run was paused (SIGUSR1), so {len(exc.not_started)} run(s) did not start",
+                  file=sys.stderr)
         stopped = ChdrlError(f"study interrupted; continue it with: chdrl study {args.study} (finished runs are "
                              f"kept, the others resume from their latest checkpoints)")
         stopped.exit_code = 130

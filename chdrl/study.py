@@ -20,7 +20,8 @@ its own ``CHDRL_CORES`` if set, else its CPU affinity; divided by ``jobs``) in i
 own process group; on Linux each dies with the study (``PR_SET_PDEATHSIG``). Ctrl-C (or SIGUSR1, for a
 study in the background, which ignores SIGINT) pauses every run at
 the end of its turn, after a checkpoint (SIGUSR1: the run resumes exactly); SIGTERM to the study stops them
-within seconds, their turns cut (SIGTERM); a second Ctrl-C stops them at once. A lock file ``<out>/logs/<run>.lock`` (the study's pid and
+within seconds, their turns cut (SIGTERM); a second Ctrl-C stops them at once. A run paused on its own
+(SIGUSR1 to it) pauses the study: no later run starts, and the study ends when the runs going on end. A lock file ``<out>/logs/<run>.lock`` (the study's pid and
 the run's) keeps a second study off a run that a live one is running. At the end the report of the
 finished runs goes to ``<out>/report/``. ``--only RUN ...`` (run names or globs) runs just those, in
 the order named, e.g. the ones that fit in the hours a machine is free; the report is then rendered only
@@ -325,6 +326,18 @@ def _cores() -> int:
     return available_cores()
 
 
+PAUSED_EXIT = 138  # a run's exit code when SIGUSR1 paused it (chdrl.cli.EXIT_CODES)
+
+
+class StudyPaused(KeyboardInterrupt):
+    """A run was paused from outside (SIGUSR1 to the run): the study started no run after it and ended once the
+    runs going on ended; running the study again continues every run."""
+
+    def __init__(self, failed: list[str], not_started: list[str]):
+        super().__init__(f"a run was paused; {len(not_started)} run(s) not started")
+        self.failed, self.not_started = failed, not_started
+
+
 class _Terminated(KeyboardInterrupt):
     """SIGTERM to the study (a scheduler's): its runs are stopped quickly, each cutting its turn (chdrl.safety)."""
 
@@ -480,24 +493,30 @@ def _run_processes(pending: list[StudyRun], study: Study, checkpoint_dir: Path |
     env = {**os.environ, "CHDRL_CORES": str(max(1, _cores() // jobs))}
     preexec = child_setup()
     pending, running, ended, failed = list(pending), [], [], []
+    paused = False  # a run paused from outside (SIGUSR1 to it): no new run starts, the others go on
     try:
         while pending or running:
-            while pending and len(running) < jobs:
+            while pending and len(running) < jobs and not paused:
                 run = pending.pop(0)
                 _launch(run, study, checkpoint_dir, env, preexec)
                 running.append(run)
+            if paused and not running:
+                break
             time.sleep(poll_s)
             for run in list(running):
                 if run.proc.poll() is not None:
                     running.remove(run)
                     release_lock(run)
                     ended.append(run)
+                    paused = paused or run.proc.returncode == PAUSED_EXIT
                     if (why := run_failure(run, study, run.proc.returncode)) is not None:
                         failed.append(why)
             on_poll(running, ended)
     except BaseException as exc:  # Ctrl-C, SIGTERM (as an exception), a bug: no run goes on without the study
         _stop(running, patient=isinstance(exc, KeyboardInterrupt), quick=isinstance(exc, _Terminated))
         raise
+    if paused:
+        raise StudyPaused(failed, [r.name for r in pending])
     return failed
 
 

@@ -194,6 +194,33 @@ def test_sigusr1_pauses_a_study_as_ctrl_c_does():
     assert (signal.getsignal(signal.SIGUSR1), signal.getsignal(signal.SIGTERM)) == before
 
 
+def test_a_run_paused_from_outside_pauses_the_study(monkeypatch, tmp_path):
+    """SIGUSR1 to one run (exit 138) pauses the study: no later run starts, the one going on ends its way, and
+    the study raises StudyPaused (the CLI's exit 130, "continue it with") naming the runs it did not start."""
+    import types
+
+    from chdrl import study as study_mod
+
+    plan_ = {"a": (0.2, 138), "b": (1.0, 0), "c": (0.0, 0), "d": (0.0, 0)}  # a pauses while b still runs
+    launched = []
+
+    def launch(run, study, checkpoint_dir, env, preexec):
+        launched.append(run.name)
+        delay, code = plan_[run.name]
+        run.proc = subprocess.Popen([sys.executable, "-c", f"import sys, time; time.sleep({delay}); sys.exit({code})"])
+
+    monkeypatch.setattr(study_mod, "_launch", launch)
+    monkeypatch.setattr(study_mod, "release_lock", lambda run: None)
+    monkeypatch.setattr(study_mod, "reached_budget", lambda d, total: True)
+    runs = [types.SimpleNamespace(name=n, log=tmp_path / f"{n}.log", dir=tmp_path / n, proc=None) for n in plan_]
+    fake = types.SimpleNamespace(total_steps=1)
+    with pytest.raises(study_mod.StudyPaused) as info:
+        study_mod._run_processes(runs, fake, None, 2, lambda running, ended: None, 0.05)
+    assert launched == ["a", "b"] and info.value.not_started == ["c", "d"]
+    assert len(info.value.failed) == 1 and "exit 138" in info.value.failed[0]
+    assert runs[1].proc.returncode == 0  # b was left to finish
+
+
 @pytest.mark.parametrize("change, words", [
     ({"report_with": "../ref"}, "key 'report_with' must be a list of other run directories"),
     ({"sedes": [0]}, "unknown key 'sedes' (did you mean 'seeds'?)"),
