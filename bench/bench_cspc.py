@@ -21,8 +21,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from chdrl.config import load_recipe  # noqa: E402
-from chdrl.loop.cooperative import Run  # noqa: E402
-from chdrl.runlog import RunLog  # noqa: E402
+from chdrl.coop.run import Run  # noqa: E402
+from chdrl.core.runlog import RunLog  # noqa: E402
 
 
 def wall(recipe_path: Path, overrides: list[str]) -> tuple[float, dict]:

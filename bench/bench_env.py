@@ -16,7 +16,7 @@ import gymnasium as gym
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from chdrl.envs import make_env  # noqa: E402
+from chdrl.core.envs import make_env  # noqa: E402
 
 
 def raw(env_id, n):

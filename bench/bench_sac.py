@@ -36,8 +36,8 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from chdrl.config import validate_recipe  # noqa: E402
-from chdrl.loop.cooperative import Run  # noqa: E402
-from chdrl.runlog import RunLog  # noqa: E402
+from chdrl.coop.run import Run  # noqa: E402
+from chdrl.core.runlog import RunLog  # noqa: E402
 
 
 def sb3_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, flush_denormal: bool = False) -> float:

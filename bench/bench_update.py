@@ -25,7 +25,7 @@ from tensordict import TensorDict
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from chdrl.config import validate_recipe  # noqa: E402
-from chdrl.loop.common import build_agents  # noqa: E402
+from chdrl.runtime.setup import build_agents  # noqa: E402
 from chdrl.memory import LocalGlobalMemory  # noqa: E402
 
 # mode name -> SACConfig keys
@@ -37,7 +37,7 @@ MODES = {
     "lean+bf16": {"precision": "bfloat16"},
     "lean+compile": {"compile": "default"},
     "lean+compile+bf16": {"compile": "default", "precision": "bfloat16"},
-    # the same, compiled without chdrl's inductor CPU bool-mask fix (chdrl/compat.py): built and warmed
+    # the same, compiled without chdrl's inductor CPU bool-mask fix (chdrl/core/compat.py): built and warmed
     # first, before any other mode installs the fix, with inductor's caches off so nothing is shared
     "lean+compile-nofix": {"compile": "default"},
     "lean+compile+bf16-nofix": {"compile": "default", "precision": "bfloat16"},

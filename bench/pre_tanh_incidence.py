@@ -18,7 +18,7 @@ from torchrl.modules import TanhNormal
 from chdrl.agents import AgentContext
 from chdrl.agents.a2c import A2CAgent, A2CConfig
 from chdrl.agents.ppo import PPOAgent, PPOConfig
-from chdrl.checkpoint import load_checkpoint
+from chdrl.core.checkpoint import load_checkpoint
 from chdrl.nets import PRE_TANH_KEY
 
 
@@ -28,7 +28,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=5000)
     args = ap.parse_args()
     for path in args.checkpoints:
-        ck = load_checkpoint(path)  # no code from the file runs (format-1 files: python -m chdrl.checkpoint convert)
+        ck = load_checkpoint(path)  # no code from the file runs (format-1 files: python -m chdrl.core.checkpoint convert)
         recipe = ck["recipe"]
         for name, cfg in recipe["agents"].items():
             if cfg["type"] not in ("ppo", "a2c"):

@@ -25,8 +25,8 @@ from torch.profiler import ProfilerActivity, profile
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import chdrl.agents.sac as sac  # noqa: E402
 from chdrl.config import validate_recipe  # noqa: E402
-from chdrl.loop.cooperative import Run  # noqa: E402
-from chdrl.runlog import RunLog  # noqa: E402
+from chdrl.coop.run import Run  # noqa: E402
+from chdrl.core.runlog import RunLog  # noqa: E402
 
 
 def main() -> None:

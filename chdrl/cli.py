@@ -16,7 +16,7 @@ import logging
 import os
 import sys
 
-from chdrl.errors import ChdrlError
+from chdrl.core.errors import ChdrlError
 
 
 EXIT_CODES = {0: "done", 1: "a failure inside chdrl or a library (a traceback: please report it)",
@@ -96,12 +96,12 @@ def _version() -> str:
 def _train(args):
     from pathlib import Path
 
-    from chdrl.checkpoint import list_checkpoints, record_checkpoint_dir, resume_checkpoint
+    from chdrl.core.checkpoint import list_checkpoints, record_checkpoint_dir, resume_checkpoint
     from chdrl.config import load_recipe
-    from chdrl.loop import train
-    from chdrl.loop.common import check_device, check_memory_fits
-    from chdrl.runlock import RunLock
-    from chdrl.runlog import RunLog
+    from chdrl.coop import train
+    from chdrl.runtime.setup import check_device, check_memory_fits
+    from chdrl.lab.runlock import RunLock
+    from chdrl.core.runlog import RunLog
 
     state, lock, fresh = None, None, False
     if args.resume is not None:
@@ -168,7 +168,7 @@ def _remove_unstarted(run_dir) -> None:
     """The run directory of a run that failed before it trained, so that the same command can start it again."""
     import shutil
 
-    from chdrl.checkpoint import list_checkpoints
+    from chdrl.core.checkpoint import list_checkpoints
 
     if not list_checkpoints(run_dir):
         shutil.rmtree(run_dir, ignore_errors=True)
@@ -194,7 +194,7 @@ def _train_seeds(args) -> None:
     from pathlib import Path
 
     from chdrl.config import load_recipe
-    from chdrl.seeds import run_seeds_parallel
+    from chdrl.lab.seeds import run_seeds_parallel
 
     if args.resume is not None or args.recipe is None:
         raise ChdrlError("--seeds needs a RECIPE and cannot be combined with --resume (resume each run directory)")
@@ -219,7 +219,7 @@ def _train_seeds(args) -> None:
 
 
 def _study(args) -> None:
-    from chdrl.study import run_study, study_status
+    from chdrl.lab.study import run_study, study_status
 
     if args.status:
         print(study_status(args.study, checkpoint_dir=args.checkpoint_dir), end="")
@@ -229,7 +229,7 @@ def _study(args) -> None:
                            progress=not args.no_progress, backend=args.backend, address=args.address,
                            only=args.only)
     except KeyboardInterrupt as exc:  # the runs stopped with the study: say how to go on
-        if getattr(exc, "not_started", None) is not None:  # chdrl.study.StudyPaused: a run paused from outside
+        if getattr(exc, "not_started", None) is not None:  # chdrl.lab.study.StudyPaused: a run paused from outside
             print(f"chdrl study: a run was paused (SIGUSR1), so {len(exc.not_started)} run(s) did not start",
                   file=sys.stderr)
         stopped = ChdrlError(f"study interrupted; continue it with: chdrl study {args.study} (finished runs are "
@@ -255,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"done: {summary['summed_steps']} summed steps, best eval score {summary['best_score']:.1f}, "
                   f"{summary['steps_per_s']} steps/s -> {run_dir}")
         elif args.command == "report":
-            from chdrl.report import make_report
+            from chdrl.lab.report import make_report
 
             written = make_report(args.runs, args.out, command="chdrl " + " ".join(sys.argv[1:]) if argv is None else None)
             print(f"wrote {len(written)} files to {args.out}: {', '.join(sorted(written))}")

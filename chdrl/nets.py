@@ -21,7 +21,7 @@ from torch.distributions.utils import _sum_rightmost
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.modules.tensordict_module.probabilistic import SafeProbabilisticModule
 
-from chdrl import compat as _compat  # noqa: F401  (upstream work-arounds for these modules' forwards)
+from chdrl.core import compat as _compat  # noqa: F401  (upstream work-arounds for these modules' forwards)
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 
@@ -242,7 +242,7 @@ class TanhGaussianSampler(nn.Module):
     def forward(self, obs):
         loc, scale = self.net(obs)
         if not bool(torch.isfinite(loc + scale).all()):  # (scale > 0: the sum is finite iff both are)
-            from chdrl.safety import NonFiniteError
+            from chdrl.core.safety import NonFiniteError
 
             raise NonFiniteError(None, "action (policy mean or std)")
         dist = TanhNormal(loc, scale, low=self.low, high=self.high, tanh_loc=False)

@@ -6,8 +6,8 @@ import pytest
 import torch
 
 from chdrl.config import load_recipe
-from chdrl.loop import train
-from chdrl.runlog import RunLog
+from chdrl.coop import train
+from chdrl.core.runlog import RunLog
 
 torch.set_num_threads(1)
 # threads: auto (the recipes' default) divides CHDRL_CORES among a run's processes: one thread each here, so
@@ -55,8 +55,8 @@ def run_recipe(tmp_path, recipe):
 def seeded_pool(recipe, global_agent: str, order: list[str]):
     """For a fixture (``yield from``): the recipe's agents built after ``torch.manual_seed(0)``, as a Pool with
     the recipe, closed after the test."""
-    from chdrl.loop.common import build_agents
-    from chdrl.pool import Pool
+    from chdrl.runtime.setup import build_agents
+    from chdrl.coop.pool import Pool
 
     torch.manual_seed(0)
     agents = build_agents(recipe)
@@ -68,9 +68,9 @@ def seeded_pool(recipe, global_agent: str, order: list[str]):
 
 
 def checkpoint_roundtrip(state):
-    """A checkpoint's way (chdrl.checkpoint: encoded, saved, loaded with weights_only, decoded), so no tensor is
+    """A checkpoint's way (chdrl.core.checkpoint: encoded, saved, loaded with weights_only, decoded), so no tensor is
     shared with the live agent."""
-    from chdrl.checkpoint import decode, encode
+    from chdrl.core.checkpoint import decode, encode
 
     buffer = io.BytesIO()
     torch.save(encode(state), buffer)

@@ -14,9 +14,9 @@ from tensordict import TensorDict
 from chdrl.agents import AgentContext
 from chdrl.agents.a2c import A2CAgent, A2CConfig
 from chdrl.config import load_recipe, validate_recipe
-from chdrl.loop import train
-from chdrl.runlog import RunLog
-from chdrl.transfer import PolicyTransferHook
+from chdrl.coop import train
+from chdrl.core.runlog import RunLog
+from chdrl.coop.transfer import PolicyTransferHook
 from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe, seeded_pool
 
 

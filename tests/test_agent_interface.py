@@ -12,13 +12,12 @@ import torch
 import yaml
 from tensordict import TensorDict
 
-from chdrl.agents import AgentKind, EnvAgent, Experience, register_agent
-from chdrl.config import load_recipe, register_agent_config
-from chdrl.config.schema import AgentConfig
-from chdrl.errors import RecipeError
-from chdrl.loop import train
+from chdrl.agents import AgentConfig, AgentKind, EnvAgent, Experience, register_agent
+from chdrl.config import load_recipe
+from chdrl.core.errors import RecipeError
+from chdrl.coop import train
 from chdrl.nets import deterministic_actor
-from chdrl.runlog import RunLog
+from chdrl.core.runlog import RunLog
 
 
 class RandomSearchConfig(AgentConfig):
@@ -78,8 +77,7 @@ class RandomSearchAgent(EnvAgent):
         self.best, self.received = state["best"], list(state["received"])
 
 
-register_agent_config("random_search", RandomSearchConfig)
-register_agent("random_search", RandomSearchAgent)
+register_agent("random_search", RandomSearchAgent, RandomSearchConfig)
 
 
 def _recipe(tmp_path: Path, member: int | None = 0, worker: bool = False):

@@ -10,7 +10,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from chdrl.checkpoint import CheckpointError, decode, encode, load_checkpoint, save_checkpoint
+from chdrl.core.checkpoint import CheckpointError, decode, encode, load_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -64,9 +64,9 @@ def test_state_round_trips_through_the_plain_form(tmp_path):
 def test_a_format_1_checkpoint_is_refused_then_converted_on_request(tmp_path):
     path = tmp_path / "checkpoint_000000000005.pt"
     torch.save({"format": 1, "td": TensorDict({"a": torch.ones(2)}, [2]), "rng": np.random.get_state()}, path)
-    with pytest.raises(CheckpointError, match=r"python -m chdrl.checkpoint convert"):
+    with pytest.raises(CheckpointError, match=r"python -m chdrl.core.checkpoint convert"):
         load_checkpoint(path)
-    proc = subprocess.run([sys.executable, "-m", "chdrl.checkpoint", "convert", str(path)], capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "chdrl.core.checkpoint", "convert", str(path)], capture_output=True,
                           text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert torch.equal(load_checkpoint(path)["td"]["a"], torch.ones(2))
@@ -102,7 +102,7 @@ def test_a_study_does_not_run_a_crafted_checkpoint_it_finds(tmp_path):
     that run in one line and runs nothing."""
     import yaml
 
-    from chdrl.study import load_study, plan
+    from chdrl.lab.study import load_study, plan
 
     study = tmp_path / "study.yaml"
     study.write_text(yaml.safe_dump({"recipes": [str(ROOT / "recipes/pendulum/sac.yaml")], "seeds": [0],

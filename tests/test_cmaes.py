@@ -16,11 +16,11 @@ from chdrl.agents import AgentContext
 from chdrl.agents.cmaes import CMAESAgent, CMAESConfig
 from chdrl.config import load_recipe, validate_recipe
 from chdrl.config.schema import TransferEdge
-from chdrl.loop import train
-from chdrl.loop.common import build_agents
-from chdrl.pool import Pool
-from chdrl.runlog import RunLog
-from chdrl.transfer import PolicyTransferHook
+from chdrl.coop import train
+from chdrl.runtime.setup import build_agents
+from chdrl.coop.pool import Pool
+from chdrl.core.runlog import RunLog
+from chdrl.coop.transfer import PolicyTransferHook
 from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe
 
 CTX = AgentContext(env_id="Pendulum-v1", seed=0, hidden=[8])  # 200-step episodes: one per member
@@ -147,7 +147,7 @@ def test_default_first_generation_has_cems_spread():
     population agents the same first-generation spread around mu_phi, a std of sqrt(1e-3) per parameter (a
     CMA-ES at sigma0 = 1e-3 would start 32x narrower and stay near mu_phi at the paper's budgets)."""
     from chdrl.agents.cem import CEMAgent
-    from chdrl.config.schema import CEMConfig
+    from chdrl.agents.cem import CEMConfig
 
     ctx = dataclasses.replace(CTX, hidden=[64, 64])
     torch.manual_seed(0)

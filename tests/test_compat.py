@@ -1,10 +1,10 @@
-"""The upstream work-arounds in chdrl/compat.py compute what the code they replace computes."""
+"""The upstream work-arounds in chdrl/core/compat.py compute what the code they replace computes."""
 
 import pytest
 import torch
 from tensordict import TensorDict, TensorDictBase
 
-from chdrl.compat import fast_inductor_bool_masks
+from chdrl.core.compat import fast_inductor_bool_masks
 
 
 def test_from_any_fast_path_keeps_results():
@@ -56,7 +56,7 @@ def test_flush_denormal_recipe_key_flushes_this_process():
     """``flush_denormal: true`` (the default) makes arithmetic on denormal floats give zero (FTZ/DAZ); false
     keeps them."""
     from chdrl.config import validate_recipe
-    from chdrl.loop.common import setup_torch
+    from chdrl.runtime.setup import setup_torch
     from conftest import tiny_recipe
 
     torch.set_flush_denormal(False)  # an earlier test of this process may have left it on: the constant below

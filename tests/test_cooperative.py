@@ -5,8 +5,8 @@ from pathlib import Path
 import pytest
 
 from chdrl.config import load_recipe
-from chdrl.errors import RecipeError
-from chdrl.runlog import RunLog
+from chdrl.core.errors import RecipeError
+from chdrl.core.runlog import RunLog
 from conftest import run_recipe as _run, tiny_coop_recipe as _tiny
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,7 +77,7 @@ def test_local_memory_stays_empty_during_the_warmup(tmp_path):
 def test_every_agent_is_scored_on_the_same_start_states(tmp_path):
     """eval.same_start_states (the reference: one evaluation env seed, seed + 100, for every agent and scoring):
     the first observation of each agent's evaluation episodes is the same, scoring after scoring."""
-    from chdrl.loop.cooperative import Run
+    from chdrl.coop.run import Run
 
     starts = {}
     for flag in ("true", "false"):

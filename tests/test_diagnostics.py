@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from chdrl.loop.diagnostics import probe_states
+from chdrl.coop.diagnostics import probe_states
 from test_cooperative import FEWER_UPDATES, ROOT, _run, _tiny
 
 
@@ -47,7 +47,7 @@ def test_a_cspc_run_writes_every_diagnostic(runs):
 
 def test_local_shares_track_the_memorys_fifo():
     """The episode-level FIFO bookkeeping holds exactly the local memory's capacity once it is full."""
-    from chdrl.loop.diagnostics import Diagnostics
+    from chdrl.coop.diagnostics import Diagnostics
 
     class _Log:
         def scalar(self, *a):

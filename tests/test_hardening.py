@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from chdrl.checkpoint import list_checkpoints
+from chdrl.core.checkpoint import list_checkpoints
 from chdrl.cli import EXIT_CODES, main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,7 +68,7 @@ def test_an_impossible_memory_is_refused_before_the_run_directory_exists(tmp_pat
 
 
 def test_a_start_up_failure_leaves_no_run_directory_and_the_same_command_starts(tmp_path, monkeypatch, capsys):
-    import chdrl.loop.cooperative as cooperative
+    import chdrl.coop.run as cooperative
 
     args = ["train", str(PENDULUM), *SHORT, "total_steps=400", "--run-dir", str(tmp_path), "--run-name", "r",
             "--no-progress"]

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from chdrl.config import load_recipe
-from chdrl.errors import RecipeError
+from chdrl.core.errors import RecipeError
 
 ROOT = Path(__file__).resolve().parents[1]
 PENDULUM = ROOT / "recipes/pendulum/sac.yaml"

@@ -8,9 +8,9 @@ Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. The
 import pytest
 
 from chdrl.config import validate_recipe
-from chdrl.loop import train
-from chdrl.machine import native_bfloat16
-from chdrl.runlog import RunLog
+from chdrl.coop import train
+from chdrl.core.machine import native_bfloat16
+from chdrl.core.runlog import RunLog
 from conftest import tiny_recipe
 
 

@@ -5,7 +5,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from chdrl.config import validate_recipe
-from chdrl.loop.common import agent_context
+from chdrl.runtime.setup import agent_context
 from chdrl.agents import build_agent
 from conftest import tiny_recipe
 

@@ -10,7 +10,7 @@ from tensordict import TensorDict
 from torchrl.data import ReplayBuffer, TensorDictReplayBuffer
 from torchrl.trainers import ReplayBufferTrainer
 
-from chdrl.config.schema import MemoryConfig
+from chdrl.memory.config import MemoryConfig
 from chdrl.memory import (
     TO_LOCAL,
     TRANSITION_KEYS,

@@ -1,34 +1,32 @@
 """Two more CHDRL instances: TPC (TD3 global, PPO, CEM) and SAC-A2C-CMAES, on CSPC's hierarchy, through the loop."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from chdrl.config import load_recipe, validate_recipe
-from chdrl.errors import RecipeError
-from chdrl.loop import train
-from chdrl.runlog import RunLog
+from chdrl.core.errors import RecipeError
+from chdrl.coop import train
+from chdrl.core.runlog import RunLog
 from conftest import tiny_recipe
 
 ROOT = Path(__file__).resolve().parents[1]
 TPC, SAC_A2C_CMAES = ROOT / "recipes/chdrl_tpc_hopper.yaml", ROOT / "recipes/chdrl_sac_a2c_cmaes_hopper.yaml"
 
 
-def test_recipes_name_the_new_agents_before_the_agent_stack_is_imported():
-    """Validation imports the agent modules (which register td3, a2c, cmaes) only when a recipe needs them."""
-    code = ("import sys; from chdrl.config import load_recipe; load_recipe('recipes/sac_hopper.yaml'); "
-            "print('chdrl.agents' in sys.modules); "
-            "print(*(type(c).__name__ for c in load_recipe('recipes/chdrl_sac_a2c_cmaes_hopper.yaml').agents.values()))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split("\n")[:2] == ["False", "SACConfig A2CConfig CMAESConfig"]
+def test_every_agent_type_is_registered_with_its_config():
+    """Each agent module holds its config; one register_agent call adds both, and validation finds them."""
+    names = [type(c).__name__ for c in load_recipe(SAC_A2C_CMAES).agents.values()]
+    assert names == ["SACConfig", "A2CConfig", "CMAESConfig"]
     with pytest.raises(RecipeError) as info:
         validate_recipe(tiny_recipe({"type": "dqn"}))
     assert "\n" not in str(info.value) and "sac, ppo, cem" in str(info.value)
     assert {"td3", "a2c", "cmaes"} <= set(str(info.value).split("choose one of: ")[1].split(", "))
+    from chdrl.agents import register_agent
+
+    with pytest.raises(TypeError, match="config_cls must subclass"):
+        register_agent("nope", object, dict)
 
 
 def _arrows(recipe) -> list[tuple]:

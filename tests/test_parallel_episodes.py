@@ -6,7 +6,7 @@ import torch
 from tensordict import TensorDict
 
 from chdrl.config import load_recipe
-from chdrl.loop.common import agent_context, build_agent
+from chdrl.runtime.setup import agent_context, build_agent
 
 ray = pytest.importorskip("ray")
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]

@@ -4,7 +4,7 @@ import torch
 
 from chdrl.agents.ppo import PPOAgent
 from chdrl.config import validate_recipe
-from chdrl.loop.common import agent_context
+from chdrl.runtime.setup import agent_context
 from conftest import tiny_recipe
 
 

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from chdrl.config import load_recipe, validate_recipe
-from chdrl.errors import RecipeError
+from chdrl.core.errors import RecipeError
 from conftest import tiny_recipe
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,7 +24,7 @@ def test_shipped_recipes_load(path):
 
 @pytest.mark.parametrize("path", STUDIES, ids=lambda p: str(p.relative_to(ROOT / "docs")))
 def test_committed_study_files_load(path):
-    from chdrl.study import load_study
+    from chdrl.lab.study import load_study
 
     study = load_study(path)  # every recipe it names, with the study's overrides, seeds and budget
     assert study.recipes and study.seeds and study.total_steps > 0
@@ -123,7 +123,7 @@ def test_extends_merges_sections_and_replaces_agents(tmp_path):
 def test_every_ant_recipe_plays_gymnasium_v5s_ant():
     """Ant-v5 as gymnasium ships it, and the same for every method of the study: 105-dim observations (contact
     forces included), healthy z in [0.2, 1.0], 1000-step episodes; no recipe changes the env or its length."""
-    from chdrl.envs import env_dims, make_env
+    from chdrl.core.envs import env_dims, make_env
 
     ant = [p for p in RECIPES if p.stem.endswith("_ant")]
     assert {p.stem for p in ant} >= {"cspc_ant", "cspc_reference_ant", "sac_ant", "ppo_ant", "cem_ant"}

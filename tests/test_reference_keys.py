@@ -14,11 +14,11 @@ import torch
 
 from chdrl.agents import Experience
 from chdrl.config import load_recipe
-from chdrl.errors import RecipeError
-from chdrl.heldout import heldout_score
-from chdrl.loop.hooks import GlobalReplayHook
-from chdrl.loop.schedule import Chunk, CooperativeCollector
-from chdrl.transfer import PolicyTransferHook
+from chdrl.core.errors import RecipeError
+from chdrl.coop.heldout import heldout_score
+from chdrl.coop.hooks import GlobalReplayHook
+from chdrl.coop.schedule import Chunk, CooperativeCollector
+from chdrl.coop.transfer import PolicyTransferHook
 from conftest import checkpoint_roundtrip, run_recipe, tiny_coop_recipe, seeded_pool
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,8 +74,8 @@ def test_reinjection_writes_the_stored_policy_into_every_later_generation(pool, 
 
 
 def test_reinjections_are_events_and_scalars(tmp_path):
-    from chdrl.loop.cooperative import Run
-    from chdrl.runlog import RunLog
+    from chdrl.coop.run import Run
+    from chdrl.core.runlog import RunLog
 
     recipe = tiny_coop_recipe(CSPC, ["coop.reinject=true", "agents.cem.pop_size=4", "agents.cem.parents=2"],
                               steps=1000)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from chdrl.report import ReportError, make_report
+from chdrl.lab.report import ReportError, make_report
 
 SAC = {0: [(0, 10.0), (100, 50.0), (200, 40.0)], 1: [(0, 5.0), (100, 30.0), (200, 70.0)],
        2: [(0, 0.0), (100, 20.0), (200, 20.0)]}
@@ -60,7 +60,7 @@ def fewer_resamples(monkeypatch):
     """For the tests of a report's structure (tables, rules, figures), not of its statistics: 200 bootstrap
     resamples instead of the shipped 2000 (suite time: a report bootstraps every IQM, comparison and profile).
     The statistics tests (comparison CI and probability, IQM from rliable, hand computation) keep 2000."""
-    monkeypatch.setattr("chdrl.report.stats.RESAMPLES", 200)
+    monkeypatch.setattr("chdrl.lab.report.stats.RESAMPLES", 200)
 
 
 @pytest.fixture
@@ -229,14 +229,14 @@ def test_iqm_comes_from_rliable(tmp_path):
     make_report([root], tmp_path / "r")
     rows = {r["env"]: r for r in _csv(tmp_path / "r" / "iqm.csv")}
     assert float(rows["Hopper-v5"]["iqm"]) == pytest.approx(3.0)  # 25% trimmed from each end: mean(2, 3, 4)
-    np.random.seed(0)  # what chdrl.report.stats does around rliable's bootstrap
+    np.random.seed(0)  # what chdrl.lab.report.stats does around rliable's bootstrap
     point, ci = rly.get_interval_estimates({"x": np.array(values).reshape(-1, 1)},
                                            lambda s: np.array([metrics.aggregate_iqm(s)]), reps=2000)
     assert float(rows["Hopper-v5"]["ci_low"]) == pytest.approx(ci["x"][0, 0])
     assert float(rows["Hopper-v5"]["ci_high"]) == pytest.approx(ci["x"][1, 0])
     # over both envs, normalised by the fixed references (0 = a random policy's held-out return, 1 = the
-    # paper's SAC score; chdrl/report/references.json)
-    from chdrl.report.tables import references
+    # paper's SAC score; chdrl/lab/report/references.json)
+    from chdrl.lab.report.tables import references
 
     refs = references()
     norm = [(np.array(values) * k - refs[env]["random"]) / (refs[env]["paper_sac"] - refs[env]["random"])
@@ -252,7 +252,7 @@ def test_probability_of_improvement_equals_rliables():
     with different run counts for x and y (the bootstrap's resamples repeat seeds, so ties are the rule)."""
     from rliable import metrics
 
-    from chdrl.report.stats import probability_of_improvement
+    from chdrl.lab.report.stats import probability_of_improvement
 
     rng = np.random.default_rng(0)
     cases = []
@@ -276,8 +276,8 @@ def test_pngs_are_images(runs, tmp_path, fewer_resamples):
 def test_agents_plot_marks_each_transfer(runs, tmp_path, monkeypatch):
     import matplotlib.axes
 
-    from chdrl.report.plots import plot_agents
-    from chdrl.report.runs import load_run
+    from chdrl.lab.report.plots import plot_agents
+    from chdrl.lab.report.runs import load_run
 
     lines = []
     real = matplotlib.axes.Axes.axvline

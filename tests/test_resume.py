@@ -14,7 +14,7 @@ import torch
 import yaml
 
 from chdrl.cli import main
-from chdrl.checkpoint import CheckpointError, latest_checkpoint, list_checkpoints, load_checkpoint, save_checkpoint
+from chdrl.core.checkpoint import CheckpointError, latest_checkpoint, list_checkpoints, load_checkpoint, save_checkpoint
 from chdrl.config import load_recipe
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -103,7 +103,7 @@ def test_a_dead_worker_ends_the_run_in_seconds_and_resume_continues_exactly(tmp_
     """SIGKILL the agent worker (PPO and CEM): the main process, which would have waited on it forever, stops
     within seconds with one line naming the agents and the latest checkpoint (exit 4), and --resume then ends
     exactly like the run that was never stopped."""
-    from chdrl.loop.worker import WORKER_DIED_EXIT
+    from chdrl.runtime.worker import WORKER_DIED_EXIT
 
     proc = subprocess.Popen(_cmd(recipe_file, "coop.worker=true", "--run-dir", tmp_path), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
@@ -184,10 +184,10 @@ def test_a_resume_from_a_stop_continues_the_schedule_as_cut(tmp_path):
     turn was cut at that chunk and that went on without stopping: every scalar row and event, bit for bit."""
     from conftest import tiny_coop_recipe
 
-    from chdrl.loop.cooperative import Run
-    from chdrl.loop.schedule import chunk_of
-    from chdrl.runlog import RunLog
-    from chdrl.safety import RunStopped, clear_turn_cut, request_turn_cut
+    from chdrl.coop.run import Run
+    from chdrl.coop.schedule import chunk_of
+    from chdrl.core.runlog import RunLog
+    from chdrl.core.safety import RunStopped, clear_turn_cut, request_turn_cut
 
     recipe = tiny_coop_recipe(ROOT / "recipes/cspc_hopper.yaml", ["agents.sac.updates_per_step=0.25",
                                                                   "checkpoint.every=null"],

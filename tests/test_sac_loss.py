@@ -7,7 +7,7 @@ from tensordict import TensorDict
 from chdrl.agents.sac import SACAgent
 from chdrl.agents.sac_loss import EnsembleMLP, LeanSACLoss
 from chdrl.config import validate_recipe
-from chdrl.loop.common import agent_context
+from chdrl.runtime.setup import agent_context
 from chdrl.nets import action_value
 from conftest import tiny_recipe
 

@@ -13,9 +13,9 @@ import pytest
 import yaml
 
 from chdrl import cli
-from chdrl.checkpoint import list_checkpoints
+from chdrl.core.checkpoint import list_checkpoints
 from chdrl.config import load_recipe, validate_recipe
-from chdrl.loop.common import resolve_threads
+from chdrl.runtime.setup import resolve_threads
 from conftest import tiny_recipe
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -159,7 +159,7 @@ def test_an_unwritable_run_directory_is_one_line_exit_2(tmp_path, capsys):
 
 
 def test_a_full_disk_at_a_checkpoint_is_one_line_and_leaves_nothing_half_written(tmp_path, monkeypatch, capsys):
-    import chdrl.checkpoint as ckpt
+    import chdrl.core.checkpoint as ckpt
 
     real_save, calls = ckpt.torch.save, {"n": 0}
 
@@ -215,7 +215,7 @@ def test_a_first_signal_is_announced_and_cuts_the_turn_a_second_stops_at_once(si
     (exit 128 + signal); a second raises KeyboardInterrupt (no checkpoint); leaving clears the cut."""
     import signal as signals
 
-    from chdrl.safety import RunStopped, StopSignals, turn_cut_requested
+    from chdrl.core.safety import RunStopped, StopSignals, turn_cut_requested
 
     number = getattr(signals, sig)
     with StopSignals() as stop:
@@ -235,7 +235,7 @@ def test_a_pause_waits_for_the_turn_end_and_a_later_stop_cuts_it(capfd):
     end and resumes exactly (exit 138); a second pause changes nothing; a SIGTERM after it cuts the turn."""
     import signal as signals
 
-    from chdrl.safety import RunStopped, StopSignals, turn_cut_requested
+    from chdrl.core.safety import RunStopped, StopSignals, turn_cut_requested
 
     with StopSignals() as stop:
         os.kill(os.getpid(), signals.SIGUSR1)

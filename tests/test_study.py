@@ -13,11 +13,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from chdrl.checkpoint import checkpoint_dir, list_checkpoints, record_checkpoint_dir
+from chdrl.core.checkpoint import checkpoint_dir, list_checkpoints, record_checkpoint_dir
 from chdrl.config import load_recipe
-from chdrl.errors import ChdrlError, RecipeError
+from chdrl.core.errors import ChdrlError, RecipeError
 from chdrl.cli import main
-from chdrl.study import (Study, StudyError, load_study, lock_holders, plan, report_runs, run_study, select,
+from chdrl.lab.study import (Study, StudyError, load_study, lock_holders, plan, report_runs, run_study, select,
                          study_status)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,7 +44,7 @@ def fewer_resamples():
     at the shipped 2000): 200 bootstrap resamples for the reports it renders in this process (run_study renders
     in its caller)."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr("chdrl.report.stats.RESAMPLES", 200)
+        mp.setattr("chdrl.lab.report.stats.RESAMPLES", 200)
         yield
 
 
@@ -176,7 +176,7 @@ def test_ctrl_c_pauses_a_study_whose_runs_then_resume_exactly(recipes, reference
 def test_sigusr1_pauses_a_study_as_ctrl_c_does():
     """A study under ``nohup ... &`` ignores SIGINT: SIGUSR1 is its pause, the same KeyboardInterrupt path that
     the Ctrl-C test above follows to the end (SIGTERM stays the quick stop); the old handlers come back."""
-    from chdrl.study import _Terminated, _on_signals_interrupt
+    from chdrl.lab.study import _Terminated, _on_signals_interrupt
 
     before = signal.getsignal(signal.SIGUSR1), signal.getsignal(signal.SIGTERM)
     previous = _on_signals_interrupt()
@@ -199,7 +199,7 @@ def test_a_run_paused_from_outside_pauses_the_study(monkeypatch, tmp_path):
     the study raises StudyPaused (the CLI's exit 130, "continue it with") naming the runs it did not start."""
     import types
 
-    from chdrl import study as study_mod
+    from chdrl.lab import study as study_mod
 
     plan_ = {"a": (0.2, 138), "b": (1.0, 0), "c": (0.0, 0), "d": (0.0, 0)}  # a pauses while b still runs
     launched = []
@@ -422,7 +422,7 @@ def test_ray_bad_input_is_one_line(recipes, tmp_path, monkeypatch, capsys):
 def test_each_run_gets_its_share_of_chdrl_cores(recipes, tmp_path, monkeypatch, cores, jobs, share):
     """``CHDRL_CORES`` given to a study is what it divides among its runs (a study beside other work on one
     machine), not the whole CPU affinity mask: each run process sees its share."""
-    from chdrl import study as study_mod
+    from chdrl.lab import study as study_mod
 
     path = _write_study(recipes.parent / f"cores{cores}_{jobs}", "results", seeds=[0])
     shown = [sys.executable, "-c", "import os, sys; print('CHDRL_CORES=' + os.environ['CHDRL_CORES']); sys.exit(1)"]
@@ -437,7 +437,7 @@ def test_each_run_gets_its_share_of_chdrl_cores(recipes, tmp_path, monkeypatch, 
 def test_run_that_exits_0_short_of_its_budget_is_a_failure(recipes, monkeypatch):
     """A run process that exits 0 but leaves no summary at the study's budget is not done: the study says which
     run and where, instead of reporting the study done (the next study run would start it again)."""
-    from chdrl import study as study_mod
+    from chdrl.lab import study as study_mod
 
     path = _write_study(recipes.parent / "short", "results", seeds=[0])
     exits_0 = [sys.executable, "-c", ""]

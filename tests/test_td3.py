@@ -13,10 +13,10 @@ from chdrl.agents import AgentContext
 from chdrl.agents.td3 import TD3Agent, TD3Config
 from chdrl.config import load_recipe, validate_recipe
 from chdrl.config.schema import TransferEdge
-from chdrl.loop import train
+from chdrl.coop import train
 from chdrl.nets import squash
-from chdrl.runlog import RunLog
-from chdrl.transfer import PolicyTransferHook
+from chdrl.core.runlog import RunLog
+from chdrl.coop.transfer import PolicyTransferHook
 from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe, seeded_pool
 
 KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "done"), ("next", "terminated"))

@@ -5,9 +5,9 @@ import multiprocessing
 import pytest
 
 from chdrl.config import load_recipe
-from chdrl.loop.cooperative import Run
-from chdrl.loop.worker import RemoteAgent
-from chdrl.runlog import RunLog
+from chdrl.coop.run import Run
+from chdrl.runtime.worker import RemoteAgent
+from chdrl.core.runlog import RunLog
 from test_resume import OVERRIDES, ROOT
 
 TINY = [o for o in OVERRIDES if not o.startswith("checkpoint")] + ["checkpoint.every=null"]
@@ -61,8 +61,7 @@ def test_worker_draws_its_own_random_stream_derived_from_the_seed(tmp_path):
     its torch stream is not the main one, and it is the same for the same seed."""
     import torch
 
-    from chdrl.loop.common import seed_everything
-    from chdrl.loop.worker import worker_seed
+    from chdrl.core.seeding import seed_everything, worker_seed
 
     recipe = load_recipe(ROOT / "recipes/cspc_hopper.yaml", TINY + ["coop.worker=true"])
     states = []

@@ -1,37 +1,41 @@
 """Agents behind one interface (:class:`~chdrl.agents.base.Agent`) and a registry by recipe ``type``.
 
-Add an agent (TD3, A2C, CMA-ES) with :func:`register_agent` and a config class registered through
-:func:`chdrl.config.register_agent_config`; the loops need no change.
+Each agent module holds its agent class and, beside it, the config class of its recipe section; one call,
+:func:`register_agent`, adds both (an agent defined outside the package registers the same way). The loops
+need no change.
 """
 
-from chdrl.agents.base import (Agent, AgentContext, AgentKind, CollectorAgent, EnvAgent, EpisodeAssembler, Experience,
-                               episode_return)
-from chdrl.agents.a2c import A2CAgent
-from chdrl.agents.cem import CEMAgent
-from chdrl.agents.cmaes import CMAESAgent
-from chdrl.agents.ppo import PPOAgent
-from chdrl.agents.sac import SACAgent
-from chdrl.agents.td3 import TD3Agent
+from chdrl.agents.base import (Agent, AgentConfig, AgentContext, AgentKind, CollectorAgent, EnvAgent,
+                               EpisodeAssembler, Experience, episode_return)
+from chdrl.agents.a2c import A2CAgent, A2CConfig
+from chdrl.agents.cem import CEMAgent, CEMConfig
+from chdrl.agents.cmaes import CMAESAgent, CMAESConfig
+from chdrl.agents.ppo import PPOAgent, PPOConfig
+from chdrl.agents.sac import SACAgent, SACConfig
+from chdrl.agents.td3 import TD3Agent, TD3Config
 
-AGENTS: dict[str, type[Agent]] = {"sac": SACAgent, "ppo": PPOAgent, "cem": CEMAgent}
+AGENTS: dict[str, type[Agent]] = {}  # recipe type -> agent class
+AGENT_CONFIGS: dict[str, type[AgentConfig]] = {}  # recipe type -> the config class of its section
 
 
-def register_agent(type_name: str, agent_cls: type[Agent]) -> None:
+def register_agent(type_name: str, agent_cls: type[Agent], config_cls: type[AgentConfig]) -> None:
+    """Make ``type: <type_name>`` a recipe agent: ``agent_cls`` built from a ``config_cls`` section."""
+    if not (isinstance(config_cls, type) and issubclass(config_cls, AgentConfig)):
+        raise TypeError(f"register_agent({type_name!r}, ...): config_cls must subclass chdrl.agents.AgentConfig")
     AGENTS[type_name] = agent_cls
+    AGENT_CONFIGS[type_name] = config_cls
 
 
-def agent_class(type_name: str) -> type[Agent]:
-    return AGENTS[type_name]
-
-
-def build_agent(name: str, config, ctx: AgentContext) -> Agent:
+def build_agent(name: str, config: AgentConfig, ctx: AgentContext) -> Agent:
     return AGENTS[config.type](name, config, ctx)
 
 
-# added through the registry, as any agent in its own file is (each module registers its config class)
-register_agent("td3", TD3Agent)
-register_agent("a2c", A2CAgent)
-register_agent("cmaes", CMAESAgent)
+for _type, _agent, _config in [("sac", SACAgent, SACConfig), ("ppo", PPOAgent, PPOConfig), ("cem", CEMAgent, CEMConfig),
+                               ("td3", TD3Agent, TD3Config), ("a2c", A2CAgent, A2CConfig),
+                               ("cmaes", CMAESAgent, CMAESConfig)]:
+    register_agent(_type, _agent, _config)
 
-__all__ = ["Agent", "AgentKind", "EnvAgent", "CollectorAgent", "AgentContext", "Experience", "EpisodeAssembler", "episode_return", "SACAgent",
-           "PPOAgent", "CEMAgent", "TD3Agent", "A2CAgent", "CMAESAgent", "AGENTS", "register_agent", "agent_class", "build_agent"]
+__all__ = ["Agent", "AgentConfig", "AgentKind", "EnvAgent", "CollectorAgent", "AgentContext", "Experience",
+           "EpisodeAssembler", "episode_return", "SACAgent", "SACConfig", "PPOAgent", "PPOConfig", "CEMAgent",
+           "CEMConfig", "TD3Agent", "TD3Config", "A2CAgent", "A2CConfig", "CMAESAgent", "CMAESConfig", "AGENTS",
+           "AGENT_CONFIGS", "register_agent", "build_agent"]

@@ -17,10 +17,9 @@ from pydantic import Field, PositiveFloat, PositiveInt
 from tensordict import TensorDictBase
 from torchrl.objectives import A2CLoss
 
-from chdrl.agents.base import AgentContext
+from chdrl.agents.base import AgentConfig, AgentContext
 from chdrl.agents.on_policy import OnPolicyAgent
-from chdrl.config.schema import AgentConfig, register_agent_config
-from chdrl.safety import check_finite, check_parameters
+from chdrl.core.safety import check_finite, check_parameters
 
 
 class A2CConfig(AgentConfig):
@@ -68,5 +67,3 @@ class A2CAgent(OnPolicyAgent):
                            "loss_critic": float(out["loss_critic"].detach())}
         return self._last_info
 
-
-register_agent_config("a2c", A2CConfig)

@@ -32,11 +32,15 @@ from tensordict import TensorDict, TensorDictBase
 
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from chdrl.envs import env_dims, make_env
-from chdrl.errors import ChdrlError
-from chdrl.evaluation import play_episodes
+from pydantic import PositiveInt
+
+from chdrl.core.envs import env_dims, make_env
+from chdrl.core.errors import ChdrlError
+from chdrl.core.evaluation import play_episodes
 from chdrl.nets import MeanPolicy, deterministic_actor
-from chdrl.safety import turn_cut_requested
+from chdrl.core.safety import turn_cut_requested
+from chdrl.core.section import Section
+from chdrl.core.seeding import OWN_EVAL_OFFSET, SAMPLED_EVAL_OFFSET
 
 
 @dataclass
@@ -64,7 +68,13 @@ class AgentContext:
     whole_generations: bool = False  # a population agent's turn ends on a whole generation (coop.turns: reference)
 
 
-SAMPLED_EVAL_SEED_OFFSET = 20_011  # the sampled evaluations' own torch stream: the agent's seed + this
+
+
+class AgentConfig(Section):
+    """The base of an agent's recipe section (``agents.<name>``); each agent module defines its own beside it."""
+
+    type: str
+    hidden: list[PositiveInt] | None = None  # None: network.hidden (agents that swap policies must agree)
 
 
 class AgentKind(str, Enum):
@@ -171,7 +181,7 @@ class EnvAgent(Agent):
         self.hidden = list(config.hidden or ctx.hidden)
         self.env = make_env(ctx.env_id, ctx.seed, max_episode_steps=ctx.max_episode_steps, device=ctx.device)
         # evaluation uses its own env instance and seed stream; its steps are not counted
-        self.eval_env = make_env(ctx.env_id, ctx.seed + 10_000, max_episode_steps=ctx.max_episode_steps,
+        self.eval_env = make_env(ctx.env_id, ctx.seed + OWN_EVAL_OFFSET, max_episode_steps=ctx.max_episode_steps,
                                  device=ctx.device)
         self.obs_dim, self.act_dim = env_dims(self.env)
         self.action_spec = self.env.action_spec
@@ -200,7 +210,7 @@ class EnvAgent(Agent):
         outer = torch.get_rng_state()
         own = self._eval_rng
         if own is None:
-            own = torch.Generator().manual_seed(self.ctx.seed + SAMPLED_EVAL_SEED_OFFSET).get_state()
+            own = torch.Generator().manual_seed(self.ctx.seed + SAMPLED_EVAL_OFFSET).get_state()
         torch.set_rng_state(own)
         try:
             yield
@@ -292,7 +302,7 @@ class CollectorAgent(EnvAgent):
             made += batch.numel()
             self.env_steps += batch.numel()
             episodes = self._assembler.push(batch)
-            end = made >= n_steps or turn_cut_requested()  # a stop cuts the turn here (chdrl.safety)
+            end = made >= n_steps or turn_cut_requested()  # a stop cuts the turn here (chdrl.core.safety)
             yield batch, episodes, (self._assembler.flush_truncated() if end else None), end
             if end:
                 return

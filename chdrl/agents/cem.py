@@ -10,18 +10,44 @@ generation. The distribution update runs inside ``explore`` whenever a generatio
 
 from __future__ import annotations
 
+from typing import Literal
+
 import dataclasses
 import math
 
 import torch
+from pydantic import Field, PositiveFloat, PositiveInt, model_validator
 from tensordict import TensorDict, TensorDictBase
 from torch.nn.utils import parameters_to_vector
 
-from chdrl.agents.base import AgentContext
+from chdrl.agents.base import AgentConfig, AgentContext
 from chdrl.agents.population import PopulationAgent
-from chdrl.config.schema import CEMConfig
-from chdrl.errors import ChdrlError
+from chdrl.core.errors import ChdrlError
+from chdrl.core.section import KeyProblem
+from chdrl.core.seeding import POPULATION_OFFSET
 from chdrl.nets import deterministic_actor, load_vector
+
+
+
+class CEMConfig(AgentConfig):
+    type: Literal["cem"] = "cem"
+    pop_size: PositiveInt = 10
+    parents: PositiveInt | None = None  # None: pop_size // 2
+    sigma_init: PositiveFloat = 1e-3  # the initial VARIANCE of each parameter (CEM-RL sepCEM), std sqrt(1e-3)
+    damp: PositiveFloat = 1e-3
+    damp_limit: PositiveFloat = 1e-5
+    damp_tau: float = Field(0.95, ge=0.0, le=1.0)
+    antithetic: bool = True
+    elitism: bool = False
+    # > 1: a generation's members play their episodes in parallel on Ray workers (chdrl[ray];
+    # chdrl/agents/parallel_episodes.py), the very episodes they would play one after another
+    eval_workers: PositiveInt = 1
+
+    @model_validator(mode="after")
+    def _parents_fit(self) -> "CEMConfig":
+        if self.parents is not None and self.parents > self.pop_size:
+            raise KeyProblem("parents", f"{self.parents} exceeds pop_size {self.pop_size}; choose parents <= pop_size")
+        return self
 
 
 class CEMAgent(PopulationAgent):
@@ -34,7 +60,7 @@ class CEMAgent(PopulationAgent):
         self.parents = config.parents or config.pop_size // 2
         if self.parents > config.pop_size:
             raise ChdrlError(f"agents.{name}.parents ({self.parents}) exceeds pop_size ({config.pop_size})")
-        self._gen = torch.Generator().manual_seed(ctx.seed + 7_919)
+        self._gen = torch.Generator().manual_seed(ctx.seed + POPULATION_OFFSET)
         self._worker = self.new_mean_policy()  # the module a member's parameters are loaded into to act
         self._best_module = self.new_mean_policy()  # the reported policy (best of the last generation)
         self.policy = deterministic_actor(self._worker, self.action_spec)

@@ -43,10 +43,10 @@ from pydantic import Field, PositiveFloat, PositiveInt
 from tensordict import TensorDict, TensorDictBase
 from torch.nn.utils import parameters_to_vector
 
-from chdrl.agents.base import AgentContext
+from chdrl.agents.base import AgentConfig, AgentContext
 from chdrl.agents.population import PopulationAgent
-from chdrl.config.schema import AgentConfig, register_agent_config
-from chdrl.errors import ChdrlError
+from chdrl.core.errors import ChdrlError
+from chdrl.core.seeding import POPULATION_OFFSET
 from chdrl.nets import deterministic_actor, load_vector
 
 FULL_COVARIANCE_MAX_PARAMS = 10_000  # diagonal: false stores n x n matrices (10k: ~2.4 GB)
@@ -111,7 +111,7 @@ class CMAESAgent(PopulationAgent):
 
         with self._own_numpy_rng():
             self.es = cma.CMAEvolutionStrategy(x0, config.sigma_init, {
-                "popsize": config.pop_size, "seed": ctx.seed + 7_919, "CMA_diagonal": config.diagonal,
+                "popsize": config.pop_size, "seed": ctx.seed + POPULATION_OFFSET, "CMA_diagonal": config.diagonal,
                 "AdaptSigma": cma.sigma_adaptation.CMAAdaptSigmaCSA, "verbose": -9})
             self.population: list[np.ndarray] = self.es.ask()
         self.fitness: list[float | None] = [None] * config.pop_size
@@ -177,5 +177,3 @@ class CMAESAgent(PopulationAgent):
         self.best_fitness, self.generations = state["best_fitness"], state["generations"]
         self._best_module.load_state_dict(state["best"])
 
-
-register_agent_config("cmaes", CMAESConfig)

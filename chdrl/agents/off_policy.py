@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Iterator
 
 from chdrl.agents.base import AgentKind, CollectorAgent, Experience
-from chdrl.safety import NonFiniteError
+from chdrl.core.safety import NonFiniteError
 
 
 class OffPolicyAgent(CollectorAgent):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDictBase
 
-from chdrl.evaluation import MAX_ROLLOUT
+from chdrl.core.evaluation import MAX_ROLLOUT
 
 _ENVS: dict = {}  # per Ray worker process: one env per (env id, time limit), reused across tasks
 
@@ -27,7 +27,7 @@ def play_episode(env_id: str, max_episode_steps: int | None, shape: tuple[int, i
                  vector: torch.Tensor, rng_state: dict, threads: int, flush_denormal: bool) -> TensorDictBase:
     """On a Ray worker: one deterministic episode of the member ``vector`` from the env state ``rng_state``."""
     from chdrl.agents.base import set_env_rng_state
-    from chdrl.envs import make_env
+    from chdrl.core.envs import make_env
     from chdrl.nets import MeanPolicy, deterministic_actor, load_vector
 
     torch.set_flush_denormal(flush_denormal)
@@ -58,7 +58,7 @@ class ParallelEpisodes:
     """Serves ``episode(i)`` for a population agent, playing the generation's unscored members in parallel."""
 
     def __init__(self, agent, workers: int):
-        from chdrl.ray_runtime import connect_ray
+        from chdrl.core.ray_runtime import connect_ray
 
         self.agent, self.workers = agent, workers
         self.ray = connect_ray(workers)

@@ -17,9 +17,9 @@ from tensordict import TensorDict, TensorDictBase
 from torch.nn.utils import parameters_to_vector
 
 from chdrl.agents.base import AgentKind, EnvAgent, Experience, episode_return
-from chdrl.evaluation import MAX_ROLLOUT
+from chdrl.core.evaluation import MAX_ROLLOUT
 from chdrl.nets import load_vector
-from chdrl.safety import NonFiniteError, turn_cut_requested
+from chdrl.core.safety import NonFiniteError, turn_cut_requested
 
 
 class PopulationAgent(EnvAgent):
@@ -67,7 +67,7 @@ class PopulationAgent(EnvAgent):
             self.env_steps += steps
             generation_done = self._next_member() is None
             info = self._end_generation() if generation_done else {}
-            done = (made >= n_steps and (generation_done or not whole)) or turn_cut_requested()  # (a stop: chdrl.safety)
+            done = (made >= n_steps and (generation_done or not whole)) or turn_cut_requested()  # (a stop: chdrl.core.safety)
             yield Experience(steps, [episode], info, last=done)
 
     def _vector_of(self, params: TensorDictBase) -> torch.Tensor:

@@ -11,16 +11,39 @@ advantage + V). Its update runs inside
 
 from __future__ import annotations
 
+from typing import Literal
+
 
 import torch
+from pydantic import Field, PositiveFloat, PositiveInt
 from tensordict import TensorDictBase
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import TD1Estimator
 
-from chdrl.agents.base import AgentContext
+from chdrl.agents.base import AgentConfig, AgentContext
 from chdrl.agents.on_policy import OnPolicyAgent
-from chdrl.config.schema import PPOConfig
-from chdrl.safety import check_finite, check_parameters
+from chdrl.core.safety import check_finite, check_parameters
+
+
+
+class PPOConfig(AgentConfig):
+    type: Literal["ppo"] = "ppo"
+    rollout_steps: PositiveInt = 1000
+    epochs: PositiveInt = 80  # policy passes over the rollout (SpinningUp train_pi_iters)
+    value_epochs: PositiveInt = 80  # critic passes (SpinningUp train_v_iters)
+    minibatch_size: PositiveInt | None = None  # None: full batch, as SpinningUp
+    target_kl: PositiveFloat | None = 0.01  # early stop policy passes at KL > 1.5 * target_kl
+    clip: PositiveFloat = 0.2
+    gamma: float = Field(0.99, gt=0.0, le=1.0)
+    lam: float = Field(0.97, ge=0.0, le=1.0)  # GAE lambda of the advantages
+    # the critic's regression target: reward_to_go (reference, SpinningUp: the discounted return,
+    # bootstrapped with V at a rollout cut) or lambda_return (GAE's advantage + V)
+    value_target: Literal["reward_to_go", "lambda_return"] = "reward_to_go"
+    pi_lr: PositiveFloat = 3e-4
+    vf_lr: PositiveFloat = 1e-3
+    entropy_coeff: float = Field(0.0, ge=0.0)
+    log_std_init: float = -0.5
+    max_grad_norm: PositiveFloat | None = None
 
 
 class PPOAgent(OnPolicyAgent):

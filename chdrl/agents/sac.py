@@ -12,22 +12,25 @@ on one half of the batch (its ``qvalue_v1_loss``): ``impl: torchrl`` therefore n
 
 from __future__ import annotations
 
+from typing import Literal
+
 import sys
 
 import torch
+from pydantic import Field, NonNegativeInt, PositiveFloat, PositiveInt, model_validator
 from tensordict import TensorDict, TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.objectives import SACLoss, SoftUpdate
 from tqdm.auto import tqdm
 
-from chdrl.agents.base import AgentContext
+from chdrl.agents.base import AgentConfig, AgentContext
 from chdrl.agents.off_policy import OffPolicyAgent
 from chdrl.agents.sac_loss import LeanSACLoss, torchrl_style_ensemble
-from chdrl.compat import fast_inductor_bool_masks
-from chdrl.config.schema import SACConfig
-from chdrl.machine import native_bfloat16
+from chdrl.core.compat import fast_inductor_bool_masks
+from chdrl.core.machine import native_bfloat16
 from chdrl.nets import SACActorNet, action_value, sampling_actor, squash, state_value, tanh_gaussian_actor
-from chdrl.safety import NonFiniteError
+from chdrl.core.safety import NonFiniteError
+from chdrl.core.section import KeyProblem
 
 
 def adam(params, lr: float, fused: bool) -> torch.optim.Adam:
@@ -39,6 +42,48 @@ def adam(params, lr: float, fused: bool) -> torch.optim.Adam:
         except (RuntimeError, TypeError):  # torch builds or devices without fused Adam
             pass
     return torch.optim.Adam(params, lr=lr, foreach=True)
+
+
+
+class SACConfig(AgentConfig):
+    type: Literal["sac"] = "sac"
+    variant: Literal["value", "twin_q"] = "value"  # value: SAC with V(s) (reference); twin_q: SAC v2
+    lr: PositiveFloat = 1e-3
+    batch_size: PositiveInt = 100
+    gamma: float = Field(0.99, gt=0.0, le=1.0)
+    polyak: float = Field(0.995, ge=0.0, lt=1.0)  # target <- polyak * target + (1 - polyak) * online
+    alpha: PositiveFloat = 0.2
+    auto_alpha: bool = False
+    random_steps: NonNegativeInt = 10_000  # first steps with uniform random actions
+    update_after: NonNegativeInt = 1_000  # no gradient step before the memory holds this many
+    updates_per_step: PositiveFloat = 1.0
+    frames_per_batch: PositiveInt = 1  # collector batch; updates stay at updates_per_step per frame
+    log_std_min: float = -20.0
+    log_std_max: float = 2.0
+    # reference: log-std = min + (max - min) (tanh(x) + 1) / 2 (a gradient everywhere); clamp: hard clip
+    log_std_bound: Literal["tanh", "clamp"] = "tanh"
+    # value variant: each Q regressed on the whole batch (reference, SpinningUp); halves: TorchRL's SACLoss,
+    # Q_i on the i-th half of the batch (what impl: torchrl computes)
+    q_batch: Literal["full", "halves"] = "full"
+    loss_function: Literal["l2", "smooth_l1"] = "l2"
+    # hot path (bench/RESULTS.md): "lean" computes what TorchRL's SACLoss computes, with less overhead
+    impl: Literal["lean", "torchrl"] = "lean"
+    precision: Literal["float32", "bfloat16"] = "float32"  # bfloat16: the networks in autocast, the rest float32
+    # torch.compile of the loss; reduce-overhead = CUDA graphs (device: cuda only)
+    compile: Literal[False, "default", "max-autotune-no-cudagraphs", "reduce-overhead"] = False
+    fused_adam: bool = True  # one fused Adam kernel where the device supports it (else foreach)
+
+    @model_validator(mode="after")
+    def _keys_agree(self) -> "SACConfig":
+        if self.precision != "float32" and self.impl != "lean":
+            raise KeyProblem("precision", f"{self.precision} needs impl: lean (it keeps bfloat16 to the networks); "
+                                          f"use precision: float32 with impl: torchrl")
+        if self.impl == "torchrl" and self.variant == "value" and self.q_batch == "full":
+            raise KeyProblem("q_batch", "impl: torchrl (TorchRL's SACLoss) trains each Q on half of the batch; set "
+                                        "q_batch: halves, or impl: lean for q_batch: full")
+        if self.log_std_min >= self.log_std_max:
+            raise KeyProblem("log_std_min", f"{self.log_std_min} must be below log_std_max {self.log_std_max}")
+        return self
 
 
 class SACAgent(OffPolicyAgent):
@@ -77,7 +122,7 @@ class SACAgent(OffPolicyAgent):
         self._forward = self.loss
         self._compile_checked = True  # no compiled step to try (eager), or a compiled one has run
         if config.compile:
-            fast_inductor_bool_masks()  # a torch inductor CPU gap, see chdrl/compat.py
+            fast_inductor_bool_masks()  # a torch inductor CPU gap, see chdrl/core/compat.py
             self._forward = torch.compile(self.loss, mode=config.compile)
             self._compile_checked = False
         self._sampler = sampling_actor(self.actor.module[0].module, self.action_spec)  # the same draws, leaner

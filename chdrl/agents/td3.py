@@ -25,12 +25,11 @@ from torchrl.collectors import Collector
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss
 
-from chdrl.agents.base import AgentContext
+from chdrl.agents.base import AgentConfig, AgentContext
 from chdrl.agents.off_policy import OffPolicyAgent
 from chdrl.agents.sac import adam
-from chdrl.config.schema import AgentConfig, register_agent_config
 from chdrl.nets import action_value, deterministic_actor
-from chdrl.safety import NonFiniteError
+from chdrl.core.safety import NonFiniteError
 
 
 class TD3Config(AgentConfig):
@@ -129,5 +128,3 @@ class TD3Agent(OffPolicyAgent):
         self.collector.load_state_dict(state["collector"])
         self._last_losses = {k: torch.tensor(v) for k, v in state.get("last_losses", {}).items()}
 
-
-register_agent_config("td3", TD3Config)

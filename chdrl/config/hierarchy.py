@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from chdrl.config.schema import AgentConfig, CoopConfig
-from chdrl.errors import RecipeError
+from chdrl.agents import AGENTS, AgentConfig, AgentKind
+from chdrl.config.schema import CoopConfig
+from chdrl.core.errors import RecipeError
 
 
 def _is_population(type_name: str) -> bool:
     """Read from the agent registry: an agent class declares its kind (no list of types to keep here)."""
-    from chdrl.agents import AGENTS, AgentKind  # the agent stack, only once a recipe has a hierarchy
-
     cls = AGENTS.get(type_name)
     return cls is not None and cls.kind is AgentKind.POPULATION
 

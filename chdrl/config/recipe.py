@@ -10,8 +10,11 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from chdrl.config.schema import AGENT_CONFIGS, AgentConfig, RecipeModel
-from chdrl.errors import RecipeError
+from chdrl.agents import AGENT_CONFIGS, AGENTS, AgentConfig, AgentKind
+from chdrl.config.hierarchy import check_hierarchy
+from chdrl.config.schema import RecipeModel
+from chdrl.core.errors import RecipeError
+from chdrl.core.section import KeyProblem
 
 
 @dataclass
@@ -81,6 +84,9 @@ def _validate(model: type[BaseModel], raw: Any, path: str):
         return model.model_validate(raw)
     except ValidationError as exc:
         err = exc.errors()[0]
+        problem = (err.get("ctx") or {}).get("error")
+        if isinstance(problem, KeyProblem):  # a cross-key check of the section (a model_validator)
+            raise RecipeError(f"recipe key '{_fmt_loc(path, tuple(err['loc']) + (problem.key,))}': {problem}") from None
         got = err.get("input")
         got_s = "" if isinstance(got, dict) else f" (got {quote(got)})"
         raise RecipeError(f"recipe key '{_fmt_loc(path, err['loc'])}': {err['msg']}{got_s}") from None
@@ -109,25 +115,6 @@ def _check_device_options(device: str, agents: dict[str, AgentConfig]) -> None:
         if getattr(cfg, "compile", None) == "reduce-overhead" and kind != "cuda":
             raise RecipeError(f"recipe key 'agents.{name}.compile': reduce-overhead (CUDA graphs) needs device: cuda; "
                               f"use default or false on {kind}")
-        if getattr(cfg, "precision", "float32") != "float32" and getattr(cfg, "impl", "lean") != "lean":
-            raise RecipeError(f"recipe key 'agents.{name}.precision': {cfg.precision} needs impl: lean (it keeps "
-                              f"bfloat16 to the networks); use precision: float32 with impl: torchrl")
-
-
-def _check_agent_fields(agents: dict[str, AgentConfig]) -> None:
-    """Checks across the keys of one agent section (before any run directory exists)."""
-    for name, cfg in agents.items():
-        if (getattr(cfg, "impl", None) == "torchrl" and getattr(cfg, "variant", None) == "value"
-                and getattr(cfg, "q_batch", None) == "full"):
-            raise RecipeError(f"recipe key 'agents.{name}.q_batch': impl: torchrl (TorchRL's SACLoss) trains each Q "
-                              f"on half of the batch; set q_batch: halves, or impl: lean for q_batch: full")
-        pop, parents = getattr(cfg, "pop_size", None), getattr(cfg, "parents", None)
-        if pop is not None and parents is not None and parents > pop:
-            raise RecipeError(f"recipe key 'agents.{name}.parents': {parents} exceeds pop_size {pop}; "
-                              f"choose parents <= pop_size")
-        low, high = getattr(cfg, "log_std_min", None), getattr(cfg, "log_std_max", None)
-        if low is not None and high is not None and low >= high:
-            raise RecipeError(f"recipe key 'agents.{name}.log_std_min': {low} must be below log_std_max {high}")
 
 
 def _check_sampled_agents(names: list[str], agents: dict[str, AgentConfig]) -> None:
@@ -136,24 +123,10 @@ def _check_sampled_agents(names: list[str], agents: dict[str, AgentConfig]) -> N
         if name not in agents:
             raise RecipeError(f"recipe key 'eval.sampled_agents.{i}': unknown agent '{name}'; agents of this "
                               f"recipe: {', '.join(agents)}")
-        from chdrl.agents import AGENTS, AgentKind
-
         cls = AGENTS.get(agents[name].type)
         if cls is not None and cls.kind is AgentKind.POPULATION:
             raise RecipeError(f"recipe key 'eval.sampled_agents.{i}': '{name}' is a population agent, whose members "
                               f"act deterministically; list only agents with a stochastic policy (sac, ppo, ...)")
-
-
-def _agent_configs(kind: str | None = None) -> dict[str, type[AgentConfig]]:
-    """The registered agent config classes, with every built-in agent's among them when ``kind`` is not (yet).
-
-    Each agent module registers its config class on import (``chdrl/agents/td3.py`` ...), and a recipe is
-    validated before the agent stack is needed: it is imported here, the one place, the first time a type
-    is missing or unknown (a recipe of SAC / PPO / CEM alone never imports it).
-    """
-    if kind is None or kind not in AGENT_CONFIGS:
-        import chdrl.agents  # noqa: F401 - registers td3, a2c, cmaes
-    return AGENT_CONFIGS
 
 
 def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
@@ -166,21 +139,18 @@ def validate_recipe(raw: Any, source: str = "<dict>") -> Recipe:
     for name, section in model.agents.items():
         where = f"agents.{name}"
         if not isinstance(section, dict) or "type" not in section:
-            raise RecipeError(f"recipe key '{where}.type' is required; choose one of: {', '.join(_agent_configs())}")
+            raise RecipeError(f"recipe key '{where}.type' is required; choose one of: {', '.join(AGENT_CONFIGS)}")
         kind = section["type"]
-        configs = _agent_configs(kind)
+        configs = AGENT_CONFIGS
         if kind not in configs:
             raise RecipeError(f"recipe key '{where}.type': unknown agent '{kind}'; choose one of: {', '.join(configs)}")
         agents[name] = _validate(configs[kind], section, where)
     _check_env(model.env)
     _check_device_options(model.device, agents)
-    _check_agent_fields(agents)
     _check_sampled_agents(model.eval.sampled_agents, agents)
     if model.coop is None and len(agents) != 1:
         raise RecipeError("a recipe with several agents needs a 'coop' section (the hierarchy); see recipes/cspc_hopper.yaml")
     if model.coop is not None:
-        from chdrl.config.hierarchy import check_hierarchy
-
         check_hierarchy(model.coop, agents)
     return Recipe(model=model, agents=agents, source=source)
 

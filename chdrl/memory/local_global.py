@@ -25,7 +25,7 @@ from pydantic import NonNegativeInt, PositiveInt, TypeAdapter, ValidationError, 
 from tensordict import TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer, RoundRobinWriter, TensorDictReplayBuffer
 
-from chdrl.config.schema import MemoryConfig
+from chdrl.memory.config import MemoryConfig
 from chdrl.memory.sampler import BernoulliSampler, check_batch_fits
 from chdrl.memory.storage import LocalGlobalStorage, MemmapFilesStorage
 from chdrl.memory.writer import TO_LOCAL, TRANSITION_KEYS, LocalGlobalWriter

@@ -1,0 +1,88 @@
+"""Held-out scoring: a run's policies scored on start states that no scoring of the run ever saw.
+
+The max average return (the paper's Table 1) is the highest of many scorings, each on the same few start
+states that also decide the transfers, and for a pool the highest over its agents too: an optimistic
+figure. At the run's end the reported agent's final policy (the elite of a pool; the agent of a
+single-agent run), and the copy of the policy its best in-run score selected, are each scored
+deterministically on ``eval.heldout_episodes`` episodes from an evaluation env seeded
+:data:`HELDOUT_SEED`, the same start states for every run of an env, whatever its seed or method; these
+steps are not counted. :func:`random_reference` scores a uniformly random policy on those start states,
+the 0 of the report's fixed-reference normalisation.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+
+from chdrl.core.envs import env_dims, make_env
+from chdrl.core.evaluation import play_episodes
+from chdrl.core.seeding import HELDOUT_SEED
+from chdrl.nets import MeanPolicy, deterministic_actor
+
+
+
+def heldout_env(env_id: str, max_episode_steps: int | None = None):
+    return make_env(env_id, HELDOUT_SEED, max_episode_steps=max_episode_steps)
+
+
+def heldout_score(env_id: str, params: TensorDictBase, hidden: list[int], activation: str, episodes: int,
+                  max_episode_steps: int | None = None) -> tuple[float, int]:
+    """The mean return of ``episodes`` deterministic episodes of the mean policy ``params`` on the held-out
+    start states, and the env steps they took."""
+    env = heldout_env(env_id, max_episode_steps)
+    try:
+        obs_dim, act_dim = env_dims(env)
+        module = MeanPolicy(obs_dim, act_dim, list(hidden), activation)
+        TensorDict.from_module(module).data.copy_(params.to("cpu"))
+        return play_episodes(env, deterministic_actor(module, env.action_spec), episodes)
+    finally:
+        env.close()
+
+
+@torch.no_grad()
+def random_reference(env_id: str, episodes: int = 20, max_episode_steps: int | None = None) -> float:
+    """The mean return of a uniformly random policy on the held-out start states (its draws seeded too)."""
+    from torchrl.envs.utils import RandomPolicy
+
+    env = heldout_env(env_id, max_episode_steps)
+    try:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(HELDOUT_SEED)
+            return play_episodes(env, RandomPolicy(env.action_spec), episodes)[0]
+    finally:
+        env.close()
+
+
+PAPER_SAC = {"Hopper-v5": 3558.0, "Walker2d-v5": 4222.0, "Ant-v5": 3766.0, "Humanoid-v5": 5142.0, "Swimmer-v5": 44.0}
+"""The paper's SAC column (max average return; -v2 tasks, 1e6 steps; REFERENCE_NOTES.md): the 1 of the report's
+fixed-reference normalisation."""
+
+
+def write_references(path: str, envs: list[str], episodes: int = 20) -> dict:
+    """Measure each env's random reference and write the fixed references (with the command) to ``path``."""
+    import json
+    import sys
+
+    from chdrl.core.atomic import atomic_write
+
+    out = {"command": "python -m chdrl.coop.heldout " + " ".join(envs) + f" --out {path}",
+           "heldout_seed": HELDOUT_SEED, "episodes": episodes,
+           "paper_sac_note": "the paper's SAC max average return, a -v2 figure at 1e6 steps (REFERENCE_NOTES.md)",
+           "envs": {env: {"random": round(random_reference(env, episodes), 3), "paper_sac": PAPER_SAC[env]}
+                    for env in envs}}
+    atomic_write(path, lambda fh: fh.write(json.dumps(out, indent=2) + "\n"))
+    print(json.dumps(out["envs"]), file=sys.stdout)
+    return out
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m chdrl.coop.heldout",
+                                     description="Measure a random policy's return on the held-out start states.")
+    parser.add_argument("envs", nargs="+", choices=sorted(PAPER_SAC))
+    parser.add_argument("--out", default="chdrl/lab/report/references.json")
+    parser.add_argument("--episodes", type=int, default=20)
+    args = parser.parse_args()
+    write_references(args.out, args.envs, args.episodes)

@@ -1,0 +1,321 @@
+"""TorchRL trainer hooks of the cooperative loop, each one mechanism of the paper.
+
+Each hook takes what it needs from the batch the Trainer hands it: the schedule's chunk of experience
+(:func:`~chdrl.coop.schedule.chunk_of`). The Trainer stage says when a hook runs:
+
+* ``batch_process``: :class:`MemoryRelayHook` - local-global memory writes (LGM, Algorithm 2 lines 9-13);
+  then :class:`DistinctiveUpdateHook` - local off-policy agents learn by their own rule (DU; C3SAC, 3SAC).
+* ``pre_epoch`` / ``process_optim_batch``: :class:`GlobalReplayHook` - the global agent's replay, one
+  Bernoulli-chosen batch of the memory per env step (LGM, Algorithm 3 lines 3-8; Algorithm 1 line 6),
+  each a step of :class:`GlobalLearnerStepper` (Algorithm 3 line 9).
+* ``post_steps_log``: :class:`ScoreHook` - test scores after each iteration (Algorithm 1 line 10); it puts
+  an iteration's scores into the batch (:data:`ITERATION_SCORES`), where the policy transfer hook (CE,
+  :mod:`chdrl.coop.transfer`) reads them; then :class:`CheckpointHook`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from tensordict import TensorDict, TensorDictBase
+from torchrl.trainers import OptimizationStepper
+
+from chdrl.agents import AgentKind, episode_return
+from chdrl.coop.schedule import chunk_of
+from chdrl.coop.pool import Pool
+from chdrl.core.safety import NonFiniteError, RunStopped, turn_cut_requested
+from chdrl.coop.trainer_hook import ITERATION_SCORES, TrainerHook
+
+
+
+class MemoryRelayHook(TrainerHook):
+    """Every finished episode goes to global memory, and to local memory when the gating rule holds.
+
+    It also logs each turn's length (``<agent>/turn_steps`` at the turn's end), which ``coop.turns`` decides.
+    """
+
+    stage = "batch_process"
+
+    def __init__(self, pool: Pool, memory, run_log, local_during_warmup: bool = False, diagnostics=None):
+        self.pool, self.memory, self.run_log = pool, memory, run_log
+        self.local_during_warmup, self.diagnostics = local_during_warmup, diagnostics
+        self.episodes = {name: 0 for name in pool.agents}
+        self.local_episodes = {name: 0 for name in pool.agents}
+        self.turn_steps = 0  # env steps of the turn in progress
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        chunk, pool = chunk_of(batch), self.pool
+        self.turn_steps += chunk.experience.steps
+        if chunk.last_of_turn:
+            self.run_log.scalar(chunk.agent, "turn_steps", self.turn_steps, pool.summed_steps)
+            self.turn_steps = 0
+        agent = pool.agents[chunk.agent]
+        step = pool.summed_steps
+        # R_m; during the warm-up the reference writes nothing to local memory (its threshold is unset then)
+        threshold = math.inf if chunk.phase == "warmup" and not self.local_during_warmup else pool.min_score
+        for episode in chunk.experience.episodes:
+            ret = episode_return(episode)
+            if not math.isfinite(ret):
+                raise NonFiniteError(chunk.agent, "reward (episode return)")
+            self.run_log.scalar(chunk.agent, "train_return", ret, step)
+            self.episodes[chunk.agent] += 1
+            to_local = self.memory is not None and self.memory.add_episode(
+                episode, from_global_agent=pool.is_global(chunk.agent),
+                accepted_transfer=agent.accepted_transfer, episode_return=ret, min_score=threshold)
+            self.local_episodes[chunk.agent] += int(to_local)
+            if self.diagnostics is not None:
+                self.diagnostics.on_episode(chunk.agent, episode.shape[0], ret, to_local, step)
+        partial = chunk.experience.partial  # cut at the end of the turn: global memory only (no full return)
+        if self.memory is not None and partial is not None:
+            self.memory.add_episode(partial, from_global_agent=pool.is_global(chunk.agent), min_score=math.inf)
+        for key, value in chunk.experience.info.items():
+            self.run_log.scalar(chunk.agent, key, value, step)
+        return batch
+
+    def state_dict(self):  # (checkpoints are taken at turn ends: no turn in progress)
+        return {"episodes": dict(self.episodes), "local_episodes": dict(self.local_episodes)}
+
+    def load_state_dict(self, state_dict):
+        self.episodes.update(state_dict["episodes"])
+        self.local_episodes.update(state_dict["local_episodes"])
+
+
+class GlobalReplayHook(TrainerHook):
+    """Owes the global agent one gradient step per env step of the batch, and serves one memory batch per step.
+
+    ``all_steps`` (Algorithm 1 line 6): the global agent updates for every agent's steps; ``own_steps``
+    (3SAC): only for its own. The debt is counted before the optimisation of the batch (``pre_epoch``), after
+    the batch's episodes reached the memory (``batch_process``). ``block_local_turns`` (``coop.update_timing:
+    after_local_turn``, the reference's ``sac.update(cem_timesteps)``): a local turn's updates are owed as one
+    block with its last chunk.
+    """
+
+    stage = "pre_epoch"
+
+    def __init__(self, pool: Pool, memory, all_steps: bool = True, block_local_turns: bool = False):
+        self.pool, self.memory, self.all_steps, self.block_local_turns = pool, memory, all_steps, block_local_turns
+        self.remaining = 0
+        self.updates = 0
+        self.held = 0  # a local turn's env steps whose updates wait for its end (block_local_turns)
+        self.owed = 0  # gradient steps a stop cut short (chdrl.core.safety), made with the next batch (after a resume)
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        chunk, agent = chunk_of(batch), self.pool.global_agent
+        self.remaining, self.owed = self.owed, 0
+        if self.memory is not None and agent.kind is AgentKind.OFF_POLICY and (
+                self.all_steps or self.pool.is_global(chunk.agent)):
+            steps = chunk.experience.steps
+            if self.block_local_turns and not self.pool.is_global(chunk.agent):
+                self.held += steps
+                if not chunk.last_of_turn:
+                    return batch
+                steps, self.held = self.held, 0
+            self.remaining += agent.updates_due(steps, self.pool.summed_steps, len(self.memory))
+        return batch
+
+    def sample(self, batch: TensorDictBase) -> TensorDictBase:
+        # torchrl 0.14: an op that returns None does not end Trainer.optim_steps (the collector batch is used
+        # instead); only StopIteration does, so the quota of owed updates ends with it.
+        if self.remaining <= 0:
+            raise StopIteration
+        if turn_cut_requested():  # a stop: the checkpoint comes first, the rest of these steps after the resume
+            self.owed, self.remaining = self.remaining, 0
+            raise StopIteration
+        self.remaining -= 1
+        self.updates += 1
+        return self.memory.sample()
+
+    def register(self, trainer, name: str | None = None):
+        super().register(trainer, name)
+        trainer.register_op("process_optim_batch", self.sample)
+
+    def state_dict(self):
+        return {"updates": self.updates, "held": self.held, "owed": self.owed}
+
+    def load_state_dict(self, state_dict):
+        self.updates = state_dict["updates"]
+        self.held = state_dict.get("held", 0)
+        self.owed = state_dict.get("owed", 0)
+
+
+_NO_METRICS = TensorDict()
+
+
+class GlobalLearnerStepper(OptimizationStepper):
+    """The global agent's own gradient step (its loss, optimizer and target update), once per memory batch."""
+
+    def __init__(self, agent):
+        self.agent = agent
+
+    def step(self, trainer, sub_batch: TensorDictBase) -> TensorDictBase:
+        # The agent keeps its last losses for logging; an empty result spares the Trainer a per-step
+        # detach and running average of every loss key on this hot path.
+        self.agent.learn(sub_batch)
+        return _NO_METRICS
+
+    def register(self, trainer, name: str = "optimization_stepper"):
+        trainer.register_module(name, self)
+
+    def state_dict(self):
+        return {}
+
+    def load_state_dict(self, state_dict):
+        pass
+
+
+class DistinctiveUpdateHook(TrainerHook):
+    """Local off-policy agents take their own gradient steps for their own env steps (DU, Algorithm 3 lines 2-10).
+
+    They replay the shared global memory uniformly (3SAC: "only shared global memory"): its global storage
+    as a TorchRL buffer of its own (``memory.global_buffer``).
+    """
+
+    stage = "batch_process"
+
+    def __init__(self, pool: Pool, memory):
+        self.pool, self.replay = pool, memory.global_buffer if memory is not None else None
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        chunk = chunk_of(batch)
+        agent = self.pool.agents[chunk.agent]
+        if self.replay is not None and agent.kind is AgentKind.OFF_POLICY and not self.pool.is_global(chunk.agent):
+            agent.train(chunk.experience.steps, self.replay, summed_steps=agent.env_steps)
+        return batch
+
+
+class ScoreHook(TrainerHook):
+    """Scores every agent (K deterministic episodes, not counted) when an iteration ends (Algorithm 1 line 10).
+
+    During the warm-up only the global agent is scored after each of its turns, except after the last one
+    when ``after_warmup`` (the reference): then every agent is scored and the scores are handed on for the
+    transfer hook to decide once before the first iteration. ``eval_seed`` (the reference: seed + 100)
+    reseeds each agent's evaluation env before each scoring: all agents, at every scoring, meet the same K
+    start states; None: each agent's evaluation stream goes on from where it was. Scores to act on go into
+    the batch as its :data:`ITERATION_SCORES` entry.
+    """
+
+    stage = "post_steps_log"  # TorchRL's stage for evaluation metrics, after the batch's optimisation
+
+    def __init__(self, pool: Pool, memory, run_log, episodes: int, bar, replay: GlobalReplayHook,
+                 eval_seed: int | None = None, after_warmup: bool = False, diagnostics=None,
+                 sampled: tuple[str, ...] = ()):
+        self.pool, self.memory, self.run_log = pool, memory, run_log
+        self.episodes, self.bar, self.replay, self.diagnostics = episodes, bar, replay, diagnostics
+        self.eval_seed, self.after_warmup, self.sampled = eval_seed, after_warmup, frozenset(sampled)
+        self.curves: dict[str, list[tuple[int, float]]] = {name: [] for name in pool.agents}
+        self.best: BestPolicy | None = None  # the policy behind the run's best score so far (held-out scoring)
+
+    def _evaluate_args(self, name: str) -> tuple:
+        return (self.episodes, self.eval_seed) + ((True,) if name in self.sampled else ())
+
+    def score(self, names) -> dict[str, float]:
+        step = self.pool.summed_steps
+        self.run_log.scalar("coop", "wall_time_s", self.run_log.elapsed(), step)  # reached step, before scoring
+        agents = self.pool.agents
+        for name in names:  # agents in a worker process evaluate while the others do
+            agents[name].start_evaluate(*self._evaluate_args(name))
+        scores = {name: agents[name].evaluate(*self._evaluate_args(name)) for name in names}
+        for name in names:
+            agent, score = agents[name], scores[name]
+            self.pool.scores[name] = score
+            self.curves[name].append((step, score))
+            self.run_log.scalar(name, "eval_score", score, step)
+            if name in self.sampled:  # this score is of sampled actions (eval.sampled_agents)
+                self.run_log.scalar(name, "eval_sampled", 1.0, step)
+            for key, value in agent.losses().items():
+                self.run_log.scalar(name, key, value, step)
+        top = max(names, key=scores.get)  # the max average return selects this policy, as it was scored
+        if self.best is None or scores[top] > self.best.score:
+            self.best = BestPolicy(top, step, scores[top], agents[top].get_mean_policy())
+        if self.memory is not None:
+            self.run_log.scalar("memory", "local_fraction", self.memory.local_fraction, step)
+            self.run_log.scalar("memory", "len_local", self.memory.len_local, step)
+            self.run_log.scalar("memory", "len_global", self.memory.len_global, step)
+        self.run_log.scalar("coop", "global_updates", self.replay.updates, step)
+        if self.diagnostics is not None:
+            self.diagnostics.at_scoring(step)
+        self.bar.set_postfix({n: f"{s:.0f}" for n, s in self.pool.scores.items()}, refresh=False)
+        return scores
+
+    def __call__(self, batch: TensorDictBase) -> None:
+        chunk = chunk_of(batch)
+        self.bar.update(chunk.experience.steps)
+        act_on = False
+        if chunk.phase == "warmup" and chunk.last_of_turn:
+            if self.after_warmup and chunk.warmup_done:  # T_g reached: score all, transfer once
+                self.score(list(self.pool.agents))
+                act_on = True
+            else:
+                self.score([self.pool.global_name])
+        elif chunk.iteration_done or chunk.budget_done:
+            self.score(list(self.pool.agents))
+            act_on = chunk.iteration_done
+        if act_on:
+            batch.set_non_tensor(ITERATION_SCORES, dict(self.pool.scores))
+
+    def state_dict(self):
+        return {"curves": self.curves, "best": None if self.best is None else self.best.state_dict()}
+
+    def load_state_dict(self, state_dict):
+        self.curves = state_dict["curves"]
+        best = state_dict.get("best")  # (checkpoints written before held-out scoring: from here on)
+        self.best = None if best is None else BestPolicy.from_state_dict(best)
+
+
+@dataclass
+class BestPolicy:
+    """A copy of the mean policy that set the run's best score, taken when it set it (held-out scoring)."""
+
+    agent: str
+    summed_step: int
+    score: float
+    params: TensorDictBase
+
+    def state_dict(self) -> dict:
+        return {"agent": self.agent, "summed_step": self.summed_step, "score": self.score,
+                "params": self.params.to_dict()}
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> "BestPolicy":
+        return cls(state["agent"], state["summed_step"], state["score"], TensorDict(state["params"], batch_size=[]))
+
+
+class CheckpointHook(TrainerHook):
+    """Every ``every`` summed steps, at the end of the turn that crosses it, and at the end of the run.
+
+    Into ``folder``, or where the run directory says (``chdrl.core.checkpoint.checkpoint_dir``: its
+    ``checkpoints.txt``, else ``<run_dir>/checkpoints``), resolved once here. Registered last: the
+    checkpoint sees every row of this step logged and every transfer of this step made.
+    """
+
+    stage = "post_steps_log"
+
+    def __init__(self, pool: Pool, run_dir, every: int | None, keep: int, capture, folder=None):
+        from chdrl.core.checkpoint import checkpoint_dir
+
+        self.pool, self.run_dir, self.every, self.keep, self.capture = pool, run_dir, every, keep, capture
+        self.folder = checkpoint_dir(run_dir, folder)
+        self.next_at = every
+        self.signals = None  # a chdrl.core.safety.StopSignals while the run trains
+
+    def __call__(self, batch: TensorDictBase) -> None:
+        from chdrl.core.checkpoint import save_checkpoint
+
+        chunk, steps = chunk_of(batch), self.pool.summed_steps
+        if not chunk.last_of_turn:
+            return
+        due = self.every is not None and steps >= self.next_at
+        stop = self.signals is not None and self.signals.signum is not None  # SIGTERM / SIGINT received
+        if due or stop or chunk.budget_done:
+            while self.every is not None and self.next_at <= steps:
+                self.next_at += self.every
+            path = save_checkpoint(self.run_dir, steps, self.capture(), self.keep, folder=self.folder)
+            if stop and not chunk.budget_done:
+                raise RunStopped(self.signals.signum, steps, path)
+
+    def state_dict(self):
+        return {"next_at": self.next_at}
+
+    def load_state_dict(self, state_dict):
+        self.next_at = state_dict["next_at"]

@@ -1,0 +1,240 @@
+"""The loop (Algorithm 1) on TorchRL's ``Trainer``: one global learner, one or several explorers.
+
+The Trainer iterates the :class:`~chdrl.coop.schedule.CooperativeCollector` (who explores when),
+and its hooks carry the paper's mechanisms: the memory relay and the global agent's replay (LGM),
+each agent's own update (DU), the scores, the policy transfer (CE) and the checkpoints. A recipe
+with a single agent and no ``coop`` section is a pool of one: it explores ``eval.every`` steps per
+iteration and is scored after each, so the paper's SAC / PPO / CEM columns run through the same loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+from torchrl.trainers import Trainer
+
+from chdrl.agents import AgentKind
+from chdrl.core.checkpoint import checkpoint_dir, list_checkpoints, rng_state, set_rng_state
+from chdrl.config import recipe_differences
+from chdrl.config.schema import CoopConfig
+from chdrl.core.curves import final_k, pool_curve
+from chdrl.core.errors import ChdrlError
+from chdrl.coop.heldout import HELDOUT_SEED, heldout_score
+from chdrl.runtime.setup import agent_context, build_agents, setup_torch, start_worker
+from chdrl.coop.diagnostics import Diagnostics, probe_states
+from chdrl.coop.hooks import (CheckpointHook, DistinctiveUpdateHook, GlobalLearnerStepper, GlobalReplayHook,
+                              MemoryRelayHook, ScoreHook)
+from chdrl.coop.schedule import CooperativeCollector
+from chdrl.runtime.worker import WorkerDied
+from chdrl.memory import LocalGlobalMemory
+from chdrl.coop.pool import Pool
+from chdrl.core.progress import progress_bar
+from chdrl.core.safety import NonFiniteError, StopSignals
+from chdrl.core.seeding import EVAL_OFFSET
+from chdrl.coop.transfer import PolicyTransferHook
+
+
+def coop_config(recipe) -> CoopConfig:
+    if recipe.coop is not None:
+        return recipe.coop
+    (name,) = recipe.agents
+    return CoopConfig(global_agent=name, order=[name], warmup_steps=0, iteration_steps=recipe.eval.every)
+
+
+def _memory(recipe, pool: Pool, run_dir):
+    off_policy = [a for a in pool.agents.values() if a.kind is AgentKind.OFF_POLICY]
+    if not off_policy:
+        return None
+    m = recipe.memory
+    learner = pool.global_agent if pool.global_agent.kind is AgentKind.OFF_POLICY else off_policy[0]
+    single = recipe.coop is None  # one agent alone: a plain FIFO replay (the global storage)
+    # memmap storage lives beside the checkpoints (a study keeps those out of its results folder)
+    path = checkpoint_dir(run_dir) / "memory" if m.storage == "memmap" else None
+    return LocalGlobalMemory(global_capacity=m.global_capacity, local_capacity=m.local_capacity, p_local=m.p_local,
+                             min_local=min(m.min_local, m.local_capacity), batch_size=learner.config.batch_size,
+                             use_local=m.use_local and not single, share_global=m.share_global, seed=recipe.seed,
+                             device=recipe.device, storage=m.storage, path=path)
+
+
+class Run:
+    """Everything of one run wired on a TorchRL Trainer; ``state_dict`` / ``load_state_dict`` for resume."""
+
+    def __init__(self, recipe, run_log, progress: bool = True):
+        self.threads = setup_torch(recipe)
+        self.recipe, self.run_log = recipe, run_log
+        coop = coop_config(recipe)
+        agents, self.worker = build_agents(recipe), None
+        if recipe.coop is not None and recipe.coop.worker:  # the second core (chdrl/runtime/worker.py)
+            contexts = {name: agent_context(recipe, i) for i, name in enumerate(recipe.agents)}
+            self.worker, agents = start_worker(agents, contexts, self.threads, recipe.flush_denormal, recipe.seed,
+                                               backend=recipe.coop.backend)
+        self.pool = pool = Pool(agents, coop.global_agent, list(coop.order or recipe.agents))
+        self.memory = memory = _memory(recipe, pool, run_log.dir)
+        self.collector = collector = CooperativeCollector(
+            pool, coop.warmup_steps, coop.iteration_steps, recipe.total_steps, turns=coop.turns,
+            turn_cap=coop.turn_cap, warmup_turn_steps=coop.warmup_turn_steps)
+        glob = pool.global_agent
+        self.trainer = trainer = Trainer(
+            collector=collector, total_frames=recipe.total_steps, frame_skip=1, optim_steps_per_batch=None,
+            loss_module=None,  # the global agent steps itself (GlobalLearnerStepper)
+            optimization_stepper=GlobalLearnerStepper(glob) if glob.kind is AgentKind.OFF_POLICY else None,
+            optimizer=None, logger=None, clip_grad_norm=False, progress_bar=False, save_trainer_file=None,
+            auto_log_optim_steps=False)
+        self.bar = progress_bar(recipe.total_steps, progress, f"{recipe.name} seed {recipe.seed}")
+        self.diagnostics = None
+        if recipe.diagnostics:
+            probe = probe_states(recipe.env, recipe.seed, max_episode_steps=recipe.eval.max_episode_steps)
+            self.diagnostics = Diagnostics(pool, memory, run_log, probe.to(recipe.device), recipe.memory.local_capacity)
+        self.relay = MemoryRelayHook(pool, memory, run_log, recipe.memory.local_during_warmup, self.diagnostics)
+        self.replay = GlobalReplayHook(pool, memory, all_steps=coop.global_updates == "all_steps",
+                                       block_local_turns=coop.update_timing == "after_local_turn")
+        self.scores = ScoreHook(pool, memory, run_log, recipe.eval.episodes, self.bar, self.replay,
+                                eval_seed=recipe.seed + EVAL_OFFSET if recipe.eval.same_start_states else None,
+                                after_warmup=coop.transfer_after_warmup and len(pool.agents) > 1,
+                                diagnostics=self.diagnostics, sampled=tuple(recipe.eval.sampled_agents))
+        self.transfer = None
+        if coop.cooperative_exploration and coop.transfers:
+            self.transfer = PolicyTransferHook(pool, coop.transfers, coop.gap, on_event=self._log_event,
+                                               on_decision=self.diagnostics.on_decision if self.diagnostics else None,
+                                               reinject=coop.reinject)
+            collector.turn_start.append(self.transfer.on_turn_start)  # coop.reinject: before each turn
+        ck = recipe.checkpoint
+        self.checkpoints = CheckpointHook(pool, run_log.dir, ck.every, ck.keep, self.state_dict)
+        # Within a stage, hooks run in the order registered: a batch's episodes reach memory (LGM) before a local
+        # off-policy agent replays it (DU); its scores exist before the transfer acts on them (CE); the
+        # checkpoint comes last.
+        hooks = {"memory_relay": self.relay, "distinctive_update": DistinctiveUpdateHook(pool, memory),
+                 "global_replay": self.replay, "scores": self.scores, "policy_transfer": self.transfer,
+                 "checkpoints": self.checkpoints}
+        for name, hook in hooks.items():
+            if hook is not None:
+                hook.register(trainer, name)
+        self.started = False
+
+    def _log_event(self, event) -> None:
+        self.run_log.event(**asdict(event))
+        if event.kind == "reinjection":
+            self.run_log.scalar("coop", "reinjections", len(self.transfer.reinjections), event.summed_step)
+        else:
+            self.run_log.scalar("coop", "transfers", len(self.transfer.events), event.summed_step)
+
+    def _hooks(self) -> dict:
+        hooks = {"relay": self.relay, "replay": self.replay, "scores": self.scores, "checkpoints": self.checkpoints}
+        if self.transfer is not None:
+            hooks["transfer"] = self.transfer
+        if self.diagnostics is not None:
+            hooks["diagnostics"] = self.diagnostics
+        return hooks
+
+    def state_dict(self) -> dict:
+        pool = self.pool
+        return {"recipe": self.recipe.to_dict(), "summed_steps": pool.summed_steps, "iteration": pool.iteration,
+                "scores": dict(pool.scores), "schedule": self.collector.state_dict(),
+                "agents": {n: a.state_dict() for n, a in pool.agents.items()},
+                "memory": self.memory.state_dict() if self.memory is not None else None,
+                "hooks": {n: h.state_dict() for n, h in self._hooks().items()},
+                "rng": rng_state(), "elapsed_s": self.run_log.elapsed()}
+
+    def load_state_dict(self, state: dict) -> None:
+        keys = recipe_differences(state["recipe"], self.recipe)
+        if keys:
+            raise ChdrlError(f"--resume: the recipe differs from the checkpoint's in: {', '.join(keys)}; "
+                             f"restore the run's recipe.yaml or start a new run")
+        pool = self.pool
+        pool.summed_steps, pool.iteration, pool.scores = state["summed_steps"], state["iteration"], dict(state["scores"])
+        self.collector.load_state_dict(state["schedule"])
+        for name, agent in pool.agents.items():
+            agent.load_state_dict(state["agents"][name])
+        if self.memory is not None:
+            self.memory.load_state_dict(state["memory"])
+        for name, hook in self._hooks().items():
+            if name in state["hooks"]:  # (diagnostics switched on for a run saved without them: they start here)
+                hook.load_state_dict(state["hooks"][name])
+        set_rng_state(state["rng"])
+        self.trainer.collected_frames = pool.summed_steps
+        self.run_log.resume_at(pool.summed_steps, state["elapsed_s"])
+        self.bar.update(pool.summed_steps)
+        self.started = True
+
+    def train(self) -> dict:
+        """Train to the budget; a SIGTERM / SIGINT stops at the next checkpoint (:class:`RunStopped`), a non-finite
+        value at once (:class:`NonFiniteError`, with the summed step); either way no summary is written."""
+        try:
+            with StopSignals() as signals:
+                self.checkpoints.signals = signals
+                if not self.started:
+                    self.scores.score(list(self.pool.agents))  # initial test scores S_s, S_p, S_c
+                if self.pool.summed_steps < self.recipe.total_steps:
+                    self.trainer.train()
+                self.finals = self._finals()  # before the agents (and a worker holding some) close
+        except NonFiniteError as exc:
+            if exc.summed_step is None:
+                exc.summed_step = self.pool.summed_steps
+            raise
+        except WorkerDied as exc:  # name the checkpoint a --resume continues from
+            found = list_checkpoints(self.run_log.dir, self.checkpoints.folder)
+            exc.checkpoint = found[-1] if found else None
+            raise
+        finally:
+            self.checkpoints.signals = None
+            self.bar.close()
+            self.close()
+        return self.summary()
+
+    def close(self) -> None:
+        self.pool.close()
+        if self.worker is not None:
+            self.worker.close()
+            self.worker = None
+
+    def _elite(self) -> str:
+        final = {name: curve[-1][1] for name, curve in self.scores.curves.items()}
+        return max(final, key=final.get)
+
+    def _finals(self) -> dict:
+        """What the summary reads off the agents at the run's end: evaluation steps and the held-out scores."""
+        recipe, agents = self.recipe, self.pool.agents
+        out = {"evaluation_steps": {n: a.evaluation_steps() for n, a in agents.items()}, "heldout": None}
+        episodes = recipe.eval.heldout_episodes
+        if episodes:
+            elite, best = self._elite(), self.scores.best
+
+            def score(name, params):
+                return heldout_score(recipe.env, params, recipe.agents[name].hidden or recipe.network.hidden,
+                                     recipe.network.activation, episodes, recipe.eval.max_episode_steps)
+            final, steps = score(elite, agents[elite].get_mean_policy())
+            at_best, best_steps = score(best.agent, best.params)
+            out["heldout"] = {"episodes": episodes, "seed": HELDOUT_SEED, "agent": elite, "final": final,
+                              "best": at_best, "best_agent": best.agent, "best_step": best.summed_step,
+                              "best_in_run_score": best.score, "env_steps": steps + best_steps}
+        return out
+
+    def summary(self) -> dict:
+        recipe, pool, curves = self.recipe, self.pool, self.scores.curves
+        final = {name: curve[-1][1] for name, curve in curves.items()}
+        best = {name: max(s for _, s in curve) for name, curve in curves.items()}
+        elite = self._elite()
+        curve = pool_curve(curves)
+        finals = getattr(self, "finals", None) or {"evaluation_steps": None, "heldout": None}
+        wall = self.run_log.elapsed()
+        return self.run_log.summary(
+            method=recipe.method, env=recipe.env, seed=recipe.seed, summed_steps=pool.summed_steps,
+            iterations=pool.iteration, final_score=final[elite], best_score=max(best.values()), elite_agent=elite,
+            final_k=final_k(curve), heldout=finals["heldout"], evaluation_steps=finals["evaluation_steps"],
+            sampled_agents=list(recipe.eval.sampled_agents),
+            final_scores=final, best_scores=best, curve=curve, curves=curves,
+            transfers=len(self.transfer.events) if self.transfer else 0,
+            reinjections=len(self.transfer.reinjections) if self.transfer else 0, global_updates=self.replay.updates,
+            local_fraction=self.memory.local_fraction if self.memory is not None else None,
+            episodes=self.relay.episodes, local_episodes=self.relay.local_episodes,
+            agent_steps={n: a.env_steps for n, a in pool.agents.items()},
+            wall_time_s=round(wall, 2), steps_per_s=round(pool.summed_steps / max(wall, 1e-9), 2),
+            runtime=self._runtime())
+
+    def _runtime(self) -> dict:
+        """What ``auto`` and fall-backs chose on this machine: torch threads per process, denormal flushing, and
+        whether each agent's compiled loss ran (``compile`` falls back to eager with a warning)."""
+        compiled = {n: a.compiled for n, a in self.pool.agents.items() if getattr(a, "compiled", None) is not None}
+        return {"threads": self.threads, "threads_key": self.recipe.threads,
+                "flush_denormal": self.recipe.flush_denormal, "compiled": compiled}
+

@@ -1,0 +1,125 @@
+"""Cooperative exploration schedule (Algorithm 1 lines 2-9) as a TorchRL-collector-shaped iterable.
+
+The :class:`~torchrl.trainers.Trainer` iterates it like a collector. It yields each chunk of env steps
+made by whichever agent explores now: first the global agent alone for T_g steps (line 2, in turns of
+at most T steps), then every iteration each agent in ``order`` for T steps (lines 3-9). Each batch it
+yields is that chunk: a TensorDict of ``batch_size=[steps]`` (the Trainer counts its frames) whose
+``"chunk"`` entry (:func:`chunk_of`) is the :class:`Chunk`: who made it, its finished episodes, and
+where it stands in the schedule (last of a turn, of the warm-up, of an iteration, of the budget).
+The hooks take what they need from the batch they are handed. The position (``warmup_done``, ``k``,
+``pool.iteration``) already names the next turn while the hooks of a turn's last chunk run, so a
+checkpoint taken there resumes exactly.
+
+``turns: reference`` gives the turn lengths of the authors' code (its ``engines.py``): the iteration's
+first agent (the population agent) aims at a target that starts at T, runs whole generations, and once
+a turn made more than T the next target is ``min(turn_cap, steps made)``; the iteration's other turns
+last as many steps as that first turn made. The warm-up's turns last ``warmup_turn_steps`` (default T).
+Callbacks in ``turn_start`` run before each turn with the agent's name (the re-injection, CE).
+
+The summed step budget is met exactly by agents that step one frame at a time (SAC); an agent that
+explores in whole units (a PPO rollout, a CEM episode) completes its unit, so a run may end up to one
+unit past the budget.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+from tensordict import TensorDict, TensorDictBase
+
+from chdrl.agents import Experience
+from chdrl.coop.pool import Pool
+
+
+@dataclass
+class Chunk:
+    agent: str  # the agent that made these env steps
+    phase: str  # "warmup" | "iteration"
+    experience: Experience  # its steps, finished episodes, partial episode, own-update info
+    last_of_turn: bool  # the agent's turn of T (or the warm-up's) env steps ends with this chunk
+    warmup_done: bool = False  # T_g is reached (set from the warm-up's last chunk on)
+    iteration_done: bool = False  # every agent explored its T steps: the iteration is to be scored (line 10)
+    budget_done: bool = False  # the run's summed step budget is reached
+
+
+CHUNK_KEY = "chunk"
+
+
+def chunk_of(batch: TensorDictBase) -> Chunk:
+    """The :class:`Chunk` a batch of the cooperative schedule carries."""
+    return batch.get_non_tensor(CHUNK_KEY)
+
+
+class CooperativeCollector:
+    init_random_frames = 0  # each agent handles its own random phase; the Trainer must not skip updates
+
+    def __init__(self, pool: Pool, warmup_steps: int, iteration_steps: int, total_steps: int, turns: str = "fixed",
+                 turn_cap: int = 10_000, warmup_turn_steps: int | None = None):
+        self.pool, self.warmup_steps, self.iteration_steps, self.total_steps = pool, warmup_steps, iteration_steps, total_steps
+        self.turns, self.turn_cap = turns, turn_cap
+        self.warmup_turn_steps = warmup_turn_steps or iteration_steps
+        self.warmup_done = warmup_steps == 0
+        self.k = 0  # index in pool.order of the next agent to explore
+        self.target = iteration_steps  # turns: reference - the first agent's aim for its next turn
+        self.lead_made = iteration_steps  # turns: reference - the steps this iteration's first turn made
+        self.turn_start: list = []  # callables (agent name) run before each turn
+
+    def _next_turn(self) -> tuple[str, int, str]:
+        if not self.warmup_done:  # line 2: TRAIN(G_s, T_g)
+            return self.pool.global_name, min(self.warmup_steps - self.pool.summed_steps, self.warmup_turn_steps), "warmup"
+        name = self.pool.order[self.k]  # line 4: TRAIN(a, M_l, M_g, T)
+        if self.turns == "fixed":
+            return name, self.iteration_steps, "iteration"
+        return name, self.target if self.k == 0 else self.lead_made, "iteration"
+
+    def _turn_made(self, phase: str, made: int) -> None:
+        """turns: reference - the first turn of an iteration sets the others' length and the next target."""
+        if self.turns == "reference" and phase == "iteration" and self.k == 0:
+            self.lead_made = made
+            if made > self.iteration_steps:
+                self.target = min(self.turn_cap, made)
+
+    def _advance(self, phase: str) -> bool:
+        """Move the position past the turn just finished; True when it ended an iteration."""
+        if phase == "warmup":
+            self.warmup_done = self.pool.summed_steps >= self.warmup_steps
+            return False
+        self.k += 1
+        if self.k == len(self.pool.order):
+            self.k = 0
+            self.pool.iteration += 1
+            return True
+        return False
+
+    def __iter__(self) -> Iterator[TensorDict]:
+        pool = self.pool
+        while pool.summed_steps < self.total_steps:
+            name, n_steps, phase = self._next_turn()
+            n_steps = min(n_steps, self.total_steps - pool.summed_steps)
+            for callback in self.turn_start:
+                callback(name)
+            made = 0
+            for exp in pool.agents[name].explore(n_steps):
+                made += exp.steps
+                pool.summed_steps += exp.steps
+                last = exp.last if exp.last is not None else made >= n_steps
+                if last:
+                    self._turn_made(phase, made)
+                iteration_done = self._advance(phase) if last else False
+                chunk = Chunk(name, phase, exp, last_of_turn=last, warmup_done=self.warmup_done,
+                              iteration_done=iteration_done, budget_done=pool.summed_steps >= self.total_steps)
+                batch = TensorDict(batch_size=[exp.steps])  # the Trainer counts frames by numel()
+                batch.set_non_tensor(CHUNK_KEY, chunk)
+                yield batch
+
+    def state_dict(self) -> dict:
+        return {"warmup_done": self.warmup_done, "k": self.k, "target": self.target, "lead_made": self.lead_made}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.warmup_done, self.k = state["warmup_done"], state["k"]
+        self.target = state.get("target", self.iteration_steps)  # (fixed-turn checkpoints hold neither)
+        self.lead_made = state.get("lead_made", self.iteration_steps)
+
+    def shutdown(self) -> None:  # the Trainer calls it at the end of train()
+        pass

@@ -1,0 +1,236 @@
+"""Checkpoints of a whole run, written atomically (temporary file, fsync, rename); the last K kept.
+
+A checkpoint is taken between two exploration turns, where every agent's next turn starts fresh
+episodes, so a resumed run continues exactly as the uninterrupted one would (CPU, same seed).
+
+Checkpoints live in ``<run_dir>/checkpoints/``, or in a folder of their own (``chdrl train
+--checkpoint-dir``) whose path the run directory records in ``checkpoints.txt``, so a results folder
+can be kept (or committed) without them and ``--resume RUN_DIR`` still finds them.
+
+Loading runs no code: a checkpoint is read with ``torch.load(weights_only=True)``, which rebuilds only
+tensors and plain containers. What else a run's state holds (TensorDicts, numpy arrays and scalars, the
+numpy RNG state) is written in a plain form by :func:`encode` and rebuilt by :func:`decode`. A file
+that needs code to load (a crafted one, or one of format 1, written by an earlier chdrl) is refused
+with one line; ``python -m chdrl.core.checkpoint convert FILE...`` rewrites format-1 files the user trusts.
+"""
+
+from __future__ import annotations
+
+import pickle
+import random
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from chdrl.core.atomic import atomic_write
+from chdrl.core.errors import ChdrlError
+
+FORMAT_VERSION = 2  # 2: plain containers only, loaded with weights_only=True (1: a full pickle)
+_NAME = re.compile(r"^checkpoint_(\d+)\.pt$")
+LOCATION_FILE = "checkpoints.txt"
+
+
+class CheckpointError(ChdrlError):
+    pass
+
+
+class CorruptCheckpoint(CheckpointError):
+    """A checkpoint file that is truncated or damaged (a resume falls back to an older sound one)."""
+
+
+def checkpoint_dir(run_dir: Path, folder: Path | None = None) -> Path:
+    """``folder`` if given, else the one recorded in ``<run_dir>/checkpoints.txt``, else ``<run_dir>/checkpoints``."""
+    if folder is not None:
+        return Path(folder)
+    record = Path(run_dir) / LOCATION_FILE
+    if record.is_file() and record.read_text().strip():
+        return Path(record.read_text().strip())
+    return Path(run_dir) / "checkpoints"
+
+
+def record_checkpoint_dir(run_dir: Path, folder: Path) -> Path:
+    """Write where this run's checkpoints live (absolute path) into ``<run_dir>/checkpoints.txt``."""
+    from chdrl.core.runlog import atomic_write_text
+
+    folder = Path(folder).absolute()
+    atomic_write_text(Path(run_dir) / LOCATION_FILE, f"{folder}\n")
+    return folder
+
+
+def rng_state() -> dict[str, Any]:
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+
+
+_TAG = "__chdrl__"  # marks an encoded value: {_TAG: kind, ...}
+
+
+def encode(value: Any) -> Any:
+    """``value`` with every TensorDict, numpy array and numpy scalar replaced by plain containers of tensors."""
+    from tensordict import TensorDictBase
+
+    if isinstance(value, torch.Tensor) or value is None or isinstance(value, (bool, int, float, str, bytes)):
+        return value
+    if isinstance(value, torch.Size):
+        return {_TAG: "size", "items": list(value)}
+    if isinstance(value, torch.device):
+        return {_TAG: "device", "name": str(value)}
+    metadata = getattr(value, "_metadata", None)
+    if isinstance(value, dict) and metadata is not None:  # a state_dict (TensorDict's: batch sizes live there)
+        return {_TAG: "state_dict", "items": {k: encode(v) for k, v in value.items()},
+                "metadata": encode(dict(metadata))}
+    if isinstance(value, dict):
+        return {k: encode(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        out = [encode(v) for v in value]
+        return out if isinstance(value, list) else {_TAG: "tuple", "items": out}
+    if isinstance(value, TensorDictBase):
+        return {_TAG: "tensordict", "data": encode(value.to_dict()), "batch_size": list(value.batch_size)}
+    if isinstance(value, np.ndarray):
+        return {_TAG: "ndarray", "data": torch.from_numpy(np.ascontiguousarray(value)).clone(),
+                "dtype": str(value.dtype)} if value.dtype != object else {_TAG: "list", "items": encode(value.tolist())}
+    if isinstance(value, np.generic):
+        return value.item()
+    raise CheckpointError(f"cannot checkpoint a value of type {type(value).__name__}: a checkpoint holds tensors, "
+                          f"TensorDicts, numpy arrays and plain containers only")
+
+
+def decode(value: Any) -> Any:
+    """The inverse of :func:`encode`."""
+    if isinstance(value, list):
+        return [decode(v) for v in value]
+    if not isinstance(value, dict):
+        return value
+    kind = value.get(_TAG)
+    if kind is None:
+        return {k: decode(v) for k, v in value.items()}
+    if kind == "tuple":
+        return tuple(decode(v) for v in value["items"])
+    if kind == "size":
+        return torch.Size(value["items"])
+    if kind == "device":
+        return torch.device(value["name"])
+    if kind == "state_dict":
+        from collections import OrderedDict
+
+        out = OrderedDict((k, decode(v)) for k, v in value["items"].items())
+        out._metadata = OrderedDict(decode(value["metadata"]))
+        return out
+    if kind == "list":
+        return np.array(decode(value["items"]), dtype=object)
+    if kind == "ndarray":
+        return value["data"].numpy().astype(value["dtype"], copy=False)
+    if kind == "tensordict":
+        from tensordict import TensorDict
+
+        return TensorDict(decode(value["data"]), batch_size=value["batch_size"])
+    raise CheckpointError(f"unknown encoded value '{kind}' in a checkpoint")
+
+
+def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int = 2,
+                    folder: Path | None = None) -> Path:
+    folder = checkpoint_dir(run_dir, folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"checkpoint_{step:012d}.pt"
+    try:  # a reader sees the old set of checkpoints or the new one, never half a file
+        data = {"format": FORMAT_VERSION, **encode(state)}
+        atomic_write(path, lambda fh: torch.save(data, fh), binary=True)
+    except (OSError, RuntimeError) as exc:  # a full or failing disk (torch.save wraps some OSErrors in RuntimeError)
+        raise CheckpointError(f"cannot write checkpoint '{path}' ({getattr(exc, 'strerror', None) or exc}); free "
+                              f"space there or move checkpoints with --checkpoint-dir; earlier checkpoints are "
+                              f"intact") from None
+    for old in list_checkpoints(run_dir, folder)[:-keep]:
+        old.unlink()
+    return path
+
+
+def list_checkpoints(run_dir: Path, folder: Path | None = None) -> list[Path]:
+    folder = checkpoint_dir(run_dir, folder)
+    if not folder.is_dir():
+        return []
+    found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _NAME.match(p.name))]
+    return [p for _, p in sorted(found)]
+
+
+def load_checkpoint(path: Path) -> dict[str, Any]:
+    """A checkpoint's state, read without running any code from the file (``weights_only=True``)."""
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:  # a global outside the allowed ones: code would run to load it
+        raise CheckpointError(f"checkpoint '{path}' needs code to load (a format-1 checkpoint of an earlier chdrl, "
+                              f"or a file that is not a chdrl checkpoint); chdrl will not run it. If you trust "
+                              f"the file: python -m chdrl.core.checkpoint convert {path}") from None
+    except Exception as exc:  # truncated zip, ...: name the file, not torch's internals
+        raise CorruptCheckpoint(f"checkpoint '{path}' is corrupt or truncated ({type(exc).__name__}); "
+                              f"delete it to resume from an earlier one") from None
+    if not isinstance(state, dict) or state.get("format") != FORMAT_VERSION:
+        raise CheckpointError(f"checkpoint '{path}' is not a chdrl checkpoint of format {FORMAT_VERSION}")
+    return decode(state)
+
+
+def convert(path: Path) -> Path:
+    """Rewrite a format-1 checkpoint (a full pickle) in format 2. It unpickles the file: only for files you trust."""
+    path = Path(path)
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    if not isinstance(state, dict) or state.get("format") != 1:
+        raise CheckpointError(f"'{path}' is not a format-1 chdrl checkpoint")
+    state.pop("format")
+    data = {"format": FORMAT_VERSION, **encode(state)}
+    atomic_write(path, lambda fh: torch.save(data, fh), binary=True)
+    return path
+
+
+def latest_checkpoint(run_dir: Path, folder: Path | None = None) -> Path:
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise CheckpointError(f"--resume: run directory '{run_dir}' not found")
+    found = list_checkpoints(run_dir, folder)
+    if not found:
+        raise CheckpointError(f"--resume: no checkpoint in '{checkpoint_dir(run_dir, folder)}'; nothing to resume")
+    return found[-1]
+
+
+def resume_checkpoint(run_dir: Path, folder: Path | None = None) -> dict[str, Any]:
+    """The state of the newest sound checkpoint of a run; a corrupt or truncated newer one is passed over with one
+    warning line (it stays on disk; the run's next checkpoint replaces the set)."""
+    found = list_checkpoints(run_dir, folder) if Path(run_dir).is_dir() else []
+    latest = latest_checkpoint(run_dir, folder)  # (the one-line errors for no run / no checkpoint)
+    for i, path in enumerate(reversed(found or [latest])):
+        try:
+            return load_checkpoint(path)
+        except CorruptCheckpoint as exc:
+            older = found[-2 - i] if len(found) >= i + 2 else None
+            if older is None:
+                raise
+            print(f"chdrl: warning: {exc.args[0].split(';')[0]}; resuming from the older {older.name}",
+                  file=sys.stderr)
+    raise CheckpointError(f"--resume: no sound checkpoint in '{checkpoint_dir(run_dir, folder)}'")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m chdrl.core.checkpoint convert FILE...``: format-1 checkpoints you trust, rewritten in format 2."""
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) < 2 or args[0] != "convert":
+        print("usage: python -m chdrl.core.checkpoint convert CHECKPOINT.pt [...]  (unpickles each file: trusted files "
+              "only)", file=sys.stderr)
+        return 2
+    for name in args[1:]:
+        try:
+            print(f"converted {convert(Path(name))}")
+        except (CheckpointError, OSError, pickle.UnpicklingError, RuntimeError) as exc:
+            print(f"chdrl: error: {exc}", file=sys.stderr)
+            return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

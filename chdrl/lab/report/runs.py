@@ -1,0 +1,247 @@
+"""Reading run directories: the recipe's method and env, each agent's eval curve, the transfer events,
+the summary (a run without ``summary.json`` is unfinished), and each run's figures up to a summed-step budget."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from chdrl.core.curves import FINAL_K, final_k, pool_curve as _pool_curve
+from chdrl.core.errors import ChdrlError
+
+
+class ReportError(ChdrlError):
+    pass
+
+
+@dataclass
+class RunRecord:
+    path: Path
+    method: str
+    env: str
+    seed: int
+    curves: dict[str, list[tuple[int, float]]]  # agent -> [(summed_step, eval score)]
+    events: list[dict] = field(default_factory=list)
+    summary: dict | None = None  # summary.json; None: the run did not finish
+    total_steps: int | None = None  # the recipe's budget
+    global_agent: str | None = None  # a cooperative recipe's ``coop.global_agent``
+    recipe: dict = field(default_factory=dict)  # the run's resolved recipe.yaml
+
+    @property
+    def finished(self) -> bool:
+        return self.summary is not None
+
+    @property
+    def budget(self) -> int:
+        """The budget the run met: its recipe's ``total_steps`` when it finished (an agent that explores in whole
+        units, a PPO rollout or a CEM episode, may end a little past it), else the summed steps it reached."""
+        if self.summary is not None and "summed_steps" in self.summary:
+            reached = int(self.summary["summed_steps"])
+            return min(reached, self.total_steps) if self.total_steps else reached
+        return max(s for c in self.curves.values() for s, _ in c)
+
+    def pool_curve_to(self, budget: int) -> list[tuple[int, float]]:
+        """The pool curve up to ``budget`` summed steps (evaluations after it are not looked at), the end-of-run
+        scoring of a run whose own budget it is included (it may lie a whole unit past it)."""
+        if self.finished and self.budget <= budget:
+            return list(self.pool_curve)
+        return [(s, v) for s, v in self.pool_curve if s <= budget]
+
+    @property
+    def transfers(self) -> list[dict]:
+        """The transfer events (``events.jsonl`` also holds re-injections, ``kind: reinjection``)."""
+        return [e for e in self.events if e.get("kind", "transfer") == "transfer"]
+
+    @property
+    def reinjections(self) -> list[dict]:
+        return [e for e in self.events if e.get("kind") == "reinjection"]
+
+    @property
+    def heldout(self) -> dict | None:
+        """The run's held-out scores (``summary.json``), or None: not recorded (a run that predates them)."""
+        return (self.summary or {}).get("heldout")
+
+    @property
+    def cpu(self) -> str | None:
+        """The CPU kind that finished the run (``summary.json``'s machine), or None."""
+        machine = (self.summary or {}).get("machine") or {}
+        return machine.get("cpu") and f"{machine['cpu']} ({machine.get('cpu_capability', '?')})"
+
+    def final_k_at(self, budget: int, k: int = FINAL_K) -> float:
+        """The mean of the pool curve's last ``k`` scorings by ``budget``."""
+        return final_k(self.pool_curve_to(budget), k)
+
+    def max_on_grid(self, grid: list[int], budget: int) -> float:
+        """The max average return read on ``grid`` only: at each grid step the pool's latest score at or before
+        it (the curve as a step function), the highest of those."""
+        curve, out, i, latest = self.pool_curve_to(budget), [], 0, None
+        for g in sorted(grid):
+            while i < len(curve) and curve[i][0] <= g:
+                latest = curve[i][1]
+                i += 1
+            if latest is not None:
+                out.append(latest)
+        return max(out)
+
+    def max_average_return_at(self, budget: int) -> float:
+        """Table 1's figure at a budget: the highest evaluation score reached by ``budget`` summed steps."""
+        return max(v for _, v in self.pool_curve_to(budget))
+
+    def final_return_at(self, budget: int) -> float:
+        """The pool's last evaluation score by ``budget`` summed steps (its best agent's, at that scoring)."""
+        return self.pool_curve_to(budget)[-1][1]
+
+    def lowest_score_to(self, budget: int) -> float:
+        """The lowest evaluation score of any agent up to ``budget`` (the floor of the env's normalisation)."""
+        return min(v for c in self.curves.values() for s, v in c if s <= budget)
+
+    @property
+    def pool_curve(self) -> list[tuple[int, float]]:
+        """The best agent's latest score at each scoring step (a single agent: its own curve)."""
+        return _pool_curve(self.curves)
+
+    @property
+    def max_average_return(self) -> float:
+        """Table 1's figure: the highest evaluation score the run reached."""
+        return max(v for _, v in self.pool_curve)
+
+    def scorings(self) -> list[tuple[int, dict[str, float]]]:
+        """Each scoring step, once every agent has a score, with each agent's latest score then."""
+        latest, out = {}, []
+        rows = sorted((s, a, v) for a, c in self.curves.items() for s, v in c)
+        for i, (step, agent, value) in enumerate(rows):
+            latest[agent] = value
+            if len(latest) == len(self.curves) and (i + 1 == len(rows) or rows[i + 1][0] != step):
+                out.append((step, dict(latest)))
+        return out
+
+    @property
+    def elite_agent(self) -> str:
+        """Table 2's figure: the agent with the best final score."""
+        return max(self.curves, key=lambda a: self.curves[a][-1][1])
+
+    @property
+    def cooperative(self) -> bool:
+        return len(self.curves) > 1
+
+    def warmup_key(self) -> tuple | None:
+        """What decides a cooperative run's warm-up: its agents, T_g, the warm-up's turn length, its global
+        agent's scoring; None for a single-agent run. Two runs with one key compute the same warm-up."""
+        coop = self.recipe.get("coop")
+        if not coop or not self.global_agent:
+            return None
+        turn = coop.get("warmup_turn_steps") or coop.get("iteration_steps")
+        return (json.dumps(self.recipe.get("agents"), sort_keys=True), json.dumps(self.recipe.get("network"), sort_keys=True),
+                self.recipe.get("env"), self.recipe.get("seed"), coop.get("warmup_steps"), turn)
+
+    def warmup_rows(self, name: str) -> list[tuple[int, float]]:
+        """The global agent's scalar ``name`` (``train_return``, ``eval_score``) up to the end of the warm-up."""
+        path = self.path / "scalars" / self.global_agent / f"{name}.csv"
+        end = (self.recipe.get("coop") or {}).get("warmup_steps", 0)
+        return [(s, v) for s, v in read_curve(path) if s <= end] if path.is_file() else []
+
+    @property
+    def sampled_global(self) -> bool:
+        """Whether the global agent's scores are of sampled actions (``eval.sampled_agents``)."""
+        return self.global_agent in ((self.recipe.get("eval") or {}).get("sampled_agents") or [])
+
+
+def read_curve(path: Path) -> list[tuple[int, float]]:
+    rows = []
+    for i, line in enumerate(path.read_text().splitlines()):
+        if not line.strip():
+            continue
+        try:
+            step, value = line.split(",")
+            rows.append((int(step), float(value)))
+        except ValueError:
+            raise ReportError(f"'{path}' line {i + 1}: expected 'summed_step,value', got {line!r}") from None
+    return rows
+
+
+# what every summary.json a chdrl run writes holds, and the report reads (key: accepted types)
+SUMMARY_KEYS = {"method": (str,), "env": (str,), "seed": (int,), "summed_steps": (int,), "best_score": (int, float),
+                "final_score": (int, float), "elite_agent": (str,), "curves": (dict,)}
+
+
+def check_summary(summary, path: Path) -> None:
+    """A ``summary.json`` a chdrl run wrote: a mapping with :data:`SUMMARY_KEYS` of their types; else ReportError."""
+    if not isinstance(summary, dict):
+        raise ReportError(f"'{path}' is not a chdrl run summary (a JSON object expected, got {type(summary).__name__})")
+    missing = [k for k in SUMMARY_KEYS if k not in summary]
+    if missing:
+        raise ReportError(f"'{path}' is not a chdrl run summary: it lacks {', '.join(missing)}")
+    wrong = [k for k, kinds in SUMMARY_KEYS.items()
+             if not isinstance(summary[k], kinds) or isinstance(summary[k], bool)]
+    if wrong:
+        raise ReportError(f"'{path}': {', '.join(f'{k} is a {type(summary[k]).__name__}' for k in wrong)} "
+                          f"(not what a chdrl run writes)")
+
+
+def load_run(path: str | Path) -> RunRecord:
+    path = Path(path)
+    recipe_file = path / "recipe.yaml"
+    if not recipe_file.is_file():
+        raise ReportError(f"'{recipe_file}' not found: '{path}' is not a chdrl run directory")
+    try:
+        recipe = yaml.safe_load(recipe_file.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ReportError(f"'{recipe_file}' is not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(recipe, dict):
+        raise ReportError(f"'{recipe_file}' is not a chdrl recipe (a YAML mapping expected)")
+    curves = {}
+    scalars = path / "scalars"
+    for csv in sorted(scalars.glob("*/eval_score.csv")) if scalars.is_dir() else []:
+        rows = read_curve(csv)
+        if rows:
+            curves[csv.parent.name] = rows
+    if not curves:
+        raise ReportError(f"'{scalars}/<agent>/eval_score.csv': no evaluation scalars in run '{path}'")
+    events_file = path / "events.jsonl"
+    try:
+        events = [json.loads(l) for l in events_file.read_text().splitlines() if l.strip()] if events_file.is_file() else []
+    except json.JSONDecodeError as exc:
+        raise ReportError(f"'{events_file}' holds a line that is not JSON ({exc.msg})") from None
+    summary_file = path / "summary.json"
+    try:
+        summary = json.loads(summary_file.read_text()) if summary_file.is_file() else None
+    except json.JSONDecodeError as exc:
+        raise ReportError(f"'{summary_file}' is not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    if summary is not None:
+        check_summary(summary, summary_file)
+    return RunRecord(path=path, method=recipe.get("method") or recipe.get("name", path.name),
+                     env=recipe.get("env", "?"), seed=int(recipe.get("seed", 0)), curves=curves, events=events,
+                     summary=summary, total_steps=recipe.get("total_steps"),
+                     global_agent=(recipe.get("coop") or {}).get("global_agent"), recipe=recipe)
+
+
+def find_runs(paths, on_skip=None) -> list[RunRecord]:
+    """Run directories given directly, or found one level below a given folder. A run that cannot be read (a
+    damaged summary.json or scalar file) is left out with one line through ``on_skip`` (default: stderr)."""
+    import sys
+
+    def skip(message: str) -> None:
+        if on_skip is not None:
+            on_skip(message)
+        else:
+            print(f"chdrl report: skipping a run: {message}", file=sys.stderr)
+
+    runs = []
+    for p in map(Path, paths):
+        if not p.exists():
+            raise ReportError(f"'{p}' not found")
+        if (p / "recipe.yaml").is_file():
+            candidates = [p]
+        else:
+            candidates = sorted(d for d in p.iterdir() if (d / "recipe.yaml").is_file())
+            if not candidates:
+                raise ReportError(f"'{p}' holds no run directory (no recipe.yaml in it or below it)")
+        for d in candidates:
+            try:
+                runs.append(load_run(d))
+            except ReportError as exc:
+                skip(str(exc))
+    return runs

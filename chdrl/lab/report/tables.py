@@ -1,0 +1,476 @@
+"""The report's tables, every method of an env compared at the same summed-step budget.
+
+* Table 1: max average return (highest evaluation score reached), mean +- std over seeds.
+* Table 2: the elite agent of each cooperative run (best final score, at the run's own end).
+* IQM: rliable's interquartile mean with a stratified bootstrap CI, per env, and over all envs of a
+  method on normalised scores.
+* Comparison: each cooperative method (CSPC) minus the best single-agent method of its env, on two figures:
+  the max average return (Table 1's, the paper's comparison) and the final average return (the last
+  evaluation by the budget: where a run ends up); bootstrap 95% CI over seeds, the probability of
+  improvement, and the verdict the CI supports (ahead / behind / level: the CI holds 0; 'one seed', and no CI,
+  where a side has a single seed).
+* Cooperation: per cooperative run, how its agents worked together: the transfers fired per pair, how often
+  each agent held the pool's best score, each agent's best score, the local memory's fraction of the global
+  agent's batches and each agent's mean share of the local memory (from its diagnostics, when it wrote them).
+* Figures: every figure of :data:`METRICS` per method and env, the unbiased ones (held-out, final-k, common
+  grid) beside the max average return, and the evaluation steps a run spent on its scorings.
+* Ablations: the full method (CSPC) minus each other cooperative method of its env (CSPC-LM,
+  CSPC-CE, 3SAC, ...): what the part an ablation removes is worth there, with the same CI and verdict.
+
+The budget of an env is the smallest final summed step among its runs; a run that went further is
+scored on its evaluations up to that budget only. Normalised scores (IQM over envs, performance
+profiles) are min-max per env: 0 is the lowest evaluation score any run of the env recorded up to the
+budget (in practice an untrained policy's), 1 the best max average return any run of it reached; envs
+listed in ``references.json`` are normalised by fixed references instead (a random policy's held-out
+return, the paper's SAC score).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+import chdrl.lab.report.stats as stats
+from chdrl.lab.report.runs import RunRecord, read_curve
+
+NORMALISATION = ("by fixed references where the env has them (chdrl/lab/report/references.json): 0 = a uniformly random "
+                 "policy's mean return on the held-out start states, 1 = the paper's SAC score for the env (a -v2 figure "
+                 "at 1e6 steps, REFERENCE_NOTES.md); elsewhere min-max per env: 0 = the lowest evaluation score any run "
+                 "of the env recorded up to the env's budget, 1 = the best max average return any run of it reached by it")
+REFERENCES = Path(__file__).with_name("references.json")
+
+
+def references() -> dict[str, dict]:
+    """The fixed references per env: ``random`` (measured, with the command in the file) and ``paper_sac``."""
+    return json.loads(REFERENCES.read_text())["envs"] if REFERENCES.is_file() else {}
+
+
+def group(runs: list[RunRecord]) -> dict[tuple[str, str], list[RunRecord]]:
+    out = defaultdict(list)
+    for run in runs:
+        out[(run.method, run.env)].append(run)
+    return {k: sorted(v, key=lambda r: r.seed) for k, v in sorted(out.items())}
+
+
+def env_budgets(runs: list[RunRecord]) -> dict[str, int]:
+    """Each env's common budget: the smallest summed-step count any of its runs reached."""
+    out: dict[str, int] = {}
+    for run in runs:
+        out[run.env] = min(out.get(run.env, run.budget), run.budget)
+    return dict(sorted(out.items()))
+
+
+def steps_label(n: int) -> str:
+    """300000 -> '3e5', 250000 -> '2.5e5', 110178 -> '110178', 2000 -> '2000'."""
+    text = str(int(n))
+    digits = text.rstrip("0")
+    if n < 10_000 or len(text) - len(digits) < 3:
+        return text
+    mantissa = digits[0] + ("." + digits[1:] if len(digits) > 1 else "")
+    return f"{mantissa}e{len(text) - 1}"
+
+
+# the figures a comparison can be made on: Table 1's (the paper's), the end of the run's, and those that carry
+# no selection bias: the held-out scores (chdrl/coop/heldout.py), final-k and the max on the env's common grid
+METRICS = {"max": "max average return", "final": "final average return", "final_k": "final-k (last 3 scorings)",
+           "common": "max average return on the common grid", "heldout_best": "held-out score of the best policy",
+           "heldout_final": "held-out score of the final policy"}
+NOT_RECORDED = "not recorded"  # a held-out cell of runs that predate held-out scoring
+
+
+def common_grid(runs: list[RunRecord], env: str, budget: int) -> list[int]:
+    """The env's common grid: the scoring steps (by ``budget``) of its most sparsely scored run. Every run of the
+    env is read there (its latest score at or before each step), so every method gets as many looks."""
+    of_env = [r for r in runs if r.env == env]
+    sparsest = min(of_env, key=lambda r: (len(r.pool_curve_to(budget)), r.method, r.seed))
+    return [s for s, _ in sparsest.pool_curve_to(budget)]
+
+
+def _heldout(run: RunRecord, which: str) -> float:
+    h = run.heldout
+    return float(h[which]) if h else float("nan")
+
+
+def figures(members: list[RunRecord], budget: int, metric: str = "max", grid: list[int] | None = None) -> np.ndarray:
+    """Per seed, one figure by ``budget`` (``METRICS``); the held-out ones are NaN where not recorded, and
+    ``common`` needs the env's ``grid``."""
+    if metric == "common":
+        return np.array([r.max_on_grid(grid, budget) for r in members])
+    if metric in ("heldout_best", "heldout_final"):
+        return np.array([_heldout(r, metric.split("_")[1]) for r in members])
+    get = {"max": RunRecord.max_average_return_at, "final": RunRecord.final_return_at,
+           "final_k": RunRecord.final_k_at}[metric]
+    return np.array([get(r, budget) for r in members])
+
+
+def figures_table(runs: list[RunRecord]) -> list[dict]:
+    """Per (method, env): the mean and std over seeds of every figure of :data:`METRICS`, and the evaluation
+    steps a run spent on the scorings that decided transfers and R_m (mean over the seeds that recorded them)."""
+    budgets, rows = env_budgets(runs), []
+    grids = {env: common_grid(runs, env, b) for env, b in budgets.items()}
+    for (method, env), members in group(runs).items():
+        row = {"method": method, "env": env, "budget": budgets[env], "seeds": len(members)}
+        for metric in METRICS:
+            values = figures(members, budgets[env], metric, grids[env])
+            recorded = values[~np.isnan(values)]
+            row[metric] = float(recorded.mean()) if len(recorded) else None
+            row[f"{metric}_std"] = float(recorded.std(ddof=1)) if len(recorded) > 1 else None
+            row[f"{metric}_n"] = len(recorded)
+        steps = [sum(r.summary["evaluation_steps"].values()) for r in members
+                 if r.summary and r.summary.get("evaluation_steps")]
+        row["evaluation_steps"] = float(np.mean(steps)) if steps else None
+        rows.append(row)
+    return rows
+
+
+def figures_markdown(rows: list[dict]) -> str:
+    heads = " | ".join(METRICS.values())
+    lines = [f"| method | env | budget | {heads} | evaluation steps |", "| --- " * (len(METRICS) + 4) + "|"]
+    for r in rows:
+        cells = []
+        for metric in METRICS:
+            if r[metric] is None:
+                cells.append(NOT_RECORDED)
+                continue
+            spread = f" ± {r[f'{metric}_std']:.1f}" if r[f"{metric}_std"] is not None else ""
+            cells.append(f"{r[metric]:.1f}{spread} (n={r[f'{metric}_n']})")
+        steps = NOT_RECORDED if r["evaluation_steps"] is None else f"{r['evaluation_steps']:.0f}"
+        lines.append(f"| {r['method']} | {r['env']} | {steps_label(r['budget'])} | " + " | ".join(cells)
+                     + f" | {steps} |")
+    return "\n".join(lines) + "\n"
+
+
+def _is_cooperative(members: list[RunRecord]) -> bool:
+    return all(r.cooperative for r in members)
+
+
+def table1(runs: list[RunRecord]) -> list[dict]:
+    budgets, rows = env_budgets(runs), []
+    for (method, env), members in group(runs).items():
+        values = figures(members, budgets[env])
+        rows.append({"method": method, "env": env, "budget": budgets[env], "seeds": len(values),
+                     "mean": float(values.mean()), "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0})
+    return rows
+
+
+def table2(runs: list[RunRecord]) -> list[dict]:
+    return [{"method": r.method, "env": r.env, "seed": r.seed, "elite_agent": r.elite_agent,
+             "final_scores": {a: round(c[-1][1], 1) for a, c in r.curves.items()}}
+            for members in group(runs).values() for r in members if r.cooperative]
+
+
+def normalised(runs: list[RunRecord]) -> dict[tuple[str, str], np.ndarray]:
+    """Each (method, env)'s per-seed figures at the env's budget, min-max normalised per env."""
+    budgets, groups, refs = env_budgets(runs), group(runs), references()
+    out = {}
+    for env, budget in budgets.items():
+        of_env = [r for r in runs if r.env == env]
+        if env in refs:
+            low, high = refs[env]["random"], refs[env]["paper_sac"]
+        else:
+            low = min(r.lowest_score_to(budget) for r in of_env)
+            high = max(r.max_average_return_at(budget) for r in of_env)
+        scale = high - low if high > low else 1.0
+        for (method, e), members in groups.items():
+            if e == env:
+                out[(method, env)] = (figures(members, budget) - low) / scale
+    return out
+
+
+def method_matrices(runs: list[RunRecord]) -> dict[str, tuple[list[str], np.ndarray]]:
+    """Per method: its envs and a (seeds x envs) matrix of normalised figures. rliable needs as many runs
+    per env, so an env with more seeds than the method's smallest count contributes its lowest seeds."""
+    by_method: dict[str, dict[str, np.ndarray]] = defaultdict(dict)
+    for (method, env), values in normalised(runs).items():
+        by_method[method][env] = values
+    out = {}
+    for method, per_env in sorted(by_method.items()):
+        envs = sorted(per_env)
+        n = min(len(v) for v in per_env.values())
+        out[method] = (envs, np.stack([per_env[e][:n] for e in envs], axis=1))
+    return out
+
+
+def iqm(runs: list[RunRecord]) -> list[dict]:
+    """rliable IQM of the max average return at the env's budget, 95% stratified percentile-bootstrap CI;
+    for a method on several envs also one row over all its envs on normalised scores."""
+    budgets, rows = env_budgets(runs), []
+    for (method, env), members in group(runs).items():
+        values = figures(members, budgets[env])
+        point, low, high = stats.iqm_ci(values.reshape(-1, 1))
+        rows.append({"method": method, "env": env, "budget": budgets[env], "seeds": len(values), "iqm": point,
+                     "ci_low": low, "ci_high": high})
+    for method, (envs, matrix) in method_matrices(runs).items():
+        if len(envs) > 1:
+            point, low, high = stats.iqm_ci(matrix)
+            rows.append({"method": method, "env": "all envs (normalised)", "budget": "", "seeds": matrix.shape[0],
+                         "iqm": point, "ci_low": low, "ci_high": high})
+    return rows
+
+
+def comparison(runs: list[RunRecord], metrics=tuple(METRICS)) -> list[dict]:
+    """Per env and metric, each cooperative method minus the best single-agent method by that metric's mean
+    (``max``: Table 1's max average return, the paper's comparison; ``final``: the last evaluation by the budget)."""
+    budgets, groups, rows = env_budgets(runs), group(runs), []
+    for metric in metrics:
+        for env, budget in budgets.items():
+            grid = common_grid(runs, env, budget)
+            entries = {m: figures(members, budget, metric, grid) for (m, e), members in groups.items() if e == env}
+            entries = {m: v for m, v in entries.items() if not np.isnan(v).any()}  # held-out: recorded runs only
+            coop = [m for (m, e), members in groups.items() if e == env and _is_cooperative(members) and m in entries]
+            single = [m for (m, e), members in groups.items()
+                      if e == env and not any(r.cooperative for r in members) and m in entries]
+            if not coop or not single:
+                continue
+            best = max(single, key=lambda m: entries[m].mean())
+            for method in coop:
+                rows.append(_difference(entries[method], entries[best], metric=metric, env=env, budget=budget,
+                                        method=method, best_single=best, single_seeds=len(entries[best]),
+                                        single_mean=float(entries[best].mean())))
+    return rows
+
+
+def _difference(x: np.ndarray, y: np.ndarray, **fields) -> dict:
+    """A comparison row: ``fields`` (who against whom, where), x's seeds and mean, mean(x) - mean(y) and
+    P(X > Y) with their CIs, and the verdict the difference's CI supports."""
+    keys = list(fields)
+    head = keys[:keys.index("method") + 1]  # x's seeds and mean follow its name (the CSVs' column order)
+    row = {**{k: fields[k] for k in head}, "seeds": len(x), "mean": float(x.mean()),
+           **{k: fields[k] for k in keys[len(head):]}, **stats.improvement(x, y)}
+    return {**row, "verdict": verdict(row["diff_low"], row["diff_high"], seeds=(len(x), len(y)))}
+
+
+MIN_SEEDS = 2  # a bootstrap over one seed resamples that seed alone: its "CI" is a point, and says nothing
+VERDICTS = ("Verdict: 'ahead' or 'behind' when the whole CI is on one side of 0, else 'level'; 'one seed' (no CI, "
+            "no verdict) where a side has a single seed.")
+
+
+def verdict(low: float, high: float, seeds: tuple[int, int]) -> str:
+    """What a difference's CI supports: 'ahead' (all of it above 0), 'behind' (all below) or 'level';
+    'one seed' where a side has fewer than ``MIN_SEEDS`` seeds (no CI, so no verdict)."""
+    if min(seeds) < MIN_SEEDS:
+        return "one seed"
+    return "ahead" if low > 0 else "behind" if high < 0 else "level"
+
+
+def ablations(runs: list[RunRecord], reference: str = "CSPC", metrics=tuple(METRICS)) -> list[dict]:
+    """Per env with ``reference`` and other cooperative methods, and per metric: ``reference`` minus each of them."""
+    budgets, groups, rows = env_budgets(runs), group(runs), []
+    for metric in metrics:
+        for env, budget in budgets.items():
+            if (reference, env) not in groups:
+                continue
+            grid = common_grid(runs, env, budget)
+            full = figures(groups[(reference, env)], budget, metric, grid)
+            if np.isnan(full).any():
+                continue
+            for (method, e), members in groups.items():
+                if e != env or method == reference or not _is_cooperative(members):
+                    continue
+                ablated = figures(members, budget, metric, grid)
+                if np.isnan(ablated).any():
+                    continue
+                rows.append(_difference(full, ablated, metric=metric, env=env, budget=budget, method=reference,
+                                        ablation=method, ablation_seeds=len(ablated),
+                                        ablation_mean=float(ablated.mean())))
+    return rows
+
+
+def _last(path) -> float | None:
+    rows = read_curve(path) if path.is_file() else []
+    return rows[-1][1] if rows else None
+
+
+def _mean(path) -> float | None:
+    rows = read_curve(path) if path.is_file() else []
+    return float(np.mean([v for _, v in rows])) if rows else None
+
+
+def _sum(path) -> int | None:
+    rows = read_curve(path) if path.is_file() else []
+    return int(sum(v for _, v in rows)) if rows else None
+
+
+def own_steps_alone(runs: list[RunRecord], run: RunRecord) -> tuple[int | None, float | None, int]:
+    """The global agent's own env steps in a cooperative run (the sum of its training episodes' lengths) and the
+    mean max average return of its agent run alone on the same env by that many steps (the single-agent runs whose
+    one agent has the global agent's name), with how many such runs: what the global agent would have reached
+    with its own share of the budget and no cooperation. None (and 0 runs) where a figure is missing."""
+    if run.global_agent is None:
+        return None, None, 0
+    steps = _sum(run.path / "scalars" / run.global_agent / "train_length.csv")
+    if steps is None:
+        return None, None, 0
+    alone = [r for r in runs if not r.cooperative and r.env == run.env and list(r.curves) == [run.global_agent]
+             and r.pool_curve_to(steps)]  # its agent alone, scored by then
+    if not alone:
+        return steps, None, 0
+    return steps, float(np.mean([r.max_average_return_at(steps) for r in alone])), len(alone)
+
+
+def cooperation(runs: list[RunRecord]) -> list[dict]:
+    """Each cooperative run's cooperation in figures (scalars a run did not write: None)."""
+    rows = []
+    for run in sorted((r for r in runs if r.cooperative), key=lambda r: (r.method, r.env, r.seed)):
+        fired: dict[str, int] = {}
+        for e in run.transfers:
+            pair = f"{e['src']}->{e['dst']}"
+            fired[pair] = fired.get(pair, 0) + 1
+        leads = dict.fromkeys(run.curves, 0)  # who holds the pool's best score at each scoring
+        for _, latest in run.scorings():
+            leads[max(latest, key=latest.get)] += 1
+        memory = run.path / "scalars" / "memory"
+        steps, alone, n_alone = own_steps_alone(runs, run)
+        rows.append({"method": run.method, "env": run.env, "seed": run.seed, "transfers": len(run.transfers), "reinjections": len(run.reinjections),
+                     "fired": fired, "leads": leads,
+                     "best_scores": {a: max(v for _, v in c) for a, c in run.curves.items()},
+                     "local_fraction": _last(memory / "local_fraction.csv"),
+                     "local_shares": {a: _mean(memory / f"local_share_{a}.csv") for a in run.curves},
+                     "global_agent": run.global_agent, "global_own_steps": steps,
+                     "alone_by_own_steps": alone, "alone_runs": n_alone})
+    return rows
+
+
+def cooperation_csv_rows(rows: list[dict]) -> list[dict]:
+    """The cooperation rows flattened for a CSV (dicts as 'key=value;...')."""
+    def flat(d):
+        return ";".join(f"{k}={'' if v is None else round(v, 4) if isinstance(v, float) else v}" for k, v in d.items())
+    return [{**r, **{k: flat(r[k]) for k in ("fired", "leads", "best_scores", "local_shares")}} for r in rows]
+
+
+def cooperation_markdown(rows: list[dict]) -> str:
+    lines = ["| method | env | seed | transfers fired | scorings led | best scores | local fraction "
+             "| mean share of local memory | global agent's own env steps | its agent alone by then |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        fired = ", ".join(f"{k} {v}" for k, v in sorted(r["fired"].items())) or "none"
+        leads = ", ".join(f"{a} {n}" for a, n in sorted(r["leads"].items(), key=lambda kv: -kv[1]))
+        best = ", ".join(f"{a} {v:.1f}" for a, v in sorted(r["best_scores"].items()))
+        frac = "-" if r["local_fraction"] is None else f"{r['local_fraction']:.3f}"
+        shares = ", ".join(f"{a} {v:.2f}" for a, v in sorted(r["local_shares"].items()) if v is not None) or "-"
+        own = "-" if r["global_own_steps"] is None else f"{r['global_agent']} {r['global_own_steps']}"
+        alone = "-" if r["alone_by_own_steps"] is None else f"{r['alone_by_own_steps']:.1f} (n={r['alone_runs']})"
+        if r.get("reinjections"):
+            fired += f"; re-injections {r['reinjections']}"
+        lines.append(f"| {r['method']} | {r['env']} | {r['seed']} | {r['transfers']}: {fired} | {leads} | {best} "
+                     f"| {frac} | {shares} | {own} | {alone} |")
+    return "\n".join(lines) + "\n"
+
+
+def warmup_agreement(runs: list[RunRecord]) -> list[dict]:
+    """Each pair of cooperative runs of one env and seed whose warm-ups are the same code path (same agents,
+    T_g and warm-up turns): do the global agent's warm-up training returns agree exactly, and its warm-up scores
+    (where both score it alike)? Runs made on different CPU kinds are listed as such: they need not agree."""
+    rows = []
+    coop = sorted((r for r in runs if r.warmup_key() is not None), key=lambda r: (r.env, r.seed, r.method))
+    for i, a in enumerate(coop):
+        for b in coop[i + 1:]:
+            if a.warmup_key() != b.warmup_key():
+                continue
+            same_cpu = a.cpu is not None and a.cpu == b.cpu
+            train_a, train_b = a.warmup_rows("train_return"), b.warmup_rows("train_return")
+            scores = ("differ by design (one scores sampled actions)" if a.sampled_global != b.sampled_global
+                      else "equal" if a.warmup_rows("eval_score") == b.warmup_rows("eval_score") else "DIFFER")
+            train = (f"equal ({len(train_a)} episodes)" if train_a == train_b and train_a
+                     else "not recorded" if not train_a or not train_b else "DIFFER")
+            rows.append({"env": a.env, "seed": a.seed, "run_a": f"{a.method} ({a.path.name})",
+                         "run_b": f"{b.method} ({b.path.name})", "same_cpu": same_cpu,
+                         "train_returns": train, "scores": scores,
+                         "agree": "DIFFER" not in (train, scores)})
+    return rows
+
+
+def warmup_markdown(rows: list[dict]) -> str:
+    lines = ["| env | seed | run | run | same CPU kind | warm-up training returns | warm-up scores | verdict |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        verdict = ("agree" if r["agree"] else "DO NOT AGREE" + ("" if r["same_cpu"] else
+                                                                  " (different CPU kinds: expected)"))
+        lines.append(f"| {r['env']} | {r['seed']} | {r['run_a']} | {r['run_b']} | {'yes' if r['same_cpu'] else 'no'} "
+                     f"| {r['train_returns']} | {r['scores']} | {verdict} |")
+    return "\n".join(lines) + "\n"
+
+
+def to_csv(rows: list[dict]) -> str:
+    if not rows:
+        return ""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def table1_markdown(rows: list[dict]) -> str:
+    budgets = {r["env"]: r["budget"] for r in rows}
+    envs = sorted(budgets)
+    methods = sorted({r["method"] for r in rows})
+    cell = {(r["method"], r["env"]): f"{r['mean']:.1f}" + (f" ± {r['std']:.1f}" if r["seeds"] >= MIN_SEEDS else "")
+            + f" (n={r['seeds']})" for r in rows}  # no std of one seed
+    lines = ["| method | " + " | ".join(f"{e} at {steps_label(budgets[e])} steps" for e in envs) + " |",
+             "| --- |" + " --- |" * len(envs)]
+    lines += [f"| {m} | " + " | ".join(cell.get((m, e), "-") for e in envs) + " |" for m in methods]
+    return "\n".join(lines) + "\n"
+
+
+def table2_markdown(rows: list[dict]) -> str:
+    lines = ["| method | env | seed | elite agent | final scores |", "| --- | --- | --- | --- | --- |"]
+    lines += [f"| {r['method']} | {r['env']} | {r['seed']} | {r['elite_agent']} | "
+              + ", ".join(f"{a} {s}" for a, s in r["final_scores"].items()) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def iqm_markdown(rows: list[dict]) -> str:
+    lines = ["| method | env | budget (summed steps) | seeds | IQM | 95% CI |", "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        overall = r["budget"] == ""  # over all envs, on normalised scores
+        budget, d = ("each env's", 3) if overall else (steps_label(r["budget"]), 1)
+        ci = f"[{r['ci_low']:.{d}f}, {r['ci_high']:.{d}f}]" if r["seeds"] >= MIN_SEEDS else "no CI: one seed"
+        lines.append(f"| {r['method']} | {r['env']} | {budget} | {r['seeds']} | {r['iqm']:.{d}f} | {ci} |")
+    return "\n".join(lines) + "\n"
+
+
+def _difference_markdown(rows: list[dict], other: tuple[str, str, str], header: str) -> str:
+    """``other``: the row keys of the compared-against method's name, mean and seed count."""
+    name, mean, seeds = other
+    lines = [f"| figure | env | budget (summed steps) | method | {header} | difference (95% CI) "
+             "| P(improvement) (95% CI) | verdict |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines += [f"| {METRICS[r['metric']]} | {r['env']} | {steps_label(r['budget'])} | "
+              f"{r['method']} {r['mean']:.1f} (n={r['seeds']}) | "
+              f"{r[name]} {r[mean]:.1f} (n={r[seeds]}) | {_with_ci(r)} | {r['verdict']} |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _with_ci(r: dict) -> str:
+    """A row's difference and P(improvement) cells: with their CIs, or without where one seed leaves none."""
+    if r["verdict"] == "one seed":
+        return f"{r['diff']:+.1f} (no CI: one seed) | {r['p_improve']:.2f}"
+    return (f"{r['diff']:+.1f} [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}] | "
+            f"{r['p_improve']:.2f} [{r['p_low']:.2f}, {r['p_high']:.2f}]")
+
+
+def comparison_markdown(rows: list[dict]) -> str:
+    return _difference_markdown(rows, ("best_single", "single_mean", "single_seeds"), "best single agent")
+
+
+def ablations_markdown(rows: list[dict]) -> str:
+    return _difference_markdown(rows, ("ablation", "ablation_mean", "ablation_seeds"), "ablation")
+
+
+def verdict_sentences(rows: list[dict]) -> str:
+    """One plain sentence per comparison row: is the cooperative method ahead of the best single agent?"""
+    said = {"ahead": "is ahead of", "behind": "is behind", "level": "is level, within its CI, with",
+            "one seed": "is not yet compared (one seed on a side: no CI) with"}
+
+    def why(r):
+        ci = "" if r["verdict"] == "one seed" else f"95% CI [{r['diff_low']:+.1f}, {r['diff_high']:+.1f}]; "
+        return f"({ci}n = {r['seeds']} and {r['single_seeds']} seeds)"
+    return "\n".join(f"- **{r['env']}**, {METRICS[r['metric']]}: {r['method']} {said[r['verdict']]} the best "
+                      f"single agent ({r['best_single']}) at {steps_label(r['budget'])} summed steps: {r['diff']:+.1f} "
+                      f"{why(r)}." for r in rows) + "\n"

@@ -1,3 +1,0 @@
-from chdrl.transfer.hook import PolicyTransferHook, TransferEvent
-
-__all__ = ["PolicyTransferHook", "TransferEvent"]
