@@ -1,17 +1,19 @@
-"""LocalGlobalMemory (one TorchRL buffer) computes, for a seed, bitwise what the former two-buffer class did.
+"""What LocalGlobalMemory computes for a seed is pinned, and a checkpoint (in RAM or memmap) continues it bitwise.
 
-The former class is frozen in tests/_legacy_local_global.py. Both are driven by the same random sequence of
-add_episode / add_transitions / sample / sample_global / global_buffer.sample calls (small capacities: the
-local-ready transition, FIFO wrap-around, episodes longer than a capacity), and every batch is compared.
+A reproducible random program of add_episode / add_transitions / sample / sample_global / global_buffer.sample
+calls (small capacities: the local-ready transition, FIFO wrap-around, episodes longer than a capacity) drives
+the memory. The SHA-256 of every batch, gate decision and counter it returns is pinned (:data:`PINNED`): these
+are the digests of the former two-buffer class too, against which this class was proven bitwise equal, so
+committed results stay reproducible. A change to the memory that changes a digest changes what a seed computes.
 """
 
+import hashlib
 import io
 import pickle
 import random
 
 import pytest
 import torch
-from _legacy_local_global import LocalGlobalMemory as LegacyMemory
 from tensordict import TensorDict
 
 from chdrl.memory import TRANSITION_KEYS, LocalGlobalMemory
@@ -29,6 +31,13 @@ CONFIGS = {
     "no_shared_global": dict(global_capacity=200, local_capacity=40, p_local=0.5, min_local=20, batch_size=8,
                              share_global=False),
 }
+
+PINNED = {("default", 0): "c1ee5c9a69cbad6c", ("default", 1): "226a2de7fbbf1315",
+          ("p1_ready_at_1", 0): "08c40aea8bf7c42c", ("p1_ready_at_1", 1): "df0604a9432a8f66",
+          ("p0", 0): "d2ccd1094cee7868", ("p0", 1): "cddffd002d25b95e",
+          ("no_local", 0): "9823eb8b80f8fffa", ("no_local", 1): "424ce78399542b68",
+          ("no_shared_global", 0): "0c06ab46879589e6", ("no_shared_global", 1): "0c6d7629f214ee32",
+          ("boundary", 0): "10c07d1ce01d7a41", ("boundary", 1): "10c07d1ce01d7a41", ("boundary", 5): "d1835e91dc8ce00a"}
 
 
 def _episode(gen: torch.Generator, T: int, start_id: int, shape=None) -> TensorDict:
@@ -133,19 +142,38 @@ def _run(new, old, ops, tag=""):
     _assert_contents(new, old)
 
 
+def _digest(mem, ops):
+    """SHA-256 of everything a program's calls return and of the memory's counters after each."""
+    h = hashlib.sha256()
+    for op, arg, kwargs in ops:
+        out = _apply(mem, op, arg, kwargs)
+        if isinstance(out, TensorDict):
+            for key in TRANSITION_KEYS:
+                t = out.get(key)
+                h.update(str((key, t.dtype, tuple(t.shape))).encode())
+                h.update(t.contiguous().view(-1).view(torch.uint8).numpy().tobytes())
+        elif isinstance(out, Exception):
+            h.update(f"{type(out).__name__}: {out}".encode())
+        else:
+            h.update(repr(out).encode())
+        h.update(repr((mem.len_global, mem.len_local, mem.local_ready, mem.last_from_local, mem.n_batches,
+                       mem.n_local_batches, len(mem), mem.local_fraction)).encode())
+    return h.hexdigest()[:16]
+
+
 @pytest.mark.parametrize("name", list(CONFIGS))
 @pytest.mark.parametrize("seed", [0, 1])
-def test_same_batches_as_the_former_class(name, seed):
+def test_a_seed_draws_the_pinned_batches(name, seed):
     cfg = CONFIGS[name]
-    new, old = LocalGlobalMemory(seed=seed, **cfg), LegacyMemory(seed=seed, **cfg)
+    mem = LocalGlobalMemory(seed=seed, **cfg)
     ops = list(_ops(100 + seed, 400, (cfg["global_capacity"], cfg["local_capacity"])))
-    _run(new, old, ops)
+    assert _digest(mem, ops) == PINNED[(name, seed)]
     # the program exercised what it should: local readiness changed hands, both memories wrapped around
     if name == "default":
         assert any(op == "episode" and arg.shape[0] > cfg["global_capacity"] for op, arg, _ in ops)
-        assert new.n_local_batches > 0 and new.n_batches > new.n_local_batches
-        assert new.global_buffer.writer._write_count > cfg["global_capacity"]
-        assert new.local_buffer.writer._write_count > cfg["local_capacity"]
+        assert mem.n_local_batches > 0 and mem.n_batches > mem.n_local_batches
+        assert mem.global_buffer.writer._write_count > cfg["global_capacity"]
+        assert mem.local_buffer.writer._write_count > cfg["local_capacity"]
 
 
 def _torch_round_trip(state):
@@ -155,25 +183,16 @@ def _torch_round_trip(state):
     return torch.load(buf, weights_only=False)
 
 
-@pytest.mark.parametrize("name", ["default", "no_shared_global"])
-def test_former_checkpoint_loads_and_continues_bitwise(name):
-    cfg = CONFIGS[name]
-    old = LegacyMemory(seed=5, **cfg)
-    ops = list(_ops(7, 500, (cfg["global_capacity"], cfg["local_capacity"])))
-    for op, arg, kwargs in ops[:250]:
-        _apply(old, op, arg, kwargs)
-    state = _torch_round_trip(old.state_dict())
-    assert state["version"] == 1
-    new = LocalGlobalMemory(seed=999, **cfg)  # another seed: everything comes from the checkpoint
-    new.load_state_dict(state)
-    _assert_state(new, old, "loaded")
-    _assert_contents(new, old)
-    _run(new, old, ops[250:], "after load: ")
+def test_a_checkpoint_of_another_version_is_refused_plainly():
+    state = LocalGlobalMemory(seed=0, **CONFIGS["default"]).state_dict()
+    state["version"] = 1  # the former two-buffer class's checkpoints
+    with pytest.raises(ValueError, match="state_dict version 1 is not supported"):
+        LocalGlobalMemory(seed=0, **CONFIGS["default"]).load_state_dict(state)
 
 
 def test_new_checkpoint_continues_bitwise():
     cfg = CONFIGS["default"]
-    new, old = LocalGlobalMemory(seed=3, **cfg), LegacyMemory(seed=3, **cfg)
+    new, old = LocalGlobalMemory(seed=3, **cfg), LocalGlobalMemory(seed=3, **cfg)  # old: never interrupted
     ops = list(_ops(11, 500, (cfg["global_capacity"], cfg["local_capacity"])))
     _run(new, old, ops[:250])
     state = _torch_round_trip(new.state_dict())
@@ -186,7 +205,7 @@ def test_new_checkpoint_continues_bitwise():
 def test_memmap_storage_same_batches_and_tiny_state(tmp_path):
     cfg = CONFIGS["default"]
     mm = LocalGlobalMemory(seed=4, storage="memmap", path=tmp_path / "memory", **cfg)
-    old = LegacyMemory(seed=4, **cfg)
+    old = LocalGlobalMemory(seed=4, **cfg)  # in RAM
     ops = list(_ops(13, 600, (cfg["global_capacity"], cfg["local_capacity"])))
     _run(mm, old, ops[:300])
     assert (tmp_path / "memory" / "global" / "observation.memmap").exists()
@@ -203,13 +222,13 @@ def test_memmap_storage_same_batches_and_tiny_state(tmp_path):
 
 @pytest.mark.parametrize("min_local", [0, 1, 5])
 def test_local_ready_boundary_bitwise(min_local):
-    """One-transition episodes walk the local length through max(min_local, 1): the first local draw matches."""
+    """One-transition episodes walk the local length through max(min_local, 1): the first local draw is pinned."""
     cfg = dict(global_capacity=50, local_capacity=6, p_local=0.8, min_local=min_local, batch_size=2)
-    new, old = LocalGlobalMemory(seed=2, **cfg), LegacyMemory(seed=2, **cfg)
+    new = LocalGlobalMemory(seed=2, **cfg)
     gen = torch.Generator().manual_seed(0)
     ops = []
     for i in range(9):
         ops.append(("episode", _episode(gen, 1, i), dict(from_global_agent=True)))
         ops += [("sample", None, {}), ("sample", 1, {})]
-    _run(new, old, ops)
+    assert _digest(new, ops) == PINNED[("boundary", min_local)]
     assert new.n_local_batches > 0

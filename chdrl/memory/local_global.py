@@ -145,8 +145,7 @@ class LocalGlobalMemory(TransitionBuffer):
 
     Checkpoints: ``state_dict`` is ``{"version": 2, "config", "buffer": TorchRL's ReplayBuffer.state_dict (storage,
     writer cursors, generators, transforms, prefetch queue), "n_batches", "n_local_batches", "last_from_local"}``;
-    ``load_state_dict`` also reads version 1 (the former two-buffer class: ``global`` / ``local`` buffer state
-    dicts and ``rng``) and continues bitwise as that class would. ``dumps`` / ``loads`` (a folder) are TorchRL's,
+    ``dumps`` / ``loads`` (a folder) are TorchRL's,
     plus ``local_global.json`` (config and counters).
 
     With ``storage="memmap"`` both members are files under ``path/global`` and ``path/local``
@@ -400,19 +399,14 @@ class LocalGlobalMemory(TransitionBuffer):
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         version = state_dict.get("version")
-        if version not in (1, _STATE_VERSION):
+        if version != _STATE_VERSION:
             raise ValueError(f"state_dict version {version!r} is not supported")
         cfg = state_dict["config"]
         self._check_capacities(cfg)
         if cfg.get("storage") == "memmap" and self.storage_type != "memmap":
             raise ValueError("state_dict references memmap files (storage 'memmap'); this memory's storage is "
                              f"{self.storage_type!r}")
-        if version == 1:  # the former class: one TensorDictReplayBuffer per member, the Bernoulli generator apart
-            self._global.load_state_dict(state_dict["global"])
-            self._local.load_state_dict(state_dict["local"])
-            self._rng.set_state(state_dict["rng"])
-        else:
-            super().load_state_dict(state_dict["buffer"])
+        super().load_state_dict(state_dict["buffer"])
         self._restore(cfg, state_dict)
 
     def dumps(self, path) -> None:
