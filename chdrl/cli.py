@@ -191,31 +191,35 @@ def _library_logs(verbose: bool):
 
 
 def _train_seeds(args) -> None:
+    """``--seeds``: one after another in this process, or with ``--jobs N`` as a study of one recipe (the study's
+    launcher: N processes at once, each with its share of the cores; run again, it resumes what was cut)."""
     from pathlib import Path
 
     from chdrl.config import load_recipe
-    from chdrl.lab.seeds import run_seeds_parallel
+    from chdrl.lab.study import Study, run_study
 
     if args.resume is not None or args.recipe is None:
         raise ChdrlError("--seeds needs a RECIPE and cannot be combined with --resume (resume each run directory)")
     if args.run_name is not None:
         raise ChdrlError("--run-name names one run directory; drop it with --seeds (or use chdrl study)")
-    if args.checkpoint_dir and args.jobs > 1:
-        raise ChdrlError("--checkpoint-dir with --seeds needs --jobs 1; for runs in parallel use chdrl study")
     if args.jobs < 1:
         raise ChdrlError(f"--jobs must be >= 1, got {args.jobs}")
     recipe = load_recipe(args.recipe, args.overrides)  # validate once, before any seed starts
-    overrides = [o for o in args.overrides if not o.startswith("seed=")]
+    overrides = [o for o in args.overrides if not o.split("=", 1)[0].strip() in ("seed", "total_steps")]
     if args.jobs == 1:
         for seed in args.seeds:
-            args.overrides = overrides + [f"seed={seed}"]
+            args.overrides = overrides + [f"seed={seed}", f"total_steps={recipe.total_steps}"]
             summary, run_dir = _train(args)
             print(f"seed {seed}: best eval score {summary['best_score']:.1f} -> {run_dir}")
         return
-    root = Path(args.run_dir or recipe.run_dir)
-    dirs = run_seeds_parallel(args.recipe, overrides, args.seeds, root, recipe.total_steps, args.jobs,
-                              progress=not args.no_progress)
-    print("done: " + ", ".join(str(d) for d in dirs))
+    if len(set(args.seeds)) != len(args.seeds):
+        raise ChdrlError(f"--seeds lists a seed twice ({' '.join(map(str, args.seeds))})")
+    study = Study(source=Path(args.recipe), recipes=[Path(args.recipe)], seeds=list(args.seeds),
+                  total_steps=recipe.total_steps, overrides=overrides, out=Path(args.run_dir or recipe.run_dir))
+    result = run_study(study, jobs=args.jobs, checkpoint_dir=args.checkpoint_dir, progress=not args.no_progress,
+                       report=False)
+    print("done: " + ", ".join(str(study.out / f"{recipe.name}_seed{seed}") for seed in args.seeds)
+          + f" ({result.describe()})")
 
 
 def _study(args) -> None:

@@ -62,7 +62,9 @@ def test_seeds_in_parallel_processes(tmp_path):
     recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "cem", "sigma_init": 0.1}, steps=400, every=200)))
     out = _chdrl("train", recipe, "--seeds", 0, 1, "--jobs", 2, "--run-dir", tmp_path / "runs", "--no-progress")
     assert out.returncode == 0, out.stderr + out.stdout
-    runs = sorted(p for p in (tmp_path / "runs").iterdir() if p.is_dir())
+    runs = sorted(p for p in (tmp_path / "runs").iterdir() if (p / "recipe.yaml").is_file())
+    assert [r.name for r in runs] == ["test_cem_seed0", "test_cem_seed1"]  # the study launcher's names and logs
+    assert sorted(p.name for p in (tmp_path / "runs" / "logs").glob("*.log")) == ["test_cem_seed0.log", "test_cem_seed1.log"]
     assert [yaml.safe_load((r / "recipe.yaml").read_text())["seed"] for r in runs] == [0, 1]
     curves = [json.loads((r / "summary.json").read_text())["curve"] for r in runs]
     assert curves[0] != curves[1]  # different seeds really differ

@@ -280,7 +280,7 @@ def select(runs: list[StudyRun], only: list[str], source: Path) -> list[StudyRun
 def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> str:
     """``chdrl study STUDY --status``: each run's state (finished, running, resumes at its checkpoint, starts) with
     its latest summed step and scores, read from the folders only: nothing is started, locked or changed."""
-    study = load_study(path)
+    study = path if isinstance(path, Study) else load_study(path)
     checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
     runs = plan(study, checkpoint_dir, check_locks=False)
     counts: dict[str, int] = {}
@@ -520,12 +520,13 @@ def _run_processes(pending: list[StudyRun], study: Study, checkpoint_dir: Path |
     return failed
 
 
-def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None = None, progress: bool = True,
+def run_study(path: str | Path | Study, jobs: int = 1, checkpoint_dir: str | Path | None = None, progress: bool = True,
               poll_s: float = 0.5, backend: str = "processes", address: str | None = None,
-              only: list[str] | None = None) -> StudyResult:
-    """Every run of a study (``only``: the runs these names or globs match, in that order), then its report (with
-    ``only``: once every run of the study is finished). ``backend``: "processes" (``jobs`` at once, here) or "ray"
-    (Ray tasks, on a local Ray or the cluster at ``address``: :mod:`chdrl.lab.study_ray`)."""
+              only: list[str] | None = None, report: bool = True) -> StudyResult:
+    """Every run of a study (a study file, or a :class:`Study` built in code: ``chdrl train --seeds --jobs``), then
+    its report (``report``; with ``only``: once every run of the study is finished). ``only``: the runs these names
+    or globs match, in that order. ``backend``: "processes" (``jobs`` at once, here) or "ray" (Ray tasks, on a
+    local Ray or the cluster at ``address``: :mod:`chdrl.lab.study_ray`)."""
     from chdrl.core.progress import progress_bar
     from chdrl.lab.report import make_report
 
@@ -541,7 +542,7 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
         import_ray()  # the extra missing, or nothing at --address: say so before anything starts
         if address is not None:
             check_reachable(address)
-    study = load_study(path)
+    study = path if isinstance(path, Study) else load_study(path)
     checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
     runs = plan(study, checkpoint_dir, check_locks=False)
     chosen = select(runs, only, study.source) if only else runs
@@ -599,7 +600,7 @@ def run_study(path: str | Path, jobs: int = 1, checkpoint_dir: str | Path | None
             signal.signal(signum, handler)
     report = None
     whole = not only or all(reached_budget(r.dir, total) for r in runs)  # --only: no report of part of a study
-    if whole and any((r.dir / "summary.json").is_file() for r in runs):
+    if report and whole and any((r.dir / "summary.json").is_file() for r in runs):
         report = study.out / "report"
         make_report([study.out, *report_runs(study)], report, command=f"chdrl study {study.source}")
     if failed:
