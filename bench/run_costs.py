@@ -4,7 +4,7 @@ A run of a ``chdrl study --jobs N`` on an N-core machine has one core for its wa
 it: ``CHDRL_CORES``), so its wall hours are its core-hours. The scaled figure assumes a cost linear in summed
 steps (one SAC gradient step per env step dominates; the memory's size does not change a step's cost).
 
-    python bench/run_costs.py docs/study-mujoco/walker2d --to 1000000
+    python bench/run_costs.py results/study-mujoco/walker2d --to 1000000
 """
 
 from __future__ import annotations

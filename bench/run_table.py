@@ -4,7 +4,7 @@ Reads run directories (``scalars/<agent>/eval_score.csv``, ``scalars/memory/loca
 ``events.jsonl``) and prints one markdown table per run plus a row-aligned comparison, e.g. the same seed
 before and after a change:
 
-    python bench/run_table.py --label before runs/a --label after runs/b > docs/fidelity/README.md
+    python bench/run_table.py --label before runs/a --label after runs/b > results/fidelity-hopper-1e5/README.md
 """
 
 from __future__ import annotations

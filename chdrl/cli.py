@@ -32,8 +32,8 @@ EPILOG = """examples:
   chdrl train recipes/cspc_hopper.yaml                      CSPC on Hopper-v5 (a progress bar; runs/<name>_seed0_<time>/)
   chdrl train recipes/sac_hopper.yaml total_steps=100000 seed=3 agents.sac.lr=3e-4
   chdrl train --resume runs/cspc_hopper_seed0_20260101-120000   continue from the latest checkpoint
-  chdrl study docs/study-mujoco/hopper.yaml --jobs 2 --checkpoint-dir ../checkpoints
-  chdrl study docs/study-mujoco/hopper.yaml --status
+  chdrl study results/study-mujoco/hopper.yaml --jobs 2 --checkpoint-dir ../checkpoints
+  chdrl study results/study-mujoco/hopper.yaml --status
   chdrl report runs/ --out report/                          tables, learning curves, rliable statistics
 
 exit codes:

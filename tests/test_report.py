@@ -111,7 +111,7 @@ def test_own_budget_when_all_runs_reach_it(runs, tmp_path):
 
 
 def test_unequal_budgets_compared_at_the_common_one(tmp_path, fewer_resamples):
-    """The docs/results case: SAC stopped at 1e5, CSPC ran to 2e5 and peaked after 1e5."""
+    """An early Hopper case: SAC stopped at 1e5, CSPC ran to 2e5 and peaked after 1e5."""
     root = tmp_path / "runs"
     _write_run(root, "sac", "SAC", 0, {"sac": [(0, 0.0), (50_000, 500.0), (100_000, 1129.0)]})
     _write_run(root, "cspc", "CSPC", 0, {"sac": [(0, 0.0), (60_000, 900.0), (110_000, 2000.0), (200_000, 3075.0)],

@@ -298,7 +298,7 @@ def test_report_with_shows_other_runs_beside_the_studys_own(recipes, reference, 
 
 
 def test_report_with_paths_are_normalised_and_listed_once(tmp_path):
-    """`../walker2d/*` from docs/study-mujoco/ablations/ names docs/study-mujoco/walker2d/..., not ablations/../."""
+    """`../walker2d/*` from results/study-mujoco/ablations/ names results/study-mujoco/walker2d/..., not ablations/../."""
     for run in ("sac_seed0", "cspc_seed0", "cspc_seed1"):
         (tmp_path / "study" / run).mkdir(parents=True)
         (tmp_path / "study" / run / "recipe.yaml").write_text("name: x\n")

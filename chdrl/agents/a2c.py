@@ -25,16 +25,16 @@ from chdrl.core.safety import check_finite, check_parameters
 class A2CConfig(AgentConfig):
     """Defaults: TorchRL's A2C on MuJoCo (``sota-implementations/a2c/config_mujoco.yaml``)."""
 
-    type: Literal["a2c"] = "a2c"
+    type: Literal["a2c"] = "a2c"  # a2c
     rollout_steps: PositiveInt = 64  # env steps per update (frames_per_batch)
-    gamma: float = Field(0.99, gt=0.0, le=1.0)
+    gamma: float = Field(0.99, gt=0.0, le=1.0)  # discount
     lam: float = Field(0.95, ge=0.0, le=1.0)  # GAE lambda
-    pi_lr: PositiveFloat = 3e-4
-    vf_lr: PositiveFloat = 3e-4
-    critic_coeff: PositiveFloat = 0.25
-    entropy_coeff: float = Field(0.0, ge=0.0)
+    pi_lr: PositiveFloat = 3e-4  # Adam learning rate of the policy
+    vf_lr: PositiveFloat = 3e-4  # Adam learning rate of the critic
+    critic_coeff: PositiveFloat = 0.25  # weight of the critic's loss
+    entropy_coeff: float = Field(0.0, ge=0.0)  # weight of the entropy bonus
     log_std_init: float = 0.0  # TorchRL's AddStateIndependentNormalScale starts at std 1
-    max_grad_norm: PositiveFloat | None = None
+    max_grad_norm: PositiveFloat | None = None  # clip each update's gradient norm; None: no clipping
 
 
 class A2CAgent(OnPolicyAgent):

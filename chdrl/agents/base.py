@@ -73,7 +73,7 @@ class AgentContext:
 class AgentConfig(Section):
     """The base of an agent's recipe section (``agents.<name>``); each agent module defines its own beside it."""
 
-    type: str
+    type: str  # the registered agent type (sac, ppo, cem, td3, a2c, cmaes, ...)
     hidden: list[PositiveInt] | None = None  # None: network.hidden (agents that swap policies must agree)
 
 

@@ -30,15 +30,16 @@ from chdrl.nets import deterministic_actor, load_vector
 
 
 class CEMConfig(AgentConfig):
-    type: Literal["cem"] = "cem"
-    pop_size: PositiveInt = 10
+    type: Literal["cem"] = "cem"  # cem
+    pop_size: PositiveInt = 10  # members per generation (each plays one episode)
     parents: PositiveInt | None = None  # None: pop_size // 2
     sigma_init: PositiveFloat = 1e-3  # the initial VARIANCE of each parameter (CEM-RL sepCEM), std sqrt(1e-3)
-    damp: PositiveFloat = 1e-3
-    damp_limit: PositiveFloat = 1e-5
+    damp: PositiveFloat = 1e-3  # initial noise added to the variance each generation
+    damp_limit: PositiveFloat = 1e-5  # the noise's floor
+    # the noise's decay per generation: damp <- tau damp + (1 - tau) damp_limit
     damp_tau: float = Field(0.95, ge=0.0, le=1.0)
-    antithetic: bool = True
-    elitism: bool = False
+    antithetic: bool = True  # members in mirrored pairs mu +- eps
+    elitism: bool = False  # keep the best member of the last generation
     # > 1: a generation's members play their episodes in parallel on Ray workers (chdrl[ray];
     # chdrl/agents/parallel_episodes.py), the very episodes they would play one after another
     eval_workers: PositiveInt = 1

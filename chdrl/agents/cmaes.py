@@ -83,7 +83,7 @@ def _loads(data: bytes):
 
 
 class CMAESConfig(AgentConfig):
-    type: Literal["cmaes"] = "cmaes"
+    type: Literal["cmaes"] = "cmaes"  # cmaes
     pop_size: int = Field(10, ge=4)  # pycma's popsize (its own default: 4 + 3 ln n)
     # pycma's sigma0: the initial step size (a STD) around mu_phi's initial weights. CEM's sigma_init is a variance:
     # 0.0316 = sqrt(1e-3) starts CMA-ES with the spread of CEM's (and CEM-RL's sepCEM's) default.

@@ -27,23 +27,23 @@ from chdrl.core.safety import check_finite, check_parameters
 
 
 class PPOConfig(AgentConfig):
-    type: Literal["ppo"] = "ppo"
-    rollout_steps: PositiveInt = 1000
+    type: Literal["ppo"] = "ppo"  # ppo
+    rollout_steps: PositiveInt = 1000  # env steps per rollout (one update per rollout)
     epochs: PositiveInt = 80  # policy passes over the rollout (SpinningUp train_pi_iters)
     value_epochs: PositiveInt = 80  # critic passes (SpinningUp train_v_iters)
     minibatch_size: PositiveInt | None = None  # None: full batch, as SpinningUp
     target_kl: PositiveFloat | None = 0.01  # early stop policy passes at KL > 1.5 * target_kl
-    clip: PositiveFloat = 0.2
-    gamma: float = Field(0.99, gt=0.0, le=1.0)
+    clip: PositiveFloat = 0.2  # the clipped objective's epsilon
+    gamma: float = Field(0.99, gt=0.0, le=1.0)  # discount
     lam: float = Field(0.97, ge=0.0, le=1.0)  # GAE lambda of the advantages
     # the critic's regression target: reward_to_go (reference, SpinningUp: the discounted return,
     # bootstrapped with V at a rollout cut) or lambda_return (GAE's advantage + V)
     value_target: Literal["reward_to_go", "lambda_return"] = "reward_to_go"
-    pi_lr: PositiveFloat = 3e-4
-    vf_lr: PositiveFloat = 1e-3
-    entropy_coeff: float = Field(0.0, ge=0.0)
-    log_std_init: float = -0.5
-    max_grad_norm: PositiveFloat | None = None
+    pi_lr: PositiveFloat = 3e-4  # Adam learning rate of the policy
+    vf_lr: PositiveFloat = 1e-3  # Adam learning rate of the critic
+    entropy_coeff: float = Field(0.0, ge=0.0)  # weight of the entropy bonus
+    log_std_init: float = -0.5  # the state-independent log-std's initial value
+    max_grad_norm: PositiveFloat | None = None  # clip each update's gradient norm; None: no clipping
 
 
 class PPOAgent(OnPolicyAgent):

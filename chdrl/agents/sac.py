@@ -46,26 +46,26 @@ def adam(params, lr: float, fused: bool) -> torch.optim.Adam:
 
 
 class SACConfig(AgentConfig):
-    type: Literal["sac"] = "sac"
+    type: Literal["sac"] = "sac"  # sac
     variant: Literal["value", "twin_q"] = "value"  # value: SAC with V(s) (reference); twin_q: SAC v2
-    lr: PositiveFloat = 1e-3
-    batch_size: PositiveInt = 100
-    gamma: float = Field(0.99, gt=0.0, le=1.0)
+    lr: PositiveFloat = 1e-3  # Adam learning rate of every network
+    batch_size: PositiveInt = 100  # transitions per gradient step
+    gamma: float = Field(0.99, gt=0.0, le=1.0)  # discount
     polyak: float = Field(0.995, ge=0.0, lt=1.0)  # target <- polyak * target + (1 - polyak) * online
-    alpha: PositiveFloat = 0.2
-    auto_alpha: bool = False
+    alpha: PositiveFloat = 0.2  # entropy temperature (fixed unless auto_alpha)
+    auto_alpha: bool = False  # learn alpha towards a target entropy (SAC v2)
     random_steps: NonNegativeInt = 10_000  # first steps with uniform random actions
     update_after: NonNegativeInt = 1_000  # no gradient step before the memory holds this many
-    updates_per_step: PositiveFloat = 1.0
+    updates_per_step: PositiveFloat = 1.0  # gradient steps per env step
     frames_per_batch: PositiveInt = 1  # collector batch; updates stay at updates_per_step per frame
-    log_std_min: float = -20.0
-    log_std_max: float = 2.0
+    log_std_min: float = -20.0  # lower bound of the policy's log-std
+    log_std_max: float = 2.0  # upper bound of the policy's log-std
     # reference: log-std = min + (max - min) (tanh(x) + 1) / 2 (a gradient everywhere); clamp: hard clip
     log_std_bound: Literal["tanh", "clamp"] = "tanh"
     # value variant: each Q regressed on the whole batch (reference, SpinningUp); halves: TorchRL's SACLoss,
     # Q_i on the i-th half of the batch (what impl: torchrl computes)
     q_batch: Literal["full", "halves"] = "full"
-    loss_function: Literal["l2", "smooth_l1"] = "l2"
+    loss_function: Literal["l2", "smooth_l1"] = "l2"  # the Q (and V) regression loss
     # hot path (bench/RESULTS.md): "lean" computes what TorchRL's SACLoss computes, with less overhead
     impl: Literal["lean", "torchrl"] = "lean"
     precision: Literal["float32", "bfloat16"] = "float32"  # bfloat16: the networks in autocast, the rest float32

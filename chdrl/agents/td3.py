@@ -35,10 +35,10 @@ from chdrl.core.safety import NonFiniteError
 class TD3Config(AgentConfig):
     """Defaults: the TD3 paper's code (github.com/sfujim/TD3 ``main.py``); ``update_after``: SpinningUp's TD3."""
 
-    type: Literal["td3"] = "td3"
+    type: Literal["td3"] = "td3"  # td3
     lr: PositiveFloat = 1e-3  # actor and critic (two Adam optimizers)
-    batch_size: PositiveInt = 100
-    gamma: float = Field(0.99, gt=0.0, le=1.0)
+    batch_size: PositiveInt = 100  # transitions per gradient step
+    gamma: float = Field(0.99, gt=0.0, le=1.0)  # discount
     polyak: float = Field(0.995, ge=0.0, lt=1.0)  # target <- polyak * target + (1 - polyak) * online (tau 0.005)
     policy_noise: float = Field(0.2, ge=0.0)  # target policy smoothing std (x max_action)
     noise_clip: float = Field(0.5, ge=0.0)  # ... clipped to +- noise_clip (x max_action)
@@ -46,7 +46,7 @@ class TD3Config(AgentConfig):
     exploration_noise: float = Field(0.1, ge=0.0)  # Gaussian action noise std while exploring (x max_action)
     random_steps: NonNegativeInt = 10_000  # first steps with uniform random actions (start_timesteps)
     update_after: NonNegativeInt = 1_000  # no gradient step before the summed steps pass this
-    updates_per_step: PositiveFloat = 1.0
+    updates_per_step: PositiveFloat = 1.0  # gradient steps per env step
     frames_per_batch: PositiveInt = 1  # collector batch; updates stay at updates_per_step per frame
     loss_function: Literal["l2", "smooth_l1"] = "l2"  # the paper's MSE (TorchRL's TD3Loss defaults to smooth_l1)
     fused_adam: bool = True  # one fused Adam kernel where the device supports it (else foreach)

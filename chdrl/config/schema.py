@@ -19,8 +19,9 @@ from chdrl.memory.config import MemoryConfig
 class NetworkConfig(Section):
     """Sizes shared by every agent of a run, so mean policies mu_phi can move between them."""
 
+    # hidden layer sizes of every actor and critic (the paper: 400, 300)
     hidden: list[PositiveInt] = Field(default_factory=lambda: [400, 300])
-    activation: Literal["relu", "tanh", "elu"] = "relu"
+    activation: Literal["relu", "tanh", "elu"] = "relu"  # hidden activation of every network
 
 
 class EvalConfig(Section):
@@ -46,8 +47,8 @@ class CheckpointConfig(Section):
 class TransferEdge(Section):
     """One arrow of the hierarchy: ``src``'s mean policy may move to ``dst`` (to population ``member``)."""
 
-    src: str
-    dst: str
+    src: str  # the agent whose mean policy moves
+    dst: str  # the agent that receives it
     member: NonNegativeInt | None = None  # population slot for a population destination
     value: bool = True  # also copy src's V(s) into dst's critic when both have one
 
@@ -55,11 +56,12 @@ class TransferEdge(Section):
 class CoopConfig(Section):
     """The cooperative loop (Algorithm 1): the hierarchy, T_g, T, f and the CE switch."""
 
-    global_agent: str = "sac"
+    global_agent: str = "sac"  # the global, off-policy agent: it alone explores the warm-up and replays the memory
     order: list[str] | None = None  # exploration order each iteration; None: agents' order
     warmup_steps: NonNegativeInt = 50_000  # T_g
     iteration_steps: PositiveInt = 10_000  # T
     gap: float = 100.0  # f
+    # the arrows src -> dst of the hierarchical policy transfer (CE), below
     transfers: list[TransferEdge] = Field(default_factory=list)
     cooperative_exploration: bool = True  # False: CSPC-CE ablation, no transfer at all
     global_updates: Literal["all_steps", "own_steps"] = "all_steps"  # all_steps: Algorithm 1 line 6
@@ -90,9 +92,9 @@ class CoopConfig(Section):
 class RecipeModel(Section):
     name: str  # the run directory's name starts with it: a plain name (no path separator, not '.' or '..')
     method: str | None = None  # label in reports; defaults to name
-    env: str
-    seed: NonNegativeInt = 0
-    total_steps: PositiveInt
+    env: str  # gymnasium env id, e.g. Hopper-v5 (MuJoCo tasks: -v5)
+    seed: NonNegativeInt = 0  # the run's seed; every random stream derives from it (chdrl/core/seeding.py)
+    total_steps: PositiveInt  # budget in summed env steps over all agents (warm-up included, evaluation excluded)
     # torch intra-op threads per process; auto: the cores this process may use (CHDRL_CORES when a
     # study or --jobs shares the machine) divided by the processes the run starts (SAC alone on 2 cores: 2;
     # CSPC with its worker: 1 + 1)
@@ -101,8 +103,8 @@ class RecipeModel(Section):
     # 1.2e-38 in Hopper runs, and float arithmetic on them is many times slower (bench/RESULTS.md section 2).
     # Values below 1.2e-38 do not matter to an RL run; false reproduces PyTorch's default.
     flush_denormal: bool = True
-    device: str = "cpu"
-    run_dir: str = "runs"
+    device: str = "cpu"  # torch device of the networks and the memory: cpu or cuda (population agents stay on the CPU)
+    run_dir: str = "runs"  # the folder run directories are made in (chdrl train --run-dir overrides it)
     # cheap per-scoring scalars that explain a run (chdrl/coop/diagnostics.py); they change nothing it computes
     diagnostics: bool = True
     network: NetworkConfig = Field(default_factory=NetworkConfig)
@@ -110,7 +112,9 @@ class RecipeModel(Section):
     memory: MemoryConfig = Field(default_factory=MemoryConfig)
     checkpoint: CheckpointConfig = Field(default_factory=CheckpointConfig)
     loggers: list[Literal["tensorboard", "wandb"]] = Field(default_factory=list)  # besides CSV, always written
+    # name -> agent section (its type's keys, below); a name is how the hierarchy refers to it
     agents: dict[str, dict[str, Any]]
+    # the hierarchy (Algorithm 1); absent: one agent alone, scored every eval.every steps
     coop: CoopConfig | None = None
 
     @field_validator("name")

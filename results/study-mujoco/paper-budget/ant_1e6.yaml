@@ -1,0 +1,8 @@
+# The paper's budget on Ant-v5: CSPC-ref (the behaviour of the authors' code) and SAC alone, 5 seeds, 1e6
+# summed steps, scored every 1e4. Planned for a cluster (README.md in this folder), not run on two cores.
+#   chdrl study results/study-mujoco/paper-budget/ant_1e6.yaml --backend ray --address HEAD:6379 --checkpoint-dir <shared folder>
+recipes: [../../../recipes/cspc_reference_ant.yaml, ../../../recipes/sac_ant.yaml]
+seeds: [0, 1, 2, 3, 4]
+total_steps: 1000000
+overrides: [eval.every=10000]
+out: ant_1e6
