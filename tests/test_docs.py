@@ -1,0 +1,28 @@
+"""The docs stay true to the code: the recipe reference page is the schema's, and the README stays short."""
+
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_recipe_reference_page_is_current():
+    """docs/recipes.md is what the schema generates; after a change to a recipe key, regenerate it with
+    `python -m chdrl.config.reference > docs/recipes.md`."""
+    from chdrl.config.reference import recipe_reference
+
+    page = recipe_reference()
+    assert (ROOT / "docs" / "recipes.md").read_text() == page, "docs/recipes.md is stale: regenerate it"
+    for key in ("memory.p_local", "coop.gap", "coop.reinject", "eval.sampled_agents", "`polyak`", "`pop_size`"):
+        assert key in page
+    rows = [line for line in page.splitlines() if line.startswith("| `")]
+    assert rows and all(not line.rstrip().endswith("|  |") for line in rows), "a recipe key without a meaning"
+
+
+def test_readme_is_a_front_door():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme) <= 8000
+    for part in ("make run", "make test", "## Quick start", "## Results", "## Documentation"):
+        assert part in readme
+    for page in ("quickstart", "concepts", "recipes", "cli", "reproducibility", "performance", "ray", "decisions",
+                 "results", "api"):
+        assert f"docs/{page}.md" in readme and (ROOT / "docs" / f"{page}.md").is_file()
