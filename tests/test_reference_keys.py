@@ -185,11 +185,13 @@ def test_update_timing(block):
     reference's sac.update(cem_timesteps)); per_step: with each chunk. SAC's own turn: per step either way."""
     pool = SimpleNamespace(global_agent=_Global(), summed_steps=0, is_global=lambda name: name == "sac")
     hook = GlobalReplayHook(pool, memory=[0] * 1000, block_local_turns=block)
+    hook.trainer = SimpleNamespace(optim_steps_per_batch=None)  # as registered: the debt sets the Trainer's steps
     owed = []
     for agent, last in (("cem", False), ("cem", False), ("cem", True), ("sac", False), ("sac", True)):
         batch = SimpleNamespace(get_non_tensor=lambda key, c=Chunk(agent, "iteration", Experience(100), last): c)
         hook(batch)
         owed.append(hook.remaining)
+        assert hook.trainer.optim_steps_per_batch == hook.remaining
     assert owed == ([0, 0, 300, 100, 100] if block else [100, 100, 100, 100, 100])
 
 

@@ -5,9 +5,10 @@ Each hook takes what it needs from the batch the Trainer hands it: the schedule'
 
 * ``batch_process``: :class:`MemoryRelayHook` - local-global memory writes (LGM, Algorithm 2 lines 9-13);
   then :class:`DistinctiveUpdateHook` - local off-policy agents learn by their own rule (DU; C3SAC, 3SAC).
-* ``pre_epoch`` / ``process_optim_batch``: :class:`GlobalReplayHook` - the global agent's replay, one
-  Bernoulli-chosen batch of the memory per env step (LGM, Algorithm 3 lines 3-8; Algorithm 1 line 6),
-  each a step of :class:`GlobalLearnerStepper` (Algorithm 3 line 9).
+* ``batch_process`` / ``process_optim_batch``: :class:`GlobalReplayHook` - the global agent's replay: it sets
+  the Trainer's number of optimisation steps for the batch to the updates owed, and serves one
+  Bernoulli-chosen batch of the memory to each (LGM, Algorithm 3 lines 3-8; Algorithm 1 line 6), each a
+  step of :class:`GlobalLearnerStepper` (Algorithm 3 line 9).
 * ``post_steps_log``: :class:`ScoreHook` - test scores after each iteration (Algorithm 1 line 10); it puts
   an iteration's scores into the batch (:data:`ITERATION_SCORES`), where the policy transfer hook (CE,
   :mod:`chdrl.coop.transfer`) reads them; then :class:`CheckpointHook`.
@@ -85,16 +86,19 @@ class GlobalReplayHook(TrainerHook):
     """Owes the global agent one gradient step per env step of the batch, and serves one memory batch per step.
 
     ``all_steps`` (Algorithm 1 line 6): the global agent updates for every agent's steps; ``own_steps``
-    (3SAC): only for its own. The debt is counted before the optimisation of the batch (``pre_epoch``), after
-    the batch's episodes reached the memory (``batch_process``). ``block_local_turns`` (``coop.update_timing:
+    (3SAC): only for its own. The debt is counted once the batch's episodes reached the memory (registered
+    after the memory relay, at the same stage) and becomes the Trainer's ``optim_steps_per_batch`` for this
+    batch, so the Trainer runs exactly that many steps. ``block_local_turns`` (``coop.update_timing:
     after_local_turn``, the reference's ``sac.update(cem_timesteps)``): a local turn's updates are owed as one
-    block with its last chunk.
+    block with its last chunk. A stop (chdrl.core.safety) owes the rest of the steps to the next batch (after
+    the resume): the steps left in this one are served :data:`SKIP`, which the stepper passes over.
     """
 
-    stage = "pre_epoch"
+    stage = "batch_process"
 
     def __init__(self, pool: Pool, memory, all_steps: bool = True, block_local_turns: bool = False):
         self.pool, self.memory, self.all_steps, self.block_local_turns = pool, memory, all_steps, block_local_turns
+        self.trainer = None
         self.remaining = 0
         self.updates = 0
         self.held = 0  # a local turn's env steps whose updates wait for its end (block_local_turns)
@@ -108,26 +112,28 @@ class GlobalReplayHook(TrainerHook):
             steps = chunk.experience.steps
             if self.block_local_turns and not self.pool.is_global(chunk.agent):
                 self.held += steps
-                if not chunk.last_of_turn:
-                    return batch
-                steps, self.held = self.held, 0
-            self.remaining += agent.updates_due(steps, self.pool.summed_steps, len(self.memory))
+                steps = 0
+                if chunk.last_of_turn:
+                    steps, self.held = self.held, 0
+            if steps:
+                self.remaining += agent.updates_due(steps, self.pool.summed_steps, len(self.memory))
+        if self.trainer is not None:  # registered: the Trainer's loop over this batch makes that many steps
+            self.trainer.optim_steps_per_batch = self.remaining
         return batch
 
     def sample(self, batch: TensorDictBase) -> TensorDictBase:
-        # torchrl 0.14: an op that returns None does not end Trainer.optim_steps (the collector batch is used
-        # instead); only StopIteration does, so the quota of owed updates ends with it.
         if self.remaining <= 0:
-            raise StopIteration
+            return SKIP
         if turn_cut_requested():  # a stop: the checkpoint comes first, the rest of these steps after the resume
             self.owed, self.remaining = self.remaining, 0
-            raise StopIteration
+            return SKIP
         self.remaining -= 1
         self.updates += 1
         return self.memory.sample()
 
     def register(self, trainer, name: str | None = None):
         super().register(trainer, name)
+        self.trainer = trainer
         trainer.register_op("process_optim_batch", self.sample)
 
     def state_dict(self):
@@ -137,6 +143,9 @@ class GlobalReplayHook(TrainerHook):
         self.updates = state_dict["updates"]
         self.held = state_dict.get("held", 0)
         self.owed = state_dict.get("owed", 0)
+
+
+SKIP = TensorDict()  # a step a stop left over: the stepper makes no update for it
 
 
 _NO_METRICS = TensorDict()
@@ -151,7 +160,8 @@ class GlobalLearnerStepper(OptimizationStepper):
     def step(self, trainer, sub_batch: TensorDictBase) -> TensorDictBase:
         # The agent keeps its last losses for logging; an empty result spares the Trainer a per-step
         # detach and running average of every loss key on this hot path.
-        self.agent.learn(sub_batch)
+        if sub_batch is not SKIP:
+            self.agent.learn(sub_batch)
         return _NO_METRICS
 
     def register(self, trainer, name: str = "optimization_stepper"):

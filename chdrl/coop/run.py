@@ -1,9 +1,18 @@
-"""The loop (Algorithm 1) on TorchRL's ``Trainer``: one global learner, one or several explorers.
+"""Algorithm 1 (the CHDRL loop) on TorchRL's ``Trainer``: one global learner, one or several explorers.
 
-The Trainer iterates the :class:`~chdrl.coop.schedule.CooperativeCollector` (who explores when),
-and its hooks carry the paper's mechanisms: the memory relay and the global agent's replay (LGM),
-each agent's own update (DU), the scores, the policy transfer (CE) and the checkpoints. A recipe
-with a single agent and no ``coop`` section is a pool of one: it explores ``eval.every`` steps per
+Read top to bottom, :class:`Run` is the algorithm:
+
+* the schedule (:class:`~chdrl.coop.schedule.CooperativeCollector`, lines 2-9) is the Trainer's collector: the
+  global agent explores the warm-up T_g alone, then each agent of ``coop.order`` explores its turn of T steps,
+  and each chunk of env steps it makes is one Trainer batch (its ``chunk`` entry says who made it and where it
+  stands in the schedule);
+* the Trainer's hooks, in the one list ``Run.hooks`` with their stages and algorithm lines, carry the paper's
+  mechanisms for each chunk: its finished episodes go to the memory (the memory rule, LGM), local off-policy
+  agents learn by their own rule (DU), the global agent takes the updates owed for the chunk from the memory
+  (one Bernoulli-chosen batch each), every agent is scored when an iteration ends, the policy transfer acts on
+  those scores (CE), and a checkpoint closes a turn.
+
+A recipe with a single agent and no ``coop`` section is a pool of one: it explores ``eval.every`` steps per
 iteration and is scored after each, so the paper's SAC / PPO / CEM columns run through the same loop.
 """
 
@@ -100,14 +109,28 @@ class Run:
             collector.turn_start.append(self.transfer.on_turn_start)  # coop.reinject: before each turn
         ck = recipe.checkpoint
         self.checkpoints = CheckpointHook(pool, run_log.dir, ck.every, ck.keep, self.state_dict)
-        # Within a stage, hooks run in the order registered: a batch's episodes reach memory (LGM) before a local
-        # off-policy agent replays it (DU); its scores exist before the transfer acts on them (CE); the
-        # checkpoint comes last.
-        hooks = {"memory_relay": self.relay, "distinctive_update": DistinctiveUpdateHook(pool, memory),
-                 "global_replay": self.replay, "scores": self.scores, "policy_transfer": self.transfer,
-                 "checkpoints": self.checkpoints}
-        for name, hook in hooks.items():
+        # Algorithm 1 on the Trainer: the one list of its hooks, in the order they run. For each chunk the schedule
+        # yields (lines 2-9: the warm-up's turns, then each agent's turn of each iteration), the Trainer runs its
+        # stages in this order, and the hooks of a stage in the order listed. (stage, name = checkpoint key, hook)
+        self.hooks = [
+            # Algorithm 2 lines 9-13: each finished episode to M_g, and to M_l when the gating rule holds
+            ("batch_process", "relay", self.relay),
+            # Algorithm 3 lines 2-10: local off-policy agents (C3SAC, 3SAC) take their own updates
+            ("batch_process", "distinctive", DistinctiveUpdateHook(pool, memory)),
+            # Algorithm 1 line 6: the global agent's updates owed for the chunk become the Trainer's optimisation
+            # steps; each takes one Bernoulli-chosen memory batch (process_optim_batch, Algorithm 3 lines 3-8) and
+            # is a step of GlobalLearnerStepper (Algorithm 3 line 9)
+            ("batch_process", "replay", self.replay),
+            # Algorithm 1 line 10: every agent scored when an iteration ends (S_s, S_p, S_c)
+            ("post_steps_log", "scores", self.scores),
+            # Algorithm 1 lines 11-19: the hierarchical policy transfer, on those scores, past the gap f
+            ("post_steps_log", "transfer", self.transfer),
+            # a checkpoint at the end of a turn, once everything of the step is logged and transferred
+            ("post_steps_log", "checkpoints", self.checkpoints),
+        ]
+        for stage, name, hook in self.hooks:
             if hook is not None:
+                assert hook.stage == stage, (name, hook.stage)
                 hook.register(trainer, name)
         self.started = False
 
@@ -119,9 +142,8 @@ class Run:
             self.run_log.scalar("coop", "transfers", len(self.transfer.events), event.summed_step)
 
     def _hooks(self) -> dict:
-        hooks = {"relay": self.relay, "replay": self.replay, "scores": self.scores, "checkpoints": self.checkpoints}
-        if self.transfer is not None:
-            hooks["transfer"] = self.transfer
+        """The hooks with a state to checkpoint, by name (from :attr:`hooks`), and the diagnostics."""
+        hooks = {name: hook for _, name, hook in self.hooks if hook is not None and name != "distinctive"}
         if self.diagnostics is not None:
             hooks["diagnostics"] = self.diagnostics
         return hooks
