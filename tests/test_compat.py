@@ -68,3 +68,24 @@ def test_flush_denormal_recipe_key_flushes_this_process():
         assert float(tiny * 1.0) > 0.0
     finally:
         torch.set_flush_denormal(False)
+
+
+def test_the_torchrl_internals_the_memory_uses_are_there():
+    """Every private TorchRL name the memory relies on (chdrl.core.compat.TORCHRL_INTERNALS) exists in the installed
+    TorchRL. On a TorchRL that changed one, this fails naming it: update chdrl/core/compat.py, the one place."""
+    import torchrl
+
+    from chdrl.core.compat import torchrl_internals_missing
+
+    missing = torchrl_internals_missing()
+    assert not missing, (f"TorchRL {torchrl.__version__} changed what chdrl's memory uses: {', '.join(missing)}; "
+                         f"update chdrl/core/compat.py")
+
+
+def test_a_changed_torchrl_internal_is_named(monkeypatch):
+    from torchrl.data.replay_buffers.storages import Storage
+
+    from chdrl.core.compat import torchrl_internals_missing
+
+    monkeypatch.delattr(Storage, "_rand_given_ndim")
+    assert torchrl_internals_missing() == ["torchrl.data.replay_buffers.storages.Storage._rand_given_ndim"]

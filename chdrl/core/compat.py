@@ -110,3 +110,118 @@ def _key_inductor_caches() -> None:
     current = inductor_config.post_grad_custom_post_pass
     passes = list(current) if isinstance(current, (list, tuple)) else ([current] if current else [])
     inductor_config.post_grad_custom_post_pass = passes + [_FixInCacheKey()]
+
+
+# --- TorchRL replay-buffer internals -------------------------------------------------------------------------
+# The local-global memory (chdrl/memory/) is one TorchRL replay buffer over a storage, a sampler and a writer of
+# its own. TorchRL 0.14 offers no public way to do five things it needs; each goes through a function here, and
+# TORCHRL_INTERNALS lists every private name they (and the memory's storage, writer and sampler subclasses,
+# which implement TorchRL's extension protocol) rely on. tests/test_compat.py checks them all on the installed
+# TorchRL and names any that changed.
+
+TORCHRL_INTERNALS = {  # (module, class) -> the private attributes used, and why
+    ("torchrl.data.replay_buffers.storages", "Storage"): {
+        "_rand_given_ndim": "uniform indices from the storage's own generator (uniform_indices)",
+        "_empty": "clearing a member storage (the storage protocol)",
+    },
+    ("torchrl.data.replay_buffers.storages", "TensorStorage"): {
+        "_storage": "the stored tensors, for their size (storage_tensors)",
+        "_len": "the stored length, restored from a memmap state_dict",
+        "_init": "laying out the files of a memmap storage on the first write",
+        "_bump_mutation_revision": "telling readers a restored storage changed",
+    },
+    ("torchrl.data.replay_buffers.writers", "RoundRobinWriter"): {
+        "_write_count": "the number of transitions written (write_count)",
+        "_storage": "the storage a writer writes (writer_capacity)",
+        "_empty": "clearing a writer's cursor (the writer protocol)",
+    },
+    ("torchrl.data.replay_buffers.replay_buffers", "TensorDictReplayBuffer"): {
+        "_set_index_in_td": "no 'index' entry written into the data given to extend (NoIndexInData)",
+        "_warned_batch_size_conflict": "sample(n) with another n than the default is the memory's API",
+    },
+}
+
+
+def torchrl_internals_missing() -> list[str]:
+    """The names of :data:`TORCHRL_INTERNALS` the installed TorchRL lacks ([] when none)."""
+    import importlib
+
+    missing = []
+    for (module, cls_name), names in TORCHRL_INTERNALS.items():
+        cls = getattr(importlib.import_module(module), cls_name, None)
+        for name in names:
+            if cls is None or not _has(cls, name):
+                missing.append(f"{module}.{cls_name}.{name}")
+    return missing
+
+
+def _has(cls, name: str) -> bool:
+    """On the class, or on a small instance of it (an attribute set in ``__init__``)."""
+    if hasattr(cls, name):
+        return True
+    probe = _PROBES.get(cls.__name__)
+    try:
+        return probe is not None and hasattr(probe(), name)
+    except Exception:  # a TorchRL whose constructor changed: the name counts as missing
+        return False
+
+
+def _tensordict_buffer():
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    return TensorDictReplayBuffer(storage=LazyTensorStorage(1))
+
+
+def _round_robin_writer():
+    from torchrl.data import RoundRobinWriter
+
+    return RoundRobinWriter()
+
+
+_PROBES = {"TensorDictReplayBuffer": _tensordict_buffer, "RoundRobinWriter": _round_robin_writer}
+
+
+def uniform_indices(storage, batch_size: int) -> torch.Tensor:
+    """``batch_size`` indices drawn uniformly, with replacement, from ``storage``'s own generator."""
+    return storage._rand_given_ndim(batch_size)
+
+
+def storage_generator(storage) -> torch.Generator:
+    """The generator a TorchRL storage draws its indices from."""
+    return storage._rng
+
+
+def storage_tensors(storage) -> TensorDictBase:
+    """The TensorDict a TorchRL tensor storage holds (initialized storages only)."""
+    return storage._storage
+
+
+def write_count(writer) -> int:
+    """How many items a TorchRL round-robin writer has written (its cursor's total)."""
+    return writer._write_count
+
+
+def writer_capacity(writer) -> int:
+    """The capacity of the storage a TorchRL writer writes."""
+    return writer._storage.max_size
+
+
+def plain_sample(buffer, batch_size: int, return_info: bool = False):
+    """``ReplayBuffer.sample``, bypassing ``TensorDictReplayBuffer.sample``: no ``index`` entry in the batch and no
+    priority bookkeeping, which the memory's samplers do not use."""
+    from torchrl.data import ReplayBuffer
+
+    return ReplayBuffer.sample(buffer, batch_size, return_info=return_info)
+
+
+def silence_batch_size_warning(buffer) -> None:
+    """``sample(n)`` with another ``n`` than the buffer's default is the memory's API: TorchRL's one-time
+    "conflicting batch_sizes" warning would be noise."""
+    buffer._warned_batch_size_conflict = True
+
+
+class NoIndexInData:
+    """A ``TensorDictReplayBuffer`` mix-in: writes no ``index`` entry into the data given to ``extend``."""
+
+    def _set_index_in_td(self, tensordict, index) -> None:
+        pass

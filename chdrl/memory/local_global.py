@@ -23,7 +23,9 @@ from typing import Any
 import torch
 from pydantic import NonNegativeInt, PositiveInt, TypeAdapter, ValidationError, model_validator
 from tensordict import TensorDictBase
-from torchrl.data import LazyTensorStorage, ReplayBuffer, RoundRobinWriter, TensorDictReplayBuffer
+from torchrl.data import LazyTensorStorage, RoundRobinWriter, TensorDictReplayBuffer
+
+from chdrl.core.compat import NoIndexInData, plain_sample, silence_batch_size_warning, storage_tensors
 
 from chdrl.memory.config import MemoryConfig
 from chdrl.memory.sampler import BernoulliSampler, check_batch_fits
@@ -105,14 +107,14 @@ def _select(td: TensorDictBase, name: str, *, one_dim: bool) -> TensorDictBase:
 def _storage_nbytes(storage) -> int:
     if not storage.initialized:
         return 0
-    return int(sum(t.nbytes for t in storage._storage.values(True, True)))
+    return int(sum(t.nbytes for t in storage_tensors(storage).values(True, True)))
 
 
 def _identity(batch):
     return batch
 
 
-class TransitionBuffer(TensorDictReplayBuffer):
+class TransitionBuffer(NoIndexInData, TensorDictReplayBuffer):
     """A ``TensorDictReplayBuffer`` whose batches hold exactly the stored keys.
 
     No ``"index"`` entry is added to samples nor written into the data given to ``extend`` / ``add``: no
@@ -120,10 +122,7 @@ class TransitionBuffer(TensorDictReplayBuffer):
     """
 
     def sample(self, batch_size: int | None = None, return_info: bool = False):
-        return ReplayBuffer.sample(self, batch_size, return_info=return_info)
-
-    def _set_index_in_td(self, tensordict, index) -> None:
-        pass
+        return plain_sample(self, batch_size, return_info=return_info)
 
 
 class LocalGlobalMemory(TransitionBuffer):
@@ -221,7 +220,7 @@ class LocalGlobalMemory(TransitionBuffer):
         )
         # sample(batch_size) with another size than the default is this API's (as in sample_global):
         # silence TorchRL's one-time "conflicting batch_sizes" warning
-        self._warned_batch_size_conflict = True
+        silence_batch_size_warning(self)
 
     def _member_buffer(self, name: str, capacity: int, seed: int) -> TransitionBuffer:
         if self.storage_type == "memmap":
@@ -308,7 +307,7 @@ class LocalGlobalMemory(TransitionBuffer):
             batch_size = self._batch_size
         elif type(batch_size) is not int or batch_size <= 0:
             batch_size = _positive_int("batch_size", batch_size)
-        data, info = ReplayBuffer.sample(self, batch_size, return_info=True)
+        data, info = plain_sample(self, batch_size, return_info=True)
         from_local = info["from_local"]
         self.n_batches += 1
         self.n_local_batches += from_local

@@ -7,6 +7,8 @@ from typing import Any
 import torch
 from torchrl.data.replay_buffers.samplers import Sampler
 
+from chdrl.core.compat import uniform_indices
+
 __all__ = ["BernoulliSampler", "check_batch_fits"]
 
 
@@ -21,7 +23,7 @@ class BernoulliSampler(Sampler):
     Works on a :class:`~chdrl.memory.storage.LocalGlobalStorage`. Local is drawn from only once it holds
     ``max(min_local, 1)`` transitions (and ``use_local``); before that every batch is global and no Bernoulli
     number is drawn. ``o`` comes from the buffer's generator (``self._rng``), the indices from the chosen
-    member storage's own generator (``member._rand_given_ndim``, uniform with replacement). The index is a
+    member storage's own generator (``chdrl.core.compat.uniform_indices``, uniform with replacement). The index is a
     ``(from_local, indices)`` pair; ``info["from_local"]`` says which memory the batch came from.
     """
 
@@ -35,7 +37,7 @@ class BernoulliSampler(Sampler):
         from_local = self.local_ready(storage) and torch.rand((), generator=self._rng).item() < self.p_local
         member = storage.local_storage if from_local else storage.global_storage
         check_batch_fits(batch_size, len(member), "local" if from_local else "global")
-        return (from_local, member._rand_given_ndim(batch_size)), {"from_local": from_local}
+        return (from_local, uniform_indices(member, batch_size)), {"from_local": from_local}
 
     # Stateless, like TorchRL's RandomSampler: its settings are the memory's config, its generator the buffer's.
     def _empty(self) -> None:

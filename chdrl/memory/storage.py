@@ -14,6 +14,8 @@ from torchrl.data import LazyMemmapStorage
 from torchrl.data.replay_buffers.checkpointers import StorageCheckpointerBase
 from torchrl.data.replay_buffers.storages import Storage
 
+from chdrl.core.compat import storage_generator, uniform_indices
+
 __all__ = ["LocalGlobalStorage", "MemmapFilesStorage"]
 
 
@@ -45,7 +47,7 @@ class LocalGlobalStorage(Storage):
     A ``(from_local, indices)`` pair (what :class:`~chdrl.memory.sampler.BernoulliSampler` draws) reads local when
     ``from_local``, else global; any other index (int, tensor, slice) addresses global, and so do ``len``,
     ``max_size`` and writes through ``set``: global is the replay memory, local its relay of good episodes.
-    Each member keeps its own index generator (``member._rng``); state_dict / dumps include them.
+    Each member keeps its own index generator (``chdrl.core.compat.storage_generator``); state_dict / dumps include them.
     """
 
     _default_checkpointer = LocalGlobalCheckpointer
@@ -73,19 +75,19 @@ class LocalGlobalStorage(Storage):
         return self.global_storage.contains(item)
 
     def _rand_given_ndim(self, batch_size: int) -> torch.Tensor:
-        return self.global_storage._rand_given_ndim(batch_size)
+        return uniform_indices(self.global_storage, batch_size)
 
     def _empty(self) -> None:
         for member in self.members().values():
             member._empty()
 
     def rng_state(self) -> dict[str, torch.Tensor]:
-        return {name: member._rng.get_state() for name, member in self.members().items()}
+        return {name: storage_generator(member).get_state() for name, member in self.members().items()}
 
     def set_rng_state(self, state: dict[str, torch.Tensor]) -> None:
         # in place: the member generators are shared with the memory's global_buffer / local_buffer views
         for name, member in self.members().items():
-            member._rng.set_state(state[name])
+            storage_generator(member).set_state(state[name])
 
     def state_dict(self) -> dict[str, Any]:
         return {**{name: member.state_dict() for name, member in self.members().items()}, "rng": self.rng_state()}

@@ -12,6 +12,8 @@ from typing import Any
 from tensordict import TensorDictBase
 from torchrl.data.replay_buffers.writers import RoundRobinWriter, Writer
 
+from chdrl.core.compat import write_count, writer_capacity
+
 __all__ = ["TO_LOCAL", "TRANSITION_KEYS", "LocalGlobalWriter"]
 
 TRANSITION_KEYS = (
@@ -30,7 +32,7 @@ TO_LOCAL = "to_local"
 
 def _fifo(writer: RoundRobinWriter, data: TensorDictBase):
     """Round-robin write; of data longer than the capacity only its newest transitions survive."""
-    capacity = writer._storage.max_size
+    capacity = writer_capacity(writer)
     if data.shape[0] > capacity:
         data = data[-capacity:]
     return writer.extend(data)
@@ -89,7 +91,7 @@ class LocalGlobalWriter(Writer):
 
     @property
     def _write_count(self) -> int:
-        return self.global_writer._write_count
+        return write_count(self.global_writer)
 
     def _members(self) -> dict[str, RoundRobinWriter]:
         return {"global": self.global_writer, "local": self.local_writer}
