@@ -151,7 +151,7 @@ def _train(args):
     try:
         with _library_logs(getattr(args, "verbose", False)):
             return train(recipe, run_log, progress=not args.no_progress, resume_state=state,
-                         on_start=lambda: started.append(True)), run_log.dir
+                         on_start=lambda: started.append(True), handle_signals=True), run_log.dir
     except ChdrlError as exc:  # NonFiniteError, RunStopped, WorkerDied: name this run in the message
         if hasattr(exc, "run_dir"):
             exc.run_dir = run_log.dir

@@ -223,7 +223,7 @@ def test_a_resume_from_a_stop_continues_the_schedule_as_cut(tmp_path):
     run_b = Run(recipe, log_b, progress=False)
     cut_hook(run_b, stop=True)
     with pytest.raises(RunStopped) as stopped:
-        run_b.train()
+        run_b.train(handle_signals=True)  # chdrl train's checkpoint-on-signal
     log_b.close()
     assert stopped.value.summed_step == 1600
     state = load_checkpoint(latest_checkpoint(log_b.dir))

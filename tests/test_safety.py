@@ -246,3 +246,25 @@ def test_a_pause_waits_for_the_turn_end_and_a_later_stop_cuts_it(capfd):
     err = capfd.readouterr().err
     assert err.count("SIGUSR1 received: the run stops at the end of the turn in progress") == 1
     assert "SIGTERM received" in err and RunStopped(signals.SIGUSR1, 1, "c").exit_code == 138
+
+
+@pytest.mark.parametrize("handle", [False, True])
+def test_a_run_inside_python_leaves_signals_to_the_host(tmp_path, monkeypatch, handle):
+    """chdrl.coop.train installs no signal handler unless asked (handle_signals, what `chdrl train` asks for):
+    inside a host program a SIGTERM or Ctrl-C does what the host says, not chdrl's checkpoint-on-signal."""
+    import signal
+
+    from chdrl.coop import train
+    from chdrl.core.runlog import RunLog
+
+    installed, real = [], signal.signal
+    monkeypatch.setattr(signal, "signal", lambda sig, handler: (installed.append(sig), real(sig, handler))[1])
+    recipe = validate_recipe(tiny_recipe({"type": "cem", "sigma_init": 0.1}, steps=400, every=200))
+    before = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGUSR1)}
+    log = RunLog(recipe, root=tmp_path)
+    summary = train(recipe, log, progress=False, handle_signals=handle)
+    log.close()
+    assert summary["summed_steps"] >= 400
+    chdrl_signals = {signal.SIGTERM, signal.SIGINT, signal.SIGUSR1} & set(installed)
+    assert chdrl_signals == ({signal.SIGTERM, signal.SIGINT, signal.SIGUSR1} if handle else set())
+    assert {sig: signal.getsignal(sig) for sig in before} == before  # restored either way

@@ -65,6 +65,18 @@ def _memory(recipe, pool: Pool, run_dir):
                              device=recipe.device, storage=m.storage, path=path)
 
 
+class _NoSignals:
+    """No handler installed: :class:`~chdrl.core.safety.StopSignals`' place when the host keeps its own."""
+
+    signum = None
+
+    def __enter__(self) -> "_NoSignals":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+
 class Run:
     """Everything of one run wired on a TorchRL Trainer; ``state_dict`` / ``load_state_dict`` for resume."""
 
@@ -178,11 +190,15 @@ class Run:
         self.bar.update(pool.summed_steps)
         self.started = True
 
-    def train(self) -> dict:
-        """Train to the budget; a SIGTERM / SIGINT stops at the next checkpoint (:class:`RunStopped`), a non-finite
-        value at once (:class:`NonFiniteError`, with the summed step); either way no summary is written."""
+    def train(self, handle_signals: bool = False) -> dict:
+        """Train to the budget. A non-finite value stops at once (:class:`NonFiniteError`, with the summed step).
+
+        ``handle_signals`` (what ``chdrl train`` asks for): while it trains, SIGTERM / SIGINT cut the turn and stop
+        after a checkpoint (:class:`RunStopped`), SIGUSR1 pauses at the turn's end. Otherwise (a host program's
+        default) the run installs no signal handler: a signal does what it does in the host (Python's default:
+        SIGINT is a KeyboardInterrupt, SIGTERM ends the process). Either way a stopped run writes no summary."""
         try:
-            with StopSignals() as signals:
+            with StopSignals() if handle_signals else _NoSignals() as signals:
                 self.checkpoints.signals = signals
                 if not self.started:
                     self.scores.score(list(self.pool.agents))  # initial test scores S_s, S_p, S_c
