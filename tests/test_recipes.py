@@ -12,8 +12,9 @@ from conftest import tiny_recipe
 ROOT = Path(__file__).resolve().parents[1]
 RECIPES = sorted(ROOT.joinpath("recipes").rglob("*.yaml"))
 # the committed study files (a study file: a mapping with a 'recipes' list; run directories' recipe.yaml are not)
-STUDIES = sorted(p for p in ROOT.joinpath("docs").rglob("*.yaml") if p.name != "recipe.yaml"
+STUDIES = sorted(p for p in ROOT.joinpath("results").rglob("*.yaml") if p.name != "recipe.yaml"
                  and "recipes" in (yaml.safe_load(p.read_text()) or {}))
+assert len(STUDIES) >= 8, "the committed study files are under results/"
 
 
 @pytest.mark.parametrize("path", RECIPES, ids=lambda p: p.stem)
@@ -22,7 +23,7 @@ def test_shipped_recipes_load(path):
     assert recipe.total_steps > 0 and recipe.agents
 
 
-@pytest.mark.parametrize("path", STUDIES, ids=lambda p: str(p.relative_to(ROOT / "docs")))
+@pytest.mark.parametrize("path", STUDIES, ids=lambda p: str(p.relative_to(ROOT / "results")))
 def test_committed_study_files_load(path):
     from chdrl.lab.study import load_study
 
