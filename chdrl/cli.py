@@ -1,6 +1,6 @@
 """``chdrl train RECIPE [key=value ...]``, ``chdrl study``, ``chdrl report``.
 
-Exit codes (:data:`EXIT_CODES`, also in ``--help`` and the README): 0 done; 1 a failure inside chdrl or a
+Exit codes (:data:`EXIT_CODES`, also in ``--help`` and docs/cli.md): 0 done; 1 a failure inside chdrl or a
 library (a traceback: a bug to report); 2 bad input (one line on stderr: a recipe, an argument, a file, an
 unwritable run directory, a run another process writes); 3 a non-finite value stopped the run; 4 the agent
 worker died; 130 / 143 SIGINT / SIGTERM stopped the run after a checkpoint; 138 SIGUSR1 paused it. Nothing heavy is imported
@@ -217,7 +217,7 @@ def _train_seeds(args) -> None:
     study = Study(source=Path(args.recipe), recipes=[Path(args.recipe)], seeds=list(args.seeds),
                   total_steps=recipe.total_steps, overrides=overrides, out=Path(args.run_dir or recipe.run_dir))
     result = run_study(study, jobs=args.jobs, checkpoint_dir=args.checkpoint_dir, progress=not args.no_progress,
-                       report=False)
+                       render_report=False)
     print("done: " + ", ".join(str(study.out / f"{recipe.name}_seed{seed}") for seed in args.seeds)
           + f" ({result.describe()})")
 

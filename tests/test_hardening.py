@@ -53,10 +53,10 @@ def test_help_and_version_answer_without_torch_and_list_every_exit_code():
     assert probe.stdout.strip() == "False", probe.stderr  # lazy imports: --help is instant
     helped = _cli("--help")
     assert helped.returncode == 0 and "examples:" in helped.stdout and "chdrl train --resume" in helped.stdout
-    readme = (ROOT / "README.md").read_text()
+    page = (ROOT / "docs" / "cli.md").read_text()
     for code in EXIT_CODES:
         assert re.search(rf"^\s+{code}\s", helped.stdout, re.M), code
-        assert re.search(rf"^\| {code} \|", readme, re.M), f"README's exit-code table lacks {code}"
+        assert re.search(rf"^\| {code} \|", page, re.M), f"docs/cli.md's exit-code table lacks {code}"
 
 
 def test_an_impossible_memory_is_refused_before_the_run_directory_exists(tmp_path):

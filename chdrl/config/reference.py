@@ -111,6 +111,8 @@ def recipe_reference() -> str:
                     parts.append(_table("`coop.transfers[i]`", TransferEdge, "coop.transfers[i]."))
                 break
     for type_name, cls in AGENT_CONFIGS.items():
+        if not cls.__module__.startswith("chdrl."):  # an agent registered from outside the package
+            continue
         parts.append(_table(f"`agents.<name>` with `type: {type_name}`", cls, "",
                             f"`{cls.__module__}.{cls.__name__}`."))
     return "\n".join(parts).rstrip() + "\n"

@@ -522,9 +522,9 @@ def _run_processes(pending: list[StudyRun], study: Study, checkpoint_dir: Path |
 
 def run_study(path: str | Path | Study, jobs: int = 1, checkpoint_dir: str | Path | None = None, progress: bool = True,
               poll_s: float = 0.5, backend: str = "processes", address: str | None = None,
-              only: list[str] | None = None, report: bool = True) -> StudyResult:
+              only: list[str] | None = None, render_report: bool = True) -> StudyResult:
     """Every run of a study (a study file, or a :class:`Study` built in code: ``chdrl train --seeds --jobs``), then
-    its report (``report``; with ``only``: once every run of the study is finished). ``only``: the runs these names
+    its report (``render_report``; with ``only``: once every run of the study is finished). ``only``: the runs these names
     or globs match, in that order. ``backend``: "processes" (``jobs`` at once, here) or "ray" (Ray tasks, on a
     local Ray or the cluster at ``address``: :mod:`chdrl.lab.study_ray`)."""
     from chdrl.core.progress import progress_bar
@@ -600,7 +600,7 @@ def run_study(path: str | Path | Study, jobs: int = 1, checkpoint_dir: str | Pat
             signal.signal(signum, handler)
     report = None
     whole = not only or all(reached_budget(r.dir, total) for r in runs)  # --only: no report of part of a study
-    if report and whole and any((r.dir / "summary.json").is_file() for r in runs):
+    if render_report and whole and any((r.dir / "summary.json").is_file() for r in runs):
         report = study.out / "report"
         make_report([study.out, *report_runs(study)], report, command=f"chdrl study {study.source}")
     if failed:
