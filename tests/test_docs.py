@@ -26,3 +26,18 @@ def test_readme_is_a_front_door():
     for page in ("quickstart", "concepts", "recipes", "cli", "reproducibility", "performance", "ray", "decisions",
                  "results", "api"):
         assert f"docs/{page}.md" in readme and (ROOT / "docs" / f"{page}.md").is_file()
+
+
+def test_the_public_api_is_importable_from_chdrl_lazily():
+    """Every name of chdrl.__all__ resolves, from the module that defines it; ``import chdrl`` loads no torch."""
+    import subprocess
+    import sys
+
+    import chdrl
+
+    for name in chdrl.__all__:
+        assert getattr(chdrl, name) is not None, name
+    assert chdrl.LocalGlobalMemory.__module__ == "chdrl.memory.local_global"
+    probe = subprocess.run([sys.executable, "-c", "import sys, chdrl; print('torch' in sys.modules)"],
+                           capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert probe.stdout.strip() == "False", probe.stderr
