@@ -32,11 +32,11 @@ CONFIGS = {
                              share_global=False),
 }
 
-PINNED = {("default", 0): "c1ee5c9a69cbad6c", ("default", 1): "226a2de7fbbf1315",
-          ("p1_ready_at_1", 0): "08c40aea8bf7c42c", ("p1_ready_at_1", 1): "df0604a9432a8f66",
-          ("p0", 0): "d2ccd1094cee7868", ("p0", 1): "cddffd002d25b95e",
-          ("no_local", 0): "9823eb8b80f8fffa", ("no_local", 1): "424ce78399542b68",
-          ("no_shared_global", 0): "0c06ab46879589e6", ("no_shared_global", 1): "0c6d7629f214ee32",
+PINNED = {("default", 0): "202a8eb29779373a", ("default", 1): "10235b795112c04e",
+          ("p1_ready_at_1", 0): "00360752a4301803", ("p1_ready_at_1", 1): "4f7cf7a8919ff87e",
+          ("p0", 0): "f321ae33ed64fa45", ("p0", 1): "65cf4c39f5a11b28",
+          ("no_local", 0): "b2a27cff24995354", ("no_local", 1): "963b4c3af95f8857",
+          ("no_shared_global", 0): "97b4c118afbb3d72", ("no_shared_global", 1): "86f66d3a4f4a624e",
           ("boundary", 0): "10c07d1ce01d7a41", ("boundary", 1): "10c07d1ce01d7a41", ("boundary", 5): "d1835e91dc8ce00a"}
 
 
@@ -44,6 +44,8 @@ def _episode(gen: torch.Generator, T: int, start_id: int, shape=None) -> TensorD
     obs = torch.randn(T, OBS, generator=gen)
     obs[:, 0] = torch.arange(start_id, start_id + T, dtype=torch.float32)  # unique transition ids
     done = torch.rand(T, 1, generator=gen) < 0.1
+    if shape is None:  # one episode: it may end only at its last step (add_episode checks it)
+        done[:-1] = False
     td = TensorDict({
         "observation": obs,
         "action": torch.randn(T, ACT, generator=gen),

@@ -242,3 +242,68 @@ def test_arguments_validated_by_memory_config():
         LocalGlobalMemory(local_capacity=10, min_local=11)
     mem = LocalGlobalMemory(global_capacity=1e3, local_capacity=10, min_local=5)  # as recipes: 1e3 is an int
     assert mem.global_capacity == 1000 and type(mem.global_capacity) is int
+
+
+def _collector_batch(T: int, dones: list[int], truncs: list[int] = (), traj_ids=None, flag_shape=(1,)):
+    """A collector-like batch [T] with rewards 1..T and done / truncated flags of shape [T, *flag_shape]."""
+    done = torch.zeros(T, *flag_shape, dtype=torch.bool)
+    trunc = torch.zeros(T, *flag_shape, dtype=torch.bool)
+    done[list(dones)] = True
+    trunc[list(truncs)] = True
+    td = TensorDict({"observation": torch.arange(T, dtype=torch.float32)[:, None].expand(T, 3).clone(),
+                     "action": torch.zeros(T, 2),
+                     ("next", "observation"): torch.zeros(T, 3),
+                     ("next", "reward"): torch.arange(1, T + 1, dtype=torch.float32)[:, None],
+                     ("next", "done"): done | trunc, ("next", "terminated"): done, ("next", "truncated"): trunc},
+                    batch_size=[T])
+    if traj_ids is not None:
+        td.set(("collector", "traj_ids"), torch.tensor(traj_ids))
+    return td
+
+
+@pytest.mark.parametrize("flag_shape", [(), (1,)])
+def test_split_episodes_uses_done_truncated_and_traj_ids(flag_shape):
+    from chdrl.memory import split_episodes
+
+    batch = _collector_batch(10, dones=[2], truncs=[5], flag_shape=flag_shape)
+    finished, unfinished = split_episodes(batch)
+    assert [ep.shape[0] for ep in finished] == [3, 3] and [ep.shape[0] for ep in unfinished] == [4]
+    # a collector that reset without a flag (traj_ids change at step 7): the piece before it is unfinished
+    batch = _collector_batch(10, dones=[2], traj_ids=[0, 0, 0, 1, 1, 1, 1, 2, 2, 2], flag_shape=flag_shape)
+    finished, unfinished = split_episodes(batch)
+    assert [ep.shape[0] for ep in finished] == [3] and [ep.shape[0] for ep in unfinished] == [4, 3]
+    # two envs [N, T]: each row on its own
+    finished, unfinished = split_episodes(torch.stack([_collector_batch(4, [1]), _collector_batch(4, [3])]))
+    assert [ep.shape[0] for ep in finished] == [2, 4] and [ep.shape[0] for ep in unfinished] == [2]
+
+
+def test_add_collector_batch_gates_each_finished_episode():
+    """The memory rule per episode: the first episode's return (1+2+3 = 6) is below R_m = 10, the second's
+    (4+5+6+7 = 22) above it; the unfinished tail goes to global only."""
+    mem = LocalGlobalMemory(global_capacity=100, local_capacity=100, min_local=0, batch_size=2, seed=0)
+    gates = mem.add_collector_batch(_collector_batch(9, dones=[2, 6]), from_global_agent=True, min_score=10.0)
+    assert gates == [False, True] and mem.len_global == 9 and mem.len_local == 4
+    mem.add_collector_batch(_collector_batch(9, dones=[2, 6]), from_global_agent=False, accepted_transfer=False,
+                            min_score=-1e9)
+    assert mem.len_local == 4  # a local agent that received no transfer: global only
+
+
+def test_add_episode_refuses_two_episodes():
+    mem = LocalGlobalMemory(global_capacity=100, local_capacity=100, min_local=0, batch_size=2, seed=0)
+    with pytest.raises(ValueError, match="add_episode takes one episode, but an episode ends at step 2 of 8"):
+        mem.add_episode(_collector_batch(8, dones=[2, 7]), from_global_agent=True)
+    with pytest.raises(ValueError, match="traj_ids differ"):
+        mem.add_episode(_collector_batch(4, dones=[3], traj_ids=[0, 0, 1, 1]), from_global_agent=True)
+    assert mem.len_global == 0
+    assert mem.add_episode(_collector_batch(8, dones=[7]), from_global_agent=True)  # one episode, to local too
+
+
+def test_a_to_local_mask_of_torchrl_flag_shape():
+    """``TO_LOCAL`` shaped [T, 1], like TorchRL's done flags, with mixed values: the True rows go to local."""
+    mem = LocalGlobalMemory(global_capacity=100, local_capacity=100, min_local=0, batch_size=2, seed=0)
+    batch = _collector_batch(6, dones=[5]).select(*TRANSITION_KEYS)
+    batch.set(TO_LOCAL, torch.tensor([[True], [False], [True], [False], [False], [True]]))
+    mem.extend(batch)
+    assert mem.len_global == 6 and mem.len_local == 3
+    stored = mem.local_buffer.storage.get(torch.arange(3))["observation"][:, 0]
+    assert stored.tolist() == [0.0, 2.0, 5.0]

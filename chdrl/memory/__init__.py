@@ -7,6 +7,7 @@ from chdrl.memory.local_global import (
     MemoryArgs,
     TransitionBuffer,
     bytes_per_transition,
+    split_episodes,
 )
 from chdrl.memory.sampler import BernoulliSampler
 from chdrl.memory.storage import LocalGlobalStorage, MemmapFilesStorage
@@ -23,4 +24,5 @@ __all__ = [
     "MemoryArgs",
     "TransitionBuffer",
     "bytes_per_transition",
+    "split_episodes",
 ]

@@ -104,6 +104,58 @@ def _select(td: TensorDictBase, name: str, *, one_dim: bool) -> TensorDictBase:
     return out
 
 
+def _flag(td: TensorDictBase, key) -> torch.Tensor | None:
+    """A done-like flag of ``td`` as a bool vector over its first dim (TorchRL's ``[T]`` or ``[T, 1]``)."""
+    value = td.get(key, None)
+    return None if value is None else value.reshape(td.shape[0], -1).any(-1).bool()
+
+
+def _episode_ends(td: TensorDictBase) -> torch.Tensor:
+    """Where an episode ends in a ``[T]`` batch: ``("next", "done")`` or ``("next", "truncated")``."""
+    ends = torch.zeros(td.shape[0], dtype=torch.bool, device=td.device)
+    for key in (("next", "done"), ("next", "truncated")):
+        flag = _flag(td, key)
+        if flag is not None:
+            ends |= flag
+    return ends
+
+
+def _check_one_episode(td: TensorDictBase) -> None:
+    ends = _episode_ends(td)[:-1].nonzero().flatten()
+    traj = td.get(("collector", "traj_ids"), None)
+    several_trajectories = traj is not None and bool((traj.reshape(-1) != traj.reshape(-1)[0]).any())
+    if ends.numel() or several_trajectories:
+        where = f"an episode ends at step {int(ends[0])} of {td.shape[0]}" if ends.numel() else "traj_ids differ"
+        raise ValueError(f"add_episode takes one episode, but {where}; split a batch of several with "
+                         f"chdrl.memory.split_episodes (or add it with add_collector_batch)")
+
+
+def split_episodes(batch: TensorDictBase) -> tuple[list[TensorDictBase], list[TensorDictBase]]:
+    """Split a collector batch ``[T]`` (or ``[N, T]``: N envs) into ``(finished, unfinished)`` episodes.
+
+    An episode ends where ``("next", "done")`` or ``("next", "truncated")`` is set (shapes ``[..., T]`` or
+    ``[..., T, 1]``); with ``("collector", "traj_ids")`` a change of trajectory id also starts a new one. The
+    pieces after the last end of each env's row are ``unfinished`` (an episode the next batch continues).
+    """
+    if not isinstance(batch, TensorDictBase) or batch.batch_dims not in (1, 2):
+        raise ValueError("split_episodes takes a TensorDict of batch_size [T] or [N, T]")
+    rows = [batch] if batch.batch_dims == 1 else list(batch.unbind(0))
+    finished, unfinished = [], []
+    for row in rows:
+        ends = _episode_ends(row)
+        traj = row.get(("collector", "traj_ids"), None)
+        if traj is not None:
+            traj = traj.reshape(row.shape[0], -1)[:, 0]
+            ends[:-1] |= traj[1:] != traj[:-1]  # the last step of a trajectory the collector left
+        start = 0
+        for end in ends.nonzero().flatten().tolist():
+            (finished if _episode_ends(row[end:end + 1]).item() else unfinished).append(row[start:end + 1])
+            start = end + 1
+        if start < row.shape[0]:
+            unfinished.append(row[start:])
+    return finished, unfinished
+
+
 def _storage_nbytes(storage) -> int:
     if not storage.initialized:
         return 0
@@ -284,6 +336,7 @@ class LocalGlobalMemory(TransitionBuffer):
         the minimum of the agents' current scores). ``episode_return`` defaults to the sum of ``("next", "reward")``.
         """
         data = _select(episode, "episode", one_dim=True)
+        _check_one_episode(episode)
         to_global, to_local = self._writer.route(data, from_global_agent=from_global_agent,
                                                  accepted_transfer=accepted_transfer,
                                                  episode_return=episode_return, min_score=min_score)
@@ -291,6 +344,20 @@ class LocalGlobalMemory(TransitionBuffer):
             data.set(TO_LOCAL, torch.full(data.batch_size, to_local, device=data.device))
             self.extend(data)
         return to_local
+
+    def add_collector_batch(self, batch: TensorDictBase, *, from_global_agent: bool, accepted_transfer: bool = False,
+                            min_score: float = float("-inf")) -> list[bool]:
+        """Store a collector batch episode by episode under the memory rule; returns each finished episode's
+        ``to_local``. The batch is split by :func:`split_episodes`; each finished episode is gated as in
+        :meth:`add_episode` (its return: the sum of its rewards), and an episode still running at the batch's end
+        goes to global memory only (it has no return yet). To store episodes as a collector ends them across
+        batches, keep the unfinished tail and prepend it to the next batch (what chdrl's agents do)."""
+        finished, unfinished = split_episodes(batch)
+        gates = [self.add_episode(ep, from_global_agent=from_global_agent, accepted_transfer=accepted_transfer,
+                                  min_score=min_score) for ep in finished]
+        for tail in unfinished:
+            self.add_episode(tail, from_global_agent=from_global_agent, min_score=float("inf"))
+        return gates
 
     def add_transitions(self, td: TensorDictBase) -> None:
         """Plain write to global memory only (SAC warm-up / single-agent SAC). Any batch shape."""

@@ -80,7 +80,8 @@ class LocalGlobalWriter(Writer):
         data = data.select(*TRANSITION_KEYS)
         if data.batch_dims != 1:
             data = data.reshape(-1)
-            to_local = None if to_local is None else to_local.reshape(-1)
+        if to_local is not None:  # TorchRL's flag shapes: [*B] or [*B, 1]
+            to_local = to_local.reshape(-1)
         index = _fifo(self.global_writer, data)
         if to_local is not None and self.use_local and to_local.any():
             _fifo(self.local_writer, data if to_local.all() else data[to_local])
