@@ -114,3 +114,40 @@ def test_transfer_acts_only_on_a_batch_that_carries_an_iterations_scores(pool):
 def test_minus_inf_gap_transfers_everything(pool):
     events = _hook(pool, gap=-math.inf).step({"sac": 0.0, "ppo": 0.0, "cem": 0.0})
     assert len(events) == 3
+
+
+def test_the_hook_needs_no_pool_and_no_agent_stack(tmp_path):
+    """A TorchRL user's two policies (TorchRLPolicy: a module and its optimizer), a scores callable, the gap f:
+    the transfer fires past the gap and not below it; importing the hook loads no chdrl agent."""
+    import subprocess
+    import sys
+
+    import torch
+
+    from chdrl.coop.transfer import PolicyTransferHook, TorchRLPolicy
+
+    probe = subprocess.run([sys.executable, "-c", "import sys, chdrl.coop.transfer; "
+                                                  "print(any(m.startswith('chdrl.agents') for m in sys.modules))"],
+                           capture_output=True, text=True, timeout=120)
+    assert probe.stdout.strip() == "False", probe.stderr
+    torch.manual_seed(0)
+    nets = {name: torch.nn.Linear(3, 2) for name in ("lead", "follow")}
+    opts = {name: torch.optim.Adam(net.parameters()) for name, net in nets.items()}
+    for opt, net in zip(opts.values(), nets.values()):
+        net(torch.ones(1, 3)).sum().backward()
+        opt.step()
+    agents = {name: TorchRLPolicy(nets[name], opts[name]) for name in nets}
+    scores = {"lead": 50.0, "follow": 0.0}
+    events = []
+    hook = PolicyTransferHook(agents, [("lead", "follow")], gap=100.0, scores=lambda batch: scores,
+                              global_agent="lead", on_event=events.append)
+    hook(None)  # a gap of 50 < f = 100: nothing moves
+    assert events == [] and not torch.equal(nets["lead"].weight, nets["follow"].weight)
+    scores["lead"] = 150.0
+    hook(None)
+    assert [(e.src, e.dst, e.gap) for e in events] == [("lead", "follow", 150.0)]
+    assert torch.equal(nets["lead"].weight, nets["follow"].weight) and torch.equal(nets["lead"].bias, nets["follow"].bias)
+    assert not opts["follow"].state and opts["lead"].state  # the receiver's Adam moments were reset
+    assert agents["follow"].accepted_transfer  # from the global agent: the memory rule's flag
+    with pytest.raises(ValueError, match="no agent named 'nobody'"):
+        PolicyTransferHook(agents, [("lead", "nobody")], gap=1.0)

@@ -8,7 +8,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from chdrl.agents import Agent
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # (no agent stack to import a pool's type)
+    from chdrl.agents import Agent
 
 
 @dataclass

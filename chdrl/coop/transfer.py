@@ -18,14 +18,92 @@ transfer is applied), so PPO -> CEM moves PPO's own scored policy.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
+from typing import Any, Protocol, runtime_checkable
 
 from tensordict import TensorDict, TensorDictBase
 
-from chdrl.agents import AgentKind
-from chdrl.config.schema import TransferEdge
 from chdrl.coop.pool import Pool
 from chdrl.coop.trainer_hook import ITERATION_SCORES, TrainerHook
+
+
+@runtime_checkable
+class Transferable(Protocol):
+    """What the policy transfer needs of an agent: its mean policy mu_phi, out and in, and its optimizers reset.
+
+    Optional: ``has_value`` / ``value_params()`` (a source's V(s)), ``set_value(params)`` and ``kind ==
+    "on_policy"`` (a destination that takes it), ``accepted_transfer`` (set on a receiver from the global agent:
+    the memory rule reads it), ``reinject_member(params, member)`` (population destinations, ``reinject``).
+    chdrl's agents (:class:`chdrl.agents.Agent`) are transferable; :class:`TorchRLPolicy` adapts a plain TorchRL
+    actor and its optimizer.
+    """
+
+    def get_mean_policy(self) -> TensorDictBase: ...
+
+    def set_mean_policy(self, params: TensorDictBase, member: int | None = None) -> None: ...
+
+    def reset_optimizers(self) -> None: ...
+
+
+class TorchRLPolicy:
+    """A plain TorchRL (or torch) policy as a :class:`Transferable`: ``module``'s parameters are its mean policy,
+    and a transfer into it resets ``optimizer``'s moments (the receiver's Adam state belongs to other weights)."""
+
+    def __init__(self, module, optimizer=None):
+        self.module, self.optimizer = module, optimizer
+        self.accepted_transfer = False
+
+    def get_mean_policy(self) -> TensorDictBase:
+        return TensorDict.from_module(self.module).detach().clone()
+
+    def set_mean_policy(self, params: TensorDictBase, member: int | None = None) -> None:
+        TensorDict.from_module(self.module).data.copy_(params)
+
+    def reset_optimizers(self) -> None:
+        if self.optimizer is not None:
+            self.optimizer.state.clear()
+
+
+@dataclass(frozen=True)
+class Edge:
+    """One arrow of the hierarchy: ``src``'s mean policy may move to ``dst`` (to population ``member``), with its
+    V(s) when ``value`` and both have one. A recipe's ``coop.transfers`` entries have the same fields."""
+
+    src: str
+    dst: str
+    member: int | None = None
+    value: bool = True
+
+
+def _edge(e) -> Edge:
+    if isinstance(e, Edge):
+        return e
+    if isinstance(e, Mapping):
+        return Edge(**e)
+    if isinstance(e, tuple):
+        return Edge(*e)
+    return Edge(e.src, e.dst, getattr(e, "member", None), getattr(e, "value", True))  # e.g. a recipe's edge
+
+
+class _Agents:
+    """What the hook reads of a pool, for agents given without one."""
+
+    def __init__(self, agents: Mapping[str, Transferable], global_agent: str | None, summed_steps, iteration):
+        self.agents, self.global_name = dict(agents), global_agent
+        self._summed_steps, self._iteration = summed_steps, iteration
+        self.scores: dict[str, float] = {}
+
+    @property
+    def summed_steps(self) -> int:
+        return int(self._summed_steps()) if self._summed_steps is not None else 0
+
+    @property
+    def iteration(self) -> int:
+        return int(self._iteration()) if self._iteration is not None else 0
+
+    def is_global(self, name: str) -> bool:
+        return name == self.global_name
 
 
 @dataclass
@@ -56,13 +134,33 @@ class ReinjectionEvent:
 
 
 class PolicyTransferHook(TrainerHook):
-    """Runs after the scores of each batch (``post_steps_log``): acts on the batch's :data:`ITERATION_SCORES`."""
+    """Algorithm 1 lines 11-19 as a TorchRL trainer hook, at the ``post_steps_log`` stage of any ``Trainer``.
+
+    ``agents``: a chdrl :class:`~chdrl.coop.pool.Pool`, or a mapping of names to :class:`Transferable` agents
+    (chdrl agents, or :class:`TorchRLPolicy` around a TorchRL actor and its optimizer). ``edges``: arrows
+    ``src -> dst`` (:class:`Edge`, ``(src, dst)`` tuples, mappings, or a recipe's ``coop.transfers``). ``gap``: f; an
+    arrow fires when ``S_src - S_dst > f``. Scores: ``scores(batch)`` returns ``{name: score}`` when an
+    iteration's scores are to be acted on, else ``None``; by default they are read from the batch's
+    :data:`~chdrl.coop.trainer_hook.ITERATION_SCORES` entry (``"iteration_scores"``, a non-tensor ``dict``),
+    which chdrl's scoring hook writes. ``global_agent`` names the agent whose receivers count as having
+    accepted a transfer (the memory rule); ``summed_steps`` / ``iteration`` are callables for the events (a
+    Pool has both). :meth:`step` acts on given scores directly.
+    """
 
     stage = "post_steps_log"
 
-    def __init__(self, pool: Pool, edges: list[TransferEdge], gap: float, on_event=None, on_decision=None,
-                 reinject: bool = False):
-        self.pool, self.edges, self.gap = pool, list(edges), float(gap)
+    def __init__(self, agents: Pool | Mapping[str, Transferable], edges: Iterable, gap: float, on_event=None,
+                 on_decision=None, reinject: bool = False, scores: Callable[[Any], dict | None] | None = None,
+                 global_agent: str | None = None, summed_steps: Callable[[], int] | None = None,
+                 iteration: Callable[[], int] | None = None):
+        pool = agents if isinstance(agents, Pool) else _Agents(agents, global_agent, summed_steps, iteration)
+        self.pool, self.edges, self.gap = pool, [_edge(e) for e in edges], float(gap)
+        for edge in self.edges:
+            for name in (edge.src, edge.dst):
+                if name not in pool.agents:
+                    raise ValueError(f"transfer edge {edge.src} -> {edge.dst}: no agent named {name!r} "
+                                     f"(agents: {', '.join(pool.agents)})")
+        self.scores = scores
         self.on_event = on_event  # every TransferEvent and ReinjectionEvent
         self.on_decision = on_decision  # (src, dst, S_src - S_dst, fired, summed step) for every arrow
         self.events: list[TransferEvent] = []
@@ -70,7 +168,7 @@ class PolicyTransferHook(TrainerHook):
         self.reinjections: list[ReinjectionEvent] = []
         self.stored: dict[tuple[str, int], tuple[str, int, TensorDictBase]] = {}  # (dst, member) -> src, step, mu_phi
 
-    def decide(self, scores: dict[str, float]) -> list[TransferEdge]:
+    def decide(self, scores: dict[str, float]) -> list[Edge]:
         """Arrows whose performance gap exceeds f on these scores (paper: "when to transfer")."""
         return [e for e in self.edges if scores[e.src] - scores[e.dst] > self.gap]
 
@@ -83,13 +181,13 @@ class PolicyTransferHook(TrainerHook):
         agents = self.pool.agents
         sources = {e.src for e in chosen}
         policies = {s: agents[s].get_mean_policy() for s in sources}
-        values = {s: agents[s].value_params() for s in sources if agents[s].has_value}
+        values = {s: agents[s].value_params() for s in sources if getattr(agents[s], "has_value", False)}
         values = {s: v for s, v in values.items() if v is not None}
         new = []
         for edge in chosen:
             dst = agents[edge.dst]
             dst.set_mean_policy(policies[edge.src], member=edge.member)
-            copy_value = edge.value and edge.src in values and dst.kind is AgentKind.ON_POLICY
+            copy_value = edge.value and edge.src in values and getattr(dst, "kind", None) == "on_policy"
             if copy_value:
                 dst.set_value(values[edge.src])
             dst.reset_optimizers()
@@ -121,8 +219,10 @@ class PolicyTransferHook(TrainerHook):
         return new
 
     def __call__(self, batch: TensorDictBase) -> None:
-        scores = batch.get_non_tensor(ITERATION_SCORES, None)
+        scores = self.scores(batch) if self.scores is not None else batch.get_non_tensor(ITERATION_SCORES, None)
         if scores is not None:
+            if isinstance(self.pool, _Agents):
+                self.pool.scores = dict(scores)
             self.step(scores)
 
     def state_dict(self):
