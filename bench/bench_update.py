@@ -48,11 +48,10 @@ OBS, ACT = 11, 3  # Hopper-v5
 def _fill(memory, n: int, seed: int) -> None:
     g = torch.Generator().manual_seed(seed)
     term = torch.rand(n, 1, generator=g) < 0.01
-    memory.add_episode(TensorDict({
+    memory.add_transitions(TensorDict({  # (transitions of many episodes: global memory, as a warm-up fills it)
         "observation": torch.randn(n, OBS, generator=g), "action": torch.rand(n, ACT, generator=g) * 2 - 1,
         "next": {"observation": torch.randn(n, OBS, generator=g), "reward": torch.randn(n, 1, generator=g),
-                 "terminated": term, "done": term, "truncated": torch.zeros(n, 1, dtype=torch.bool)}}, [n]),
-        from_global_agent=True, min_score=float("inf"))
+                 "terminated": term, "done": term, "truncated": torch.zeros(n, 1, dtype=torch.bool)}}, [n]))
 
 
 class Chdrl:

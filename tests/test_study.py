@@ -153,8 +153,10 @@ def test_ctrl_c_pauses_a_study_whose_runs_then_resume_exactly(recipes, reference
     no cut), so the study run again ends with the uninterrupted study's curves, whenever it was paused."""
     path = _write_study(recipes.parent / "paused", "results")
     out = path.parent / "results"
+    # (SIGINT as at a terminal: a test session started in the background passes SIGINT on ignored)
     proc = subprocess.Popen(_study_cmd(path, "--only", "tiny_cspc_seed0"), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None:  # mid-run: past the warm-up's first scoring
         rows = out / "tiny_cspc_seed0" / "scalars" / "sac" / "eval_score.csv"
