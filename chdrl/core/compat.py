@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
+from torchrl.data import ReplayBuffer  # (plain_sample: the global agent's every update)
 
 # tensordict 0.14: ``TensorDictBase.from_any(tensor)`` returns the tensor unchanged, but only after
 # ``importlib.util.find_spec("pandas")`` (a sys.path search, ~0.1 ms) on every call. TensorDictModule
@@ -209,8 +210,6 @@ def writer_capacity(writer) -> int:
 def plain_sample(buffer, batch_size: int, return_info: bool = False):
     """``ReplayBuffer.sample``, bypassing ``TensorDictReplayBuffer.sample``: no ``index`` entry in the batch and no
     priority bookkeeping, which the memory's samplers do not use."""
-    from torchrl.data import ReplayBuffer
-
     return ReplayBuffer.sample(buffer, batch_size, return_info=return_info)
 
 
