@@ -77,8 +77,9 @@ def _parser() -> argparse.ArgumentParser:
     study.add_argument("--only", nargs="+", default=None, metavar="RUN",
                        help="run just these runs (names such as c3sac_walker2d_seed1, or globs), in this order; "
                             "the report waits until every run of the study is finished")
-    study.add_argument("--backend", choices=["processes", "ray"], default="processes",
-                       help="processes: --jobs runs at once on this machine; ray: each run a Ray task (chdrl[ray])")
+    study.add_argument("--backend", choices=["process", "ray", "processes"], default="process",
+                       help="process: a process per run, --jobs at once on this machine (processes: the same); "
+                            "ray: each run a Ray task (chdrl[ray])")
     study.add_argument("--address", default=None, metavar="ADDR",
                        help="with --backend ray: the Ray cluster (HOST:PORT or auto); default: a local Ray")
     return parser

@@ -480,3 +480,15 @@ def test_only_runs_the_named_runs_in_order_and_reports_once_all_are_in(recipes, 
     result = run_study(path, only=["tiny_sac_*"], progress=False)
     assert sorted(result.skipped) == ["tiny_sac_seed0", "tiny_sac_seed1"] and not result.started
     assert "from 4 runs" in (result.report / "README.md").read_text()  # the whole study is in: its report
+
+
+def test_the_backend_word_is_process_as_in_coop_backend():
+    """``--backend process`` (the word of the recipe's ``coop.backend``); ``processes`` is accepted as the same."""
+    from chdrl.cli import _parser
+    from chdrl.core.errors import ChdrlError
+    from chdrl.lab.study import run_study
+
+    assert _parser().parse_args(["study", "s.yaml"]).backend == "process"
+    assert _parser().parse_args(["study", "s.yaml", "--backend", "processes"]).backend == "processes"
+    with pytest.raises(ChdrlError, match="--backend must be 'process' or 'ray', got 'threads'"):
+        run_study("s.yaml", backend="threads")

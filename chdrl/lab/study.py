@@ -521,17 +521,19 @@ def _run_processes(pending: list[StudyRun], study: Study, checkpoint_dir: Path |
 
 
 def run_study(path: str | Path | Study, jobs: int = 1, checkpoint_dir: str | Path | None = None, progress: bool = True,
-              poll_s: float = 0.5, backend: str = "processes", address: str | None = None,
+              poll_s: float = 0.5, backend: str = "process", address: str | None = None,
               only: list[str] | None = None, render_report: bool = True) -> StudyResult:
     """Every run of a study (a study file, or a :class:`Study` built in code: ``chdrl train --seeds --jobs``), then
     its report (``render_report``; with ``only``: once every run of the study is finished). ``only``: the runs these names
-    or globs match, in that order. ``backend``: "processes" (``jobs`` at once, here) or "ray" (Ray tasks, on a
+    or globs match, in that order. ``backend``: "process" (a process per run, ``jobs`` at once, here; the word of ``coop.backend``; "processes" is
+    accepted too) or "ray" (Ray tasks, on a
     local Ray or the cluster at ``address``: :mod:`chdrl.lab.study_ray`)."""
     from chdrl.core.progress import progress_bar
     from chdrl.lab.report import make_report
 
-    if backend not in ("processes", "ray"):
-        raise ChdrlError(f"--backend must be 'processes' or 'ray', got '{backend}'")
+    backend = "process" if backend == "processes" else backend
+    if backend not in ("process", "ray"):
+        raise ChdrlError(f"--backend must be 'process' or 'ray', got '{backend}'")
     if jobs < 1:
         raise ChdrlError(f"--jobs must be >= 1, got {jobs}")
     if address is not None and backend != "ray":
