@@ -30,10 +30,10 @@ from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, RoundRobinWriter, TensorDictReplayBuffer
 
 try:
-    from chdrl.memory import LocalGlobalMemory, bytes_per_transition
+    from chdrl.memory import TRANSITION_KEYS, LocalGlobalMemory, bytes_per_transition
 except ImportError:  # run as `python bench/bench_memory.py` from a checkout without installing
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from chdrl.memory import LocalGlobalMemory, bytes_per_transition
+    from chdrl.memory import TRANSITION_KEYS, LocalGlobalMemory, bytes_per_transition
 
 OBS, ACT = 17, 6
 
@@ -88,7 +88,7 @@ def main() -> None:
     bs = args.batch_size
 
     mem = LocalGlobalMemory(global_capacity=g_cap, local_capacity=l_cap, p_local=0.3,
-                            min_local=min_local, batch_size=bs, seed=0)
+                            min_local=min_local, batch_size=bs, seed=0, keys=TRANSITION_KEYS)
     chunk = min(100_000, g_cap)
     for _ in range(0, l_cap, 1000):  # qualified global-agent episodes -> global + local
         mem.add_episode(transitions(1000, 1.0), from_global_agent=True, episode_return=1.0)

@@ -26,7 +26,7 @@ from tensordict import TensorDict
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from chdrl.config import validate_recipe  # noqa: E402
 from chdrl.runtime.setup import build_agents  # noqa: E402
-from chdrl.memory import LocalGlobalMemory  # noqa: E402
+from chdrl.memory import TRANSITION_KEYS, LocalGlobalMemory  # noqa: E402
 
 # mode name -> SACConfig keys
 MODES = {
@@ -76,7 +76,7 @@ class Chdrl:
         if nofix:  # a backend of its own, so dynamo does not hand this graph to the fixed mode (or back)
             self.agent._forward = torch.compile(self.agent.loss, options={"cpp.enable_kernel_profile": False})
         self.memory = LocalGlobalMemory(global_capacity=fill + 1, local_capacity=1, p_local=0.0, min_local=1,
-                                        batch_size=batch, use_local=False, seed=0)
+                                        batch_size=batch, use_local=False, seed=0, keys=TRANSITION_KEYS)
         _fill(self.memory, fill, 0)
         torch.set_num_threads(threads)
         self.updates(warmup)  # warm-up (and compilation) outside the timed rounds

@@ -75,10 +75,10 @@ def test_a_format_1_checkpoint_is_refused_then_converted_on_request(tmp_path):
 def test_a_replay_memory_resumes_through_a_checkpoint_file(tmp_path):
     """TensorDict state_dicts keep their batch sizes in ``_metadata``: the plain form keeps it, so a filled
     memory loaded from a checkpoint file samples exactly what the saved one would."""
-    from chdrl.memory import LocalGlobalMemory
+    from chdrl.memory import TRANSITION_KEYS, LocalGlobalMemory
 
     def memory():
-        return LocalGlobalMemory(global_capacity=64, local_capacity=16, min_local=4, batch_size=8, seed=3)
+        return LocalGlobalMemory(global_capacity=64, local_capacity=16, min_local=4, batch_size=8, seed=3, keys=TRANSITION_KEYS)
 
     saved = memory()
     steps = 40

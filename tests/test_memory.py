@@ -48,7 +48,7 @@ def marked_memory(p_local, seed=0, **kw):
     """Global holds only marker-0 data, local only marker-1 data (its copies evicted from global)."""
     mem = LocalGlobalMemory(
         global_capacity=2000, local_capacity=1000, p_local=p_local, min_local=1000,
-        batch_size=32, seed=seed, **kw,
+        batch_size=32, seed=seed, **kw, keys=TRANSITION_KEYS,
     )
     for i in range(10):
         assert mem.add_episode(make_episode(100, mark=1.0, start_id=100 * i), from_global_agent=True)
@@ -100,7 +100,7 @@ def test_p_extremes(p, expected):
 
 def test_only_global_before_min_local():
     mem = LocalGlobalMemory(global_capacity=5000, local_capacity=1000, p_local=1.0, min_local=600,
-                            batch_size=16, seed=0)
+                            batch_size=16, seed=0, keys=TRANSITION_KEYS)
     mem.add_transitions(make_episode(2000, mark=0.0))
     mem.add_episode(make_episode(500, mark=1.0), from_global_agent=True)
     assert mem.len_local == 500 and not mem.local_ready
@@ -114,7 +114,7 @@ def test_only_global_before_min_local():
 
 
 def test_local_fifo_eviction():
-    mem = LocalGlobalMemory(global_capacity=1000, local_capacity=10, min_local=0, seed=0)
+    mem = LocalGlobalMemory(global_capacity=1000, local_capacity=10, min_local=0, seed=0, keys=TRANSITION_KEYS)
     for i in range(3):
         mem.add_episode(make_episode(4, start_id=4 * i), from_global_agent=True)
     assert mem.len_local == 10
@@ -131,7 +131,7 @@ def test_local_fifo_eviction():
 
 
 def test_global_keeps_everything_below_capacity():
-    mem = LocalGlobalMemory(global_capacity=5000, local_capacity=100, min_local=0, seed=0)
+    mem = LocalGlobalMemory(global_capacity=5000, local_capacity=100, min_local=0, seed=0, keys=TRANSITION_KEYS)
     total = 0
     g = torch.Generator().manual_seed(0)
     for i in range(40):
@@ -146,7 +146,7 @@ def test_global_keeps_everything_below_capacity():
 
 
 def test_gating_rules():
-    mem = LocalGlobalMemory(global_capacity=1000, local_capacity=1000, min_local=0, seed=0)
+    mem = LocalGlobalMemory(global_capacity=1000, local_capacity=1000, min_local=0, seed=0, keys=TRANSITION_KEYS)
     ep = make_episode(10, reward=1.0)  # default return = sum of rewards = 10
     # global agent: accepted on return alone
     assert mem.add_episode(ep, from_global_agent=True, min_score=9.9) is True
@@ -172,7 +172,7 @@ def test_gating_rules():
 
 
 def test_add_transitions_global_only_any_shape():
-    mem = LocalGlobalMemory(global_capacity=100, local_capacity=10, min_local=0, seed=0)
+    mem = LocalGlobalMemory(global_capacity=100, local_capacity=10, min_local=0, seed=0, keys=TRANSITION_KEYS)
     td = make_episode(12).reshape(3, 4)
     mem.add_transitions(td)
     assert (mem.len_global, mem.len_local) == (12, 0)
@@ -193,7 +193,7 @@ def _ids(td):
 
 def test_same_seed_same_batches():
     kw = dict(global_capacity=800, local_capacity=300, p_local=0.5, min_local=100, batch_size=16)
-    a, b, c = (LocalGlobalMemory(seed=s, **kw) for s in (7, 7, 8))
+    a, b, c = (LocalGlobalMemory(seed=s, **kw, keys=TRANSITION_KEYS) for s in (7, 7, 8))
     for m in (a, b, c):
         _fill(m)
     sa = [(_ids(a.sample()), a.last_from_local) for _ in range(50)]
@@ -206,11 +206,11 @@ def test_same_seed_same_batches():
 
 def test_state_dict_round_trip():
     kw = dict(global_capacity=800, local_capacity=300, p_local=0.5, min_local=100, batch_size=16)
-    a = LocalGlobalMemory(seed=3, **kw)
+    a = LocalGlobalMemory(seed=3, **kw, keys=TRANSITION_KEYS)
     _fill(a)
     for _ in range(20):
         a.sample()
-    b = LocalGlobalMemory(seed=999, **kw)  # fresh instance, different seed
+    b = LocalGlobalMemory(seed=999, **kw, keys=TRANSITION_KEYS)  # fresh instance, different seed
     b.load_state_dict(a.state_dict())
     assert (b.len_global, b.len_local, b.n_batches, b.n_local_batches) == (
         a.len_global, a.len_local, a.n_batches, a.n_local_batches)
@@ -227,19 +227,19 @@ def test_state_dict_round_trip():
     a.add_transitions(make_episode(10, mark=-1.0))
     assert not torch.equal(_ids(stored(a.global_buffer)), _ids(stored(b.global_buffer)))
     # empty memory round trip
-    e = LocalGlobalMemory(seed=0, **kw)
-    f = LocalGlobalMemory(seed=1, **kw)
+    e = LocalGlobalMemory(seed=0, **kw, keys=TRANSITION_KEYS)
+    f = LocalGlobalMemory(seed=1, **kw, keys=TRANSITION_KEYS)
     f.load_state_dict(e.state_dict())
     assert len(f) == 0 and f.len_local == 0
     f.add_episode(make_episode(20), from_global_agent=True)
     assert f.sample().batch_size == torch.Size([16])
     with pytest.raises(ValueError, match="global_capacity"):
-        LocalGlobalMemory(seed=0, **{**kw, "global_capacity": 900}).load_state_dict(a.state_dict())
+        LocalGlobalMemory(seed=0, **{**kw, "global_capacity": 900}, keys=TRANSITION_KEYS).load_state_dict(a.state_dict())
 
 
 def test_ablation_no_local():
     mem = LocalGlobalMemory(global_capacity=2000, local_capacity=1000, p_local=1.0, min_local=0,
-                            batch_size=32, use_local=False, seed=0)
+                            batch_size=32, use_local=False, seed=0, keys=TRANSITION_KEYS)
     for i in range(10):
         assert mem.add_episode(make_episode(100, mark=1.0), from_global_agent=True,
                                episode_return=1e9) is False
@@ -252,7 +252,7 @@ def test_ablation_no_local():
 
 def test_ablation_no_shared_global():
     mem = LocalGlobalMemory(global_capacity=2000, local_capacity=1000, min_local=0, share_global=False,
-                            seed=0)
+                            seed=0, keys=TRANSITION_KEYS)
     assert mem.add_episode(make_episode(10), from_global_agent=False) is False
     assert mem.add_episode(make_episode(10), from_global_agent=False, accepted_transfer=True) is False
     assert (mem.len_global, mem.len_local) == (0, 0)
@@ -277,12 +277,12 @@ def test_ablation_no_shared_global():
 )
 def test_bad_constructor_args(kwargs, name):
     with pytest.raises(ValueError, match=name):
-        LocalGlobalMemory(**kwargs)
+        LocalGlobalMemory(**kwargs, keys=TRANSITION_KEYS)
 
 
 def test_bad_sample_and_episode_inputs():
     mem = LocalGlobalMemory(global_capacity=100, local_capacity=50, p_local=1.0, min_local=10,
-                            batch_size=16, seed=0)
+                            batch_size=16, seed=0, keys=TRANSITION_KEYS)
     with pytest.raises(ValueError, match="batch_size"):
         mem.sample()  # empty global
     mem.add_episode(make_episode(12, mark=1.0), from_global_agent=True)

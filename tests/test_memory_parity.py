@@ -167,7 +167,7 @@ def _digest(mem, ops):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_a_seed_draws_the_pinned_batches(name, seed):
     cfg = CONFIGS[name]
-    mem = LocalGlobalMemory(seed=seed, **cfg)
+    mem = LocalGlobalMemory(seed=seed, **cfg, keys=TRANSITION_KEYS)
     ops = list(_ops(100 + seed, 400, (cfg["global_capacity"], cfg["local_capacity"])))
     assert _digest(mem, ops) == PINNED[(name, seed)]
     # the program exercised what it should: local readiness changed hands, both memories wrapped around
@@ -186,28 +186,28 @@ def _torch_round_trip(state):
 
 
 def test_a_checkpoint_of_another_version_is_refused_plainly():
-    state = LocalGlobalMemory(seed=0, **CONFIGS["default"]).state_dict()
+    state = LocalGlobalMemory(seed=0, **CONFIGS["default"], keys=TRANSITION_KEYS).state_dict()
     state["version"] = 1  # the former two-buffer class's checkpoints
     with pytest.raises(ValueError, match="state_dict version 1 is not supported"):
-        LocalGlobalMemory(seed=0, **CONFIGS["default"]).load_state_dict(state)
+        LocalGlobalMemory(seed=0, **CONFIGS["default"], keys=TRANSITION_KEYS).load_state_dict(state)
 
 
 def test_new_checkpoint_continues_bitwise():
     cfg = CONFIGS["default"]
-    new, old = LocalGlobalMemory(seed=3, **cfg), LocalGlobalMemory(seed=3, **cfg)  # old: never interrupted
+    new, old = LocalGlobalMemory(seed=3, **cfg, keys=TRANSITION_KEYS), LocalGlobalMemory(seed=3, **cfg, keys=TRANSITION_KEYS)  # old: never interrupted
     ops = list(_ops(11, 500, (cfg["global_capacity"], cfg["local_capacity"])))
     _run(new, old, ops[:250])
     state = _torch_round_trip(new.state_dict())
     assert state["version"] == 2
-    resumed = LocalGlobalMemory(seed=0, **cfg)
+    resumed = LocalGlobalMemory(seed=0, **cfg, keys=TRANSITION_KEYS)
     resumed.load_state_dict(state)
     _run(resumed, old, ops[250:], "resumed: ")
 
 
 def test_memmap_storage_same_batches_and_tiny_state(tmp_path):
     cfg = CONFIGS["default"]
-    mm = LocalGlobalMemory(seed=4, storage="memmap", path=tmp_path / "memory", **cfg)
-    old = LocalGlobalMemory(seed=4, **cfg)  # in RAM
+    mm = LocalGlobalMemory(seed=4, storage="memmap", path=tmp_path / "memory", **cfg, keys=TRANSITION_KEYS)
+    old = LocalGlobalMemory(seed=4, **cfg, keys=TRANSITION_KEYS)  # in RAM
     ops = list(_ops(13, 600, (cfg["global_capacity"], cfg["local_capacity"])))
     _run(mm, old, ops[:300])
     assert (tmp_path / "memory" / "global" / "observation.memmap").exists()
@@ -217,7 +217,7 @@ def test_memmap_storage_same_batches_and_tiny_state(tmp_path):
     assert len(pickle.dumps(old.state_dict())) > nbytes  # the in-RAM state holds the storage
     assert len(pickle.dumps(state)) < 20_000  # references the files (and holds three generator states)
     # a fresh memory over the same folder (a new process after a clean stop) continues bitwise
-    resumed = LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path / "memory", **cfg)
+    resumed = LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path / "memory", **cfg, keys=TRANSITION_KEYS)
     resumed.load_state_dict(_torch_round_trip(state))
     _run(resumed, old, ops[300:], "resumed: ")
 
@@ -226,7 +226,7 @@ def test_memmap_storage_same_batches_and_tiny_state(tmp_path):
 def test_local_ready_boundary_bitwise(min_local):
     """One-transition episodes walk the local length through max(min_local, 1): the first local draw is pinned."""
     cfg = dict(global_capacity=50, local_capacity=6, p_local=0.8, min_local=min_local, batch_size=2)
-    new = LocalGlobalMemory(seed=2, **cfg)
+    new = LocalGlobalMemory(seed=2, **cfg, keys=TRANSITION_KEYS)
     gen = torch.Generator().manual_seed(0)
     ops = []
     for i in range(9):

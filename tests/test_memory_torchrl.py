@@ -51,7 +51,7 @@ def ids(storage):
 def marked(p_local=0.3, seed=0, **kw):
     """Global holds only marker-0 data, local only marker-1 data; local is ready."""
     mem = LocalGlobalMemory(global_capacity=400, local_capacity=100, p_local=p_local, min_local=100,
-                            batch_size=16, seed=seed, **kw)
+                            batch_size=16, seed=seed, **kw, keys=TRANSITION_KEYS)
     for i in range(4):
         mem.add_episode(transitions(25, mark=1.0, start_id=25 * i), from_global_agent=True)
     mem.extend(transitions(400, mark=0.0, start_id=1000))
@@ -81,7 +81,7 @@ def test_is_one_torchrl_buffer():
 
 
 def test_extend_writes_global_and_routes_to_local_entry():
-    mem = LocalGlobalMemory(global_capacity=50, local_capacity=10, min_local=0, batch_size=4, seed=0)
+    mem = LocalGlobalMemory(global_capacity=50, local_capacity=10, min_local=0, batch_size=4, seed=0, keys=TRANSITION_KEYS)
     td = transitions(12, batch=(3, 4))  # any batch shape, flattened
     mem.extend(td)
     assert (mem.len_global, mem.len_local) == (12, 0)
@@ -93,7 +93,7 @@ def test_extend_writes_global_and_routes_to_local_entry():
     assert (mem.len_global, mem.len_local) == (18, 3)
     assert ids(mem.local_buffer.storage) == [100, 102, 105]
     assert mem.add(transitions(1, start_id=200)[0]) == 18 and mem.len_global == 19
-    nolocal = LocalGlobalMemory(global_capacity=50, local_capacity=10, min_local=0, use_local=False, seed=0)
+    nolocal = LocalGlobalMemory(global_capacity=50, local_capacity=10, min_local=0, use_local=False, seed=0, keys=TRANSITION_KEYS)
     nolocal.extend(flagged)
     assert (nolocal.len_global, nolocal.len_local) == (6, 0)
 
@@ -127,7 +127,7 @@ def test_bernoulli_fraction_through_replay_buffer_trainer():
     newest = mem.global_buffer.storage.get(torch.arange(100, 105))["observation"][:, 0]
     assert (newest == 2.0).all()  # the 5 oldest slots (at the write cursor) rewritten
     copy = LocalGlobalMemory(global_capacity=400, local_capacity=100, p_local=0.3, min_local=100,
-                             batch_size=16, seed=9)
+                             batch_size=16, seed=9, keys=TRANSITION_KEYS)
     ReplayBufferTrainer(copy).load_state_dict(hook.state_dict())
     assert_same_draws(mem, copy)
 
@@ -141,7 +141,7 @@ def test_dumps_loads_round_trip(tmp_path, storage):
     mem.dumps(tmp_path / "dump")
     kw2 = dict(storage=storage, path=tmp_path / "other") if storage == "memmap" else {}
     back = LocalGlobalMemory(global_capacity=400, local_capacity=100, p_local=0.1, min_local=3, batch_size=2,
-                             seed=77, **kw2)
+                             seed=77, **kw2, keys=TRANSITION_KEYS)
     back.loads(tmp_path / "dump")
     assert (back.p_local, back.min_local, back.batch_size) == (0.5, 100, 16)
     assert (back.n_batches, back.n_local_batches) == (mem.n_batches, mem.n_local_batches)
@@ -155,8 +155,8 @@ def test_dumps_loads_round_trip(tmp_path, storage):
 
 def test_memmap_state_dict_references_files_and_restores_exactly(tmp_path):
     kw = dict(global_capacity=400, local_capacity=100, p_local=0.5, min_local=10, batch_size=16)
-    ram = LocalGlobalMemory(seed=8, **kw)
-    mm = LocalGlobalMemory(seed=8, storage="memmap", path=tmp_path, **kw)
+    ram = LocalGlobalMemory(seed=8, **kw, keys=TRANSITION_KEYS)
+    mm = LocalGlobalMemory(seed=8, storage="memmap", path=tmp_path, **kw, keys=TRANSITION_KEYS)
     for m in (ram, mm):
         m.add_episode(transitions(150, mark=1.0), from_global_agent=True)  # local full (FIFO), global not
         m.add_transitions(transitions(50, start_id=500))
@@ -167,7 +167,7 @@ def test_memmap_state_dict_references_files_and_restores_exactly(tmp_path):
     assert len(pickle.dumps(saved_mm)) < 20_000  # the files' folders, lengths, cursors and generator states
     # the live memory goes on writing global only (slots past the checkpoint's length): still exact
     mm.add_transitions(transitions(60, mark=9.0, start_id=700))
-    resumed = LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path, **kw)
+    resumed = LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path, **kw, keys=TRANSITION_KEYS)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         resumed.load_state_dict(saved_mm)
@@ -175,23 +175,23 @@ def test_memmap_state_dict_references_files_and_restores_exactly(tmp_path):
     assert_same_draws(ram, resumed)
     # a write into the full local memory after the checkpoint overwrote some of its transitions: said so
     resumed.add_episode(transitions(4, mark=3.0), from_global_agent=True)
-    again = LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path, **kw)
+    again = LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path, **kw, keys=TRANSITION_KEYS)
     with pytest.warns(RuntimeWarning, match=r"local.* 4 of its 100 transitions are newer"):
         again.load_state_dict(saved_mm)
 
 
 def test_memmap_loads_an_in_ram_state_and_refuses_the_reverse(tmp_path):
     kw = dict(global_capacity=100, local_capacity=20, p_local=0.5, min_local=5, batch_size=4)
-    ram = LocalGlobalMemory(seed=1, **kw)
+    ram = LocalGlobalMemory(seed=1, **kw, keys=TRANSITION_KEYS)
     ram.add_episode(transitions(30, mark=1.0), from_global_agent=True)
-    mm = LocalGlobalMemory(seed=2, storage="memmap", path=tmp_path, **kw)
+    mm = LocalGlobalMemory(seed=2, storage="memmap", path=tmp_path, **kw, keys=TRANSITION_KEYS)
     mm.load_state_dict(ram.state_dict())  # tensors copied into the files
     assert (tmp_path / "local" / "observation.memmap").exists()
     assert_same_draws(ram, mm)
     with pytest.raises(ValueError, match="memmap"):
-        LocalGlobalMemory(seed=0, **kw).load_state_dict(mm.state_dict())
+        LocalGlobalMemory(seed=0, **kw, keys=TRANSITION_KEYS).load_state_dict(mm.state_dict())
     with pytest.raises(FileNotFoundError, match="no memory files"):
-        LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path / "elsewhere", **kw).load_state_dict(
+        LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path / "elsewhere", **kw, keys=TRANSITION_KEYS).load_state_dict(
             mm.state_dict())
 
 
@@ -203,7 +203,7 @@ def test_transform_applies_to_sampled_batches():
         assert torch.equal(batch["twice_mark"], batch["observation"][:, 0] * 2)
     assert "twice_mark" not in mem.sample_global(4).keys()  # global_buffer has its own (no) transform
     built = LocalGlobalMemory(global_capacity=50, local_capacity=10, min_local=0, batch_size=4, seed=0,
-                              transform=lambda td: td.exclude("action"))
+                              transform=lambda td: td.exclude("action"), keys=TRANSITION_KEYS)
     built.extend(transitions(10))
     assert "action" not in built.sample().keys()
 
@@ -229,18 +229,18 @@ def test_arguments_validated_by_memory_config():
     with pytest.raises(ValueError, match="storage"):
         MemoryConfig(storage="disk")
     with pytest.raises(ValueError, match="storage"):
-        LocalGlobalMemory(storage="disk")
+        LocalGlobalMemory(storage="disk", keys=TRANSITION_KEYS)
     with pytest.raises(ValueError, match="path"):
-        LocalGlobalMemory(storage="memmap")
+        LocalGlobalMemory(storage="memmap", keys=TRANSITION_KEYS)
     with pytest.raises(ValueError, match="device"):
-        LocalGlobalMemory(storage="memmap", path="/tmp/x", device="cuda")
+        LocalGlobalMemory(storage="memmap", path="/tmp/x", device="cuda", keys=TRANSITION_KEYS)
     with pytest.raises(TypeError, match="global_capacity: .*valid integer"):
-        LocalGlobalMemory(global_capacity=None)
+        LocalGlobalMemory(global_capacity=None, keys=TRANSITION_KEYS)
     with pytest.raises(ValueError, match=r"^p_local: Input should be less than or equal to 1, got 1.5$"):
-        LocalGlobalMemory(p_local=1.5)
+        LocalGlobalMemory(p_local=1.5, keys=TRANSITION_KEYS)
     with pytest.raises(ValueError, match=r"^min_local \(11\) must be <= local_capacity \(10\)$"):
-        LocalGlobalMemory(local_capacity=10, min_local=11)
-    mem = LocalGlobalMemory(global_capacity=1e3, local_capacity=10, min_local=5)  # as recipes: 1e3 is an int
+        LocalGlobalMemory(local_capacity=10, min_local=11, keys=TRANSITION_KEYS)
+    mem = LocalGlobalMemory(global_capacity=1e3, local_capacity=10, min_local=5, keys=TRANSITION_KEYS)  # as recipes: 1e3 is an int
     assert mem.global_capacity == 1000 and type(mem.global_capacity) is int
 
 
@@ -280,7 +280,7 @@ def test_split_episodes_uses_done_truncated_and_traj_ids(flag_shape):
 def test_add_collector_batch_gates_each_finished_episode():
     """The memory rule per episode: the first episode's return (1+2+3 = 6) is below R_m = 10, the second's
     (4+5+6+7 = 22) above it; the unfinished tail goes to global only."""
-    mem = LocalGlobalMemory(global_capacity=100, local_capacity=100, min_local=0, batch_size=2, seed=0)
+    mem = LocalGlobalMemory(global_capacity=100, local_capacity=100, min_local=0, batch_size=2, seed=0, keys=TRANSITION_KEYS)
     gates = mem.add_collector_batch(_collector_batch(9, dones=[2, 6]), from_global_agent=True, min_score=10.0)
     assert gates == [False, True] and mem.len_global == 9 and mem.len_local == 4
     mem.add_collector_batch(_collector_batch(9, dones=[2, 6]), from_global_agent=False, accepted_transfer=False,
@@ -289,7 +289,7 @@ def test_add_collector_batch_gates_each_finished_episode():
 
 
 def test_add_episode_refuses_two_episodes():
-    mem = LocalGlobalMemory(global_capacity=100, local_capacity=100, min_local=0, batch_size=2, seed=0)
+    mem = LocalGlobalMemory(global_capacity=100, local_capacity=100, min_local=0, batch_size=2, seed=0, keys=TRANSITION_KEYS)
     with pytest.raises(ValueError, match="add_episode takes one episode, but an episode ends at step 2 of 8"):
         mem.add_episode(_collector_batch(8, dones=[2, 7]), from_global_agent=True)
     with pytest.raises(ValueError, match="traj_ids differ"):
@@ -300,7 +300,7 @@ def test_add_episode_refuses_two_episodes():
 
 def test_a_to_local_mask_of_torchrl_flag_shape():
     """``TO_LOCAL`` shaped [T, 1], like TorchRL's done flags, with mixed values: the True rows go to local."""
-    mem = LocalGlobalMemory(global_capacity=100, local_capacity=100, min_local=0, batch_size=2, seed=0)
+    mem = LocalGlobalMemory(global_capacity=100, local_capacity=100, min_local=0, batch_size=2, seed=0, keys=TRANSITION_KEYS)
     batch = _collector_batch(6, dones=[5]).select(*TRANSITION_KEYS)
     batch.set(TO_LOCAL, torch.tensor([[True], [False], [True], [False], [False], [True]]))
     mem.extend(batch)

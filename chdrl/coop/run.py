@@ -35,7 +35,7 @@ from chdrl.coop.hooks import (CheckpointHook, DistinctiveUpdateHook, GlobalLearn
                               MemoryRelayHook, ScoreHook)
 from chdrl.coop.schedule import CooperativeCollector
 from chdrl.runtime.worker import WorkerDied
-from chdrl.memory import LocalGlobalMemory
+from chdrl.memory import TRANSITION_KEYS, LocalGlobalMemory
 from chdrl.coop.pool import Pool
 from chdrl.core.progress import progress_bar
 from chdrl.core.safety import NonFiniteError, StopSignals
@@ -62,7 +62,7 @@ def _memory(recipe, pool: Pool, run_dir):
     return LocalGlobalMemory(global_capacity=m.global_capacity, local_capacity=m.local_capacity, p_local=m.p_local,
                              min_local=min(m.min_local, m.local_capacity), batch_size=learner.config.batch_size,
                              use_local=m.use_local and not single, share_global=m.share_global, seed=recipe.seed,
-                             device=recipe.device, storage=m.storage, path=path)
+                             device=recipe.device, storage=m.storage, path=path, keys=TRANSITION_KEYS)
 
 
 class _NoSignals:

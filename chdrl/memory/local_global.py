@@ -23,14 +23,14 @@ from typing import Any
 import torch
 from pydantic import NonNegativeInt, PositiveInt, TypeAdapter, ValidationError, model_validator
 from tensordict import TensorDictBase
-from torchrl.data import LazyTensorStorage, RoundRobinWriter, TensorDictReplayBuffer
+from torchrl.data import LazyTensorStorage, RoundRobinWriter, TensorDictReplayBuffer, TensorStorage
 
 from chdrl.core.compat import NoIndexInData, plain_sample, silence_batch_size_warning, storage_tensors
 
 from chdrl.memory.config import MemoryConfig
 from chdrl.memory.sampler import BernoulliSampler, check_batch_fits
 from chdrl.memory.storage import LocalGlobalStorage, MemmapFilesStorage
-from chdrl.memory.writer import TO_LOCAL, TRANSITION_KEYS, LocalGlobalWriter
+from chdrl.memory.writer import TO_LOCAL, TRANSITION_KEYS, LocalGlobalWriter, as_keys, select_keys, stored_keys
 
 __all__ = [
     "TO_LOCAL", "TRANSITION_KEYS", "LocalGlobalMemory", "MemoryArgs", "TransitionBuffer", "bytes_per_transition",
@@ -79,12 +79,8 @@ def _positive_int(name: str, value: Any) -> int:
         raise _one_line(exc, name) from None
 
 
-def _key_name(key) -> str:
-    return repr(key) if isinstance(key, tuple) else f"'{key}'"
-
-
-def _select(td: TensorDictBase, name: str, *, one_dim: bool) -> TensorDictBase:
-    """Validate ``td`` and return a flat view holding only ``TRANSITION_KEYS``."""
+def _select(td: TensorDictBase, name: str, keys: tuple | None, *, one_dim: bool) -> TensorDictBase:
+    """Validate ``td`` and return a flat view holding only ``keys`` (None: its tensor keys)."""
     if not isinstance(td, TensorDictBase):
         raise TypeError(f"{name} must be a TensorDict, got {type(td).__name__}")
     if one_dim and td.batch_dims != 1:
@@ -93,12 +89,9 @@ def _select(td: TensorDictBase, name: str, *, one_dim: bool) -> TensorDictBase:
         )
     if td.batch_dims < 1:
         raise ValueError(f"{name} must have at least one batch dimension, got batch_size []")
-    for key in TRANSITION_KEYS:
-        if td.get(key, None) is None:
-            raise ValueError(f"{name} is missing required key {_key_name(key)}")
+    out = select_keys(td, keys if keys is not None else stored_keys(td), name)
     if td.batch_size.numel() == 0:
         raise ValueError(f"{name} is empty (batch_size {list(td.batch_size)})")
-    out = td.select(*TRANSITION_KEYS)
     if out.batch_dims != 1:
         out = out.reshape(-1)
     return out
@@ -162,6 +155,16 @@ def _storage_nbytes(storage) -> int:
     return int(sum(t.nbytes for t in storage_tensors(storage).values(True, True)))
 
 
+def _user_storage(storage, name: str) -> int:
+    """The capacity of a user-given member storage; a one-line error for one the memory cannot use."""
+    if not isinstance(storage, TensorStorage):
+        raise TypeError(f"from_storages: {name}_storage must be a TorchRL TensorStorage (LazyTensorStorage, "
+                        f"LazyMemmapStorage, ...), got {type(storage).__name__}")
+    if len(storage):
+        raise ValueError(f"from_storages: {name}_storage must be empty, it holds {len(storage)} transitions")
+    return storage.max_size
+
+
 def _identity(batch):
     return batch
 
@@ -185,11 +188,12 @@ class LocalGlobalMemory(TransitionBuffer):
     ``len`` is the global memory's. TorchRL's ``extend`` / ``add`` write every transition to global (FIFO) and,
     when ``use_local``, the ones whose boolean ``TO_LOCAL`` (``"to_local"``) entry is True to local too: that entry
     is how :meth:`add_episode` hands its gate's decision to the writer; a collector or ``ReplayBufferTrainer``
-    feeding ``extend`` writes global only. Only ``TRANSITION_KEYS`` are stored. ``sample`` returns a flat batch
-    ``[B]`` of them (no ``"index"``), drawn from one memory; ``last_from_local`` says which (with ``return_info``
-    also ``info["from_local"]``). ``global_buffer`` / ``local_buffer`` are uniform TorchRL buffers over one
-    member (same storage, writer and index generator). A transform (``transform=`` or ``append_transform``)
-    applies to ``sample`` (not to ``sample_global``); ``prefetch=k`` draws k batches ahead (TorchRL's prefetch).
+    feeding ``extend`` writes global only. Only ``keys`` are stored (default: the tensor keys of the first write;
+    chdrl's own runs store ``TRANSITION_KEYS``). ``sample`` returns a flat batch ``[B]`` of them (no ``"index"``),
+    drawn from one memory; ``last_from_local`` says which (with ``return_info`` also ``info["from_local"]``).
+    ``global_buffer`` / ``local_buffer`` are uniform TorchRL buffers over one member (same storage, writer and
+    index generator). A transform (``transform=`` or ``append_transform``) applies to ``sample`` (not to
+    ``sample_global``); ``prefetch=k`` draws k batches ahead (TorchRL's prefetch).
 
     Seeding: ``seed`` derives three seeds: the Bernoulli draw (the buffer's generator), and the global and local
     index sampling (each member storage's generator).
@@ -222,6 +226,9 @@ class LocalGlobalMemory(TransitionBuffer):
         path: the folder of the memmap files (required with ``storage="memmap"``, unused otherwise).
         prefetch: batches sampled ahead in a thread (TorchRL ``prefetch``; None: off).
         transform: a TorchRL transform applied to sampled batches.
+        keys: the TensorDict keys to store (strings or tuples of strings); ``None``: the tensor keys of the first
+            write, fixed from then on. A later write without one of them is a one-line ``ValueError``; keys
+            beyond them are not stored. Storages of your own: :meth:`from_storages`.
     """
 
     def __init__(
@@ -240,7 +247,13 @@ class LocalGlobalMemory(TransitionBuffer):
         path: str | Path | None = None,
         prefetch: int | None = None,
         transform=None,
+        keys=None,
+        _storages: tuple | None = None,
     ):
+        if _storages is not None:
+            global_capacity = _user_storage(_storages[0], "global")
+            local_capacity = _user_storage(_storages[1], "local")
+            device = _storages[0].device if _storages[0].device != "auto" else device
         try:
             args = MemoryArgs(global_capacity=global_capacity, local_capacity=local_capacity, p_local=p_local,
                               min_local=min_local, batch_size=batch_size, use_local=use_local,
@@ -250,20 +263,21 @@ class LocalGlobalMemory(TransitionBuffer):
             raise _one_line(exc) from None
         self.global_capacity, self.local_capacity = args.global_capacity, args.local_capacity
         self.seed, self.device = seed, torch.device(args.device)
-        self.storage_type = args.storage
+        self.storage_type = "custom" if _storages is not None else args.storage
         self.path = None if args.path is None else args.path.absolute()
         self.n_batches = self.n_local_batches = 0
         self.last_from_local = False
 
         root = torch.Generator().seed() if args.seed is None else args.seed
         seeds = torch.randint(2**62, (3,), generator=torch.Generator().manual_seed(root)).tolist()
-        self._global = self._member_buffer("global", self.global_capacity, seeds[1])
-        self._local = self._member_buffer("local", self.local_capacity, seeds[2])
+        given = _storages or (None, None)
+        self._global = self._member_buffer("global", self.global_capacity, seeds[1], given[0])
+        self._local = self._member_buffer("local", self.local_capacity, seeds[2], given[1])
         super().__init__(
             storage=LocalGlobalStorage(self._global.storage, self._local.storage),
             sampler=BernoulliSampler(args.p_local, args.min_local, args.use_local),
             writer=LocalGlobalWriter(self._global.writer, self._local.writer, use_local=args.use_local,
-                                     share_global=args.share_global),
+                                     share_global=args.share_global, keys=keys),
             collate_fn=_identity,  # torchrl 0.14 gap: no default collate_fn for a Storage subclass
             batch_size=args.batch_size,
             prefetch=args.prefetch,
@@ -274,15 +288,43 @@ class LocalGlobalMemory(TransitionBuffer):
         # silence TorchRL's one-time "conflicting batch_sizes" warning
         silence_batch_size_warning(self)
 
-    def _member_buffer(self, name: str, capacity: int, seed: int) -> TransitionBuffer:
-        if self.storage_type == "memmap":
+    @classmethod
+    def from_storages(cls, global_storage, local_storage, *, p_local: float = 0.3, min_local: int = 10_000,
+                      batch_size: int = 256, use_local: bool = True, share_global: bool = True,
+                      seed: int | None = None, prefetch: int | None = None, transform=None,
+                      keys=None) -> LocalGlobalMemory:
+        """The memory over two TorchRL storages of your own: global and local, each an empty ``TensorStorage``
+        (``LazyTensorStorage``, ``LazyMemmapStorage``, ...; not a ``ListStorage``, whose samples are lists). The
+        capacities are the storages' ``max_size``; the other arguments are the constructor's. The memory takes the
+        storages over: it seeds their index generators and writes them through its own round-robin writers.
+
+        The memory's parts (:class:`~chdrl.memory.storage.LocalGlobalStorage`,
+        :class:`~chdrl.memory.sampler.BernoulliSampler`, :class:`~chdrl.memory.writer.LocalGlobalWriter`) do not
+        assemble into a plain ``TensorDictReplayBuffer`` by hand: the writer writes each member through a writer
+        registered on that member's storage, and sampling returns the stored keys without TorchRL's ``"index"``
+        entry (:class:`TransitionBuffer`). This constructor is the way in for storages of your own; the writer
+        refuses a hand-made assembly with a one-line ``TypeError`` saying so.
+        """
+        if global_storage is local_storage:
+            raise ValueError("from_storages: global_storage and local_storage must be two storages, got one twice")
+        return cls(p_local=p_local, min_local=min_local, batch_size=batch_size, use_local=use_local,
+                   share_global=share_global, seed=seed, prefetch=prefetch, transform=transform, keys=keys,
+                   _storages=(global_storage, local_storage))
+
+    @property
+    def keys(self) -> tuple | None:
+        """The stored keys (``None`` until the first write of a memory made with ``keys=None``)."""
+        return self._writer.keys
+
+    def _member_buffer(self, name: str, capacity: int, seed: int, storage=None) -> TransitionBuffer:
+        if storage is None and self.storage_type == "memmap":
             storage = MemmapFilesStorage(capacity, scratch_dir=self.path / name)
-        else:
+        elif storage is None:
             storage = LazyTensorStorage(capacity, device=self.device)
         generator = torch.Generator(device=self.device)
         generator.manual_seed(seed)
         # RoundRobinWriter (not the TensorDict default writer): that one would also store an int64 "index"
-        # entry per transition; we keep only the six TRANSITION_KEYS.
+        # entry per transition; we keep only the memory's keys.
         return TransitionBuffer(storage=storage, writer=RoundRobinWriter(), generator=generator)
 
     # ------------------------------------------------------------------ settings (live in sampler / writer)
@@ -335,7 +377,7 @@ class LocalGlobalMemory(TransitionBuffer):
         (``from_global_agent`` or ``accepted_transfer``) and ``episode_return > min_score`` (``min_score`` = R_m,
         the minimum of the agents' current scores). ``episode_return`` defaults to the sum of ``("next", "reward")``.
         """
-        data = _select(episode, "episode", one_dim=True)
+        data = _select(episode, "episode", self.keys, one_dim=True)
         _check_one_episode(episode)
         to_global, to_local = self._writer.route(data, from_global_agent=from_global_agent,
                                                  accepted_transfer=accepted_transfer,
@@ -361,13 +403,13 @@ class LocalGlobalMemory(TransitionBuffer):
 
     def add_transitions(self, td: TensorDictBase) -> None:
         """Plain write to global memory only (SAC warm-up / single-agent SAC). Any batch shape."""
-        self.extend(_select(td, "td", one_dim=False))
+        self.extend(_select(td, "td", self.keys, one_dim=False))
 
     # ---------------------------------------------------------------- sampling
     def sample(self, batch_size: int | None = None, return_info: bool = False):
         """One batch for one SAC gradient step (Algorithm 3, lines 3-8): never mixed.
 
-        Sets ``self.last_from_local``. Returns a flat TensorDict [B] with exactly ``TRANSITION_KEYS`` (plus what
+        Sets ``self.last_from_local``. Returns a flat TensorDict [B] with exactly the stored keys (plus what
         a transform adds), and with ``return_info`` the sampler's info too.
         """
         if batch_size is None:
@@ -435,6 +477,7 @@ class LocalGlobalMemory(TransitionBuffer):
             "use_local": self.use_local,
             "share_global": self.share_global,
             "storage": self.storage_type,
+            "keys": None if self.keys is None else [list(k) if isinstance(k, tuple) else k for k in self.keys],
         }
 
     def _counters(self) -> dict[str, Any]:
@@ -451,6 +494,8 @@ class LocalGlobalMemory(TransitionBuffer):
     def _restore(self, cfg: dict[str, Any], counters: dict[str, Any]) -> None:
         self.p_local, self.min_local, self._batch_size = cfg["p_local"], cfg["min_local"], cfg["batch_size"]
         self.use_local, self.share_global = cfg["use_local"], cfg["share_global"]
+        keys = cfg.get("keys", TRANSITION_KEYS)  # a state without "keys" is of a memory that stored the six
+        self._writer.keys = None if keys is None else as_keys(keys)
         self.n_batches = int(counters["n_batches"])
         self.n_local_batches = int(counters["n_local_batches"])
         self.last_from_local = bool(counters["last_from_local"])
@@ -507,7 +552,8 @@ def bytes_per_transition(obs_dim: int, act_dim: int) -> float:
     obs_dim = _positive_int("obs_dim", obs_dim)
     act_dim = _positive_int("act_dim", act_dim)
     capacity = 8
-    mem = LocalGlobalMemory(global_capacity=capacity, local_capacity=1, min_local=0, batch_size=1, seed=0)
+    mem = LocalGlobalMemory(global_capacity=capacity, local_capacity=1, min_local=0, batch_size=1, seed=0,
+                            keys=TRANSITION_KEYS)
     mem.add_transitions(
         TensorDict(
             {

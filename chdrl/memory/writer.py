@@ -9,12 +9,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import torch
 from tensordict import TensorDictBase
 from torchrl.data.replay_buffers.writers import RoundRobinWriter, Writer
 
 from chdrl.core.compat import write_count, writer_capacity
 
-__all__ = ["TO_LOCAL", "TRANSITION_KEYS", "LocalGlobalWriter"]
+__all__ = ["TO_LOCAL", "TRANSITION_KEYS", "LocalGlobalWriter", "as_keys", "stored_keys"]
 
 TRANSITION_KEYS = (
     "observation",
@@ -30,6 +31,50 @@ TRANSITION_KEYS = (
 TO_LOCAL = "to_local"
 
 
+def as_keys(keys) -> tuple:
+    """``keys`` as a tuple of TensorDict keys: each a string or a tuple of strings (a list is read as a tuple, so
+    a checkpoint's plain lists name the same keys); one string alone is one key."""
+    if isinstance(keys, str):
+        keys = [keys]
+    try:
+        keys = list(keys)
+    except TypeError:
+        raise TypeError(f"keys: a sequence of keys (strings, or tuples of strings), got {keys!r}") from None
+    out = []
+    for key in keys:
+        key = tuple(key) if isinstance(key, list) else key
+        if isinstance(key, tuple) and len(key) == 1:
+            key = key[0]
+        if not (isinstance(key, str) or (isinstance(key, tuple) and key and all(isinstance(k, str) for k in key))):
+            raise TypeError(f"keys: each key is a string or a tuple of strings, got {key!r}")
+        out.append(key)
+    if not out:
+        raise ValueError("keys: give at least one key to store (or None: the keys of the first write)")
+    return tuple(out)
+
+
+def stored_keys(data: TensorDictBase) -> tuple:
+    """The keys a memory with ``keys=None`` stores, taken from its first write: every tensor leaf but
+    ``TO_LOCAL``."""
+    return tuple(key for key in data.keys(include_nested=True, leaves_only=True)
+                 if key != TO_LOCAL and isinstance(data.get(key), torch.Tensor))
+
+
+def _key_name(key) -> str:
+    return repr(key) if isinstance(key, tuple) else f"'{key}'"
+
+
+def select_keys(data: TensorDictBase, keys: tuple, name: str = "data") -> TensorDictBase:
+    """``data.select(*keys)``, with a one-line error naming the first key ``data`` lacks."""
+    try:
+        return data.select(*keys, strict=True)
+    except KeyError:
+        present = set(data.keys(include_nested=True, leaves_only=True))
+        missing = next(key for key in keys if key not in present)
+        raise ValueError(f"{name} is missing required key {_key_name(missing)}; this memory stores "
+                         f"{', '.join(map(_key_name, keys))} (its keys=, or those of its first write)") from None
+
+
 def _fifo(writer: RoundRobinWriter, data: TensorDictBase):
     """Round-robin write; of data longer than the capacity only its newest transitions survive."""
     capacity = writer_capacity(writer)
@@ -42,21 +87,35 @@ class LocalGlobalWriter(Writer):
     """Writes the global and the local FIFO memory (two ``RoundRobinWriter`` s, one per storage).
 
     :meth:`route` is the gating rule; :meth:`extend` writes every transition of its data to global and
-    the ones whose ``TO_LOCAL`` entry is True to local as well (nothing with ``use_local=False``). Only
-    ``TRANSITION_KEYS`` are stored; data of any batch shape is flattened. Indices returned are global slots.
+    the ones whose ``TO_LOCAL`` entry is True to local as well (nothing with ``use_local=False``). Only ``keys``
+    are stored (``None``: the tensor keys of the first write, fixed from then on); data of any batch shape is
+    flattened. Indices returned are global slots.
 
     Args:
         global_writer, local_writer: the members' writers, each registered on its storage (they are the
             writers of the memory's ``global_buffer`` / ``local_buffer`` views, so cursors are shared).
         use_local: ``False`` is ablation CSPC-LM (nothing stored locally).
         share_global: ``False`` is ablation CSPC-GM (episodes of local agents are dropped entirely).
+        keys: the keys to store (see above).
     """
 
     def __init__(self, global_writer: RoundRobinWriter, local_writer: RoundRobinWriter, *,
-                 use_local: bool = True, share_global: bool = True):
+                 use_local: bool = True, share_global: bool = True, keys=None):
         super().__init__()
         self.global_writer, self.local_writer = global_writer, local_writer
         self.use_local, self.share_global = use_local, share_global
+        self.keys = None if keys is None else as_keys(keys)
+
+    def register_storage(self, storage) -> None:
+        # The members write through their own storages: a LocalGlobalWriter only works inside LocalGlobalMemory,
+        # which registers them. Assembled by hand into a TorchRL buffer, say so here, not in a later write.
+        for name, writer in self._members().items():
+            if getattr(writer, "_storage", None) is None:
+                raise TypeError(f"LocalGlobalWriter: its {name} writer has no storage; the memory's parts do not "
+                                "assemble into a TorchRL buffer by hand: use LocalGlobalMemory(...), or "
+                                "LocalGlobalMemory.from_storages(global_storage, local_storage) for storages "
+                                "of your own")
+        super().register_storage(storage)
 
     def route(self, episode: TensorDictBase, *, from_global_agent: bool, accepted_transfer: bool = False,
               episode_return: float | None = None, min_score: float = float("-inf")) -> tuple[bool, bool]:
@@ -72,12 +131,18 @@ class LocalGlobalWriter(Writer):
         if not (self.use_local and (from_global_agent or accepted_transfer)):
             return True, False
         if episode_return is None:
-            episode_return = episode.get(("next", "reward")).sum().item()
+            reward = episode.get(("next", "reward"), None)
+            if reward is None:
+                raise ValueError("the memory rule needs the episode's return: store ('next', 'reward') or pass "
+                                 "episode_return")
+            episode_return = reward.sum().item()
         return True, float(episode_return) > float(min_score)
 
     def extend(self, data: TensorDictBase):
         to_local = data.get(TO_LOCAL, None)
-        data = data.select(*TRANSITION_KEYS)
+        if self.keys is None:
+            self.keys = stored_keys(data)
+        data = select_keys(data, self.keys)
         if data.batch_dims != 1:
             data = data.reshape(-1)
         if to_local is not None:  # TorchRL's flag shapes: [*B] or [*B, 1]
