@@ -25,7 +25,8 @@ _EXPORTS = {  # name -> the module that defines it
     "Agent": "chdrl.agents", "AgentConfig": "chdrl.agents", "AgentKind": "chdrl.agents",
     "register_agent": "chdrl.agents",
     "Recipe": "chdrl.config", "load_recipe": "chdrl.config", "validate_recipe": "chdrl.config",
-    "train": "chdrl.coop", "Run": "chdrl.coop.run", "RunLog": "chdrl.core.runlog",
+    "train": "chdrl.coop", "Run": "chdrl.coop.run", "RunResult": "chdrl.coop.result", "RunLog": "chdrl.core.runlog",
+    "register_env": "chdrl.core.envs", "RecipeError": "chdrl.core.errors", "ChdrlError": "chdrl.core.errors",
     "run_study": "chdrl.lab.study", "make_report": "chdrl.lab.report",
 }
 

@@ -1,17 +1,18 @@
-"""CSPC from Python, without a YAML file: a recipe as a dict (the keys of docs/recipes.md), validated, trained,
-and its result read.
+"""CSPC from Python, without a YAML file: a recipe as a dict (the keys of docs/recipes.md), run with
+``chdrl.Run.from_recipe(...).fit()``, and its result object read.
 
-    python examples/cspc_from_python.py [--steps 3000]
+    python examples/cspc_from_python.py [--steps 3000] [--run-dir DIR]
 
-It asserts what it shows: the run reached its budget, each of the three agents has its own curve, and every
-transfer in the summary is an event in the run's events.jsonl.
+Without ``--run-dir`` nothing is written (no run directory, no checkpoint); with it, the run directory of
+``chdrl train``. It asserts what it shows: the run reached its budget, each of the three agents has its own curve,
+the summary counts the transfer events the result holds, and with a run directory those events are the ones in
+its events.jsonl.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 from pathlib import Path
 
 import chdrl
@@ -33,22 +34,23 @@ def recipe(steps: int) -> dict:
     }
 
 
-def main(steps: int = 3000, root: Path | None = None) -> dict:
-    root = Path(root or tempfile.mkdtemp(prefix="chdrl-"))
-    r = chdrl.validate_recipe(recipe(steps))  # one-line errors naming the key, as for a YAML recipe
-    log = chdrl.RunLog(r, root=root)
-    summary = chdrl.train(r, log, progress=False)  # no signal handler is installed: the host keeps its own
-    log.close()
-    events = [json.loads(line) for line in (log.dir / "events.jsonl").read_text().splitlines()]
-    assert summary["summed_steps"] >= steps and set(summary["curves"]) == {"sac", "ppo", "cem"}
-    assert summary["transfers"] == sum(e["kind"] == "transfer" for e in events)
-    print(f"{log.dir}: elite {summary['elite_agent']}, final {summary['final_score']:.1f}, best "
-          f"{summary['best_score']:.1f}, {summary['transfers']} transfers, local fraction "
-          f"{summary['local_fraction']:.2f}")
-    return summary
+def main(steps: int = 3000, root: Path | None = None) -> chdrl.RunResult:
+    # one-line errors naming the key, as for a YAML recipe; no signal handler is installed: the host keeps its own
+    result = chdrl.Run.from_recipe(recipe(steps), run_dir=root).fit()
+    assert result.summed_steps >= steps and set(result.curves) == {"sac", "ppo", "cem"}
+    assert result.summary["transfers"] == len(result.transfers)
+    if root is not None:
+        on_disk = [json.loads(line) for line in (result.run_dir / "events.jsonl").read_text().splitlines()]
+        assert on_disk == result.events
+    print(f"{result.run_dir or 'no run directory'}: elite {result.elite_agent}, final {result.final_score:.1f}, "
+          f"final scores {', '.join(f'{a} {s:.1f}' for a, s in result.final_scores.items())}, "
+          f"{len(result.transfers)} transfers, local fraction {result.summary['local_fraction']:.2f}")
+    return result
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser()
     parser.add_argument("--steps", type=int, default=3000)
-    main(parser.parse_args().steps)
+    parser.add_argument("--run-dir", type=Path, default=None)
+    args = parser.parse_args()
+    main(args.steps, args.run_dir)

@@ -95,10 +95,13 @@ def _validate(model: type[BaseModel], raw: Any, path: str):
 def _check_env(env_id: str) -> None:
     import gymnasium as gym
 
-    if env_id not in gym.registry:
+    from chdrl.core.envs import registered_env
+
+    if env_id not in gym.registry and not registered_env(env_id):
         close = difflib.get_close_matches(env_id, list(gym.registry), n=3)
         hint = f"; did you mean {', '.join(close)}?" if close else "; MuJoCo tasks look like 'Hopper-v5'"
-        raise RecipeError(f"recipe key 'env': unknown gymnasium env id '{env_id}'{hint}")
+        raise RecipeError(f"recipe key 'env': unknown gymnasium env id '{env_id}'{hint} (an env of your own: "
+                          f"gymnasium.register, or chdrl.register_env)")
 
 
 def _check_device_options(device: str, agents: dict[str, AgentConfig]) -> None:
@@ -230,6 +233,11 @@ def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> Any:
         base = _read_yaml(path.parent / parent, chain + (path.resolve(),))
         raw = _deep_merge(base, raw)
     return raw
+
+
+def read_recipe_file(path: Path) -> Any:
+    """A recipe file's raw content, its ``extends`` chain merged (not yet validated)."""
+    return _read_yaml(Path(path))
 
 
 def load_recipe(path: str | Path, overrides: list[str] | None = None) -> Recipe:

@@ -29,6 +29,11 @@ def probe_states(env_id: str, seed: int, n: int = 256, max_episode_steps: int | 
     """``n`` states of a uniformly random policy on ``env_id`` (own env, own RNGs: the run's streams untouched)."""
     import gymnasium as gym
 
+    from chdrl.core.envs import registered_env
+
+    if registered_env(env_id):
+        return _probe_torchrl_env(env_id, seed, n, max_episode_steps)
+
     kwargs = {"max_episode_steps": max_episode_steps} if max_episode_steps else {}
     env = gym.make(env_id, **kwargs)
     env.action_space.seed(seed + PROBE_OFFSET)
@@ -41,6 +46,22 @@ def probe_states(env_id: str, seed: int, n: int = 256, max_episode_steps: int | 
             obs, _ = env.reset()
     env.close()
     return torch.as_tensor(np.stack(states))
+
+
+def _probe_torchrl_env(env_id: str, seed: int, n: int, max_episode_steps: int | None) -> torch.Tensor:
+    """:func:`probe_states` on an env of ``chdrl.register_env``: uniform actions from a generator of its own."""
+    from chdrl.core.envs import make_env
+
+    env = make_env(env_id, seed + PROBE_OFFSET, max_episode_steps=max_episode_steps)
+    gen = torch.Generator().manual_seed(seed + PROBE_OFFSET)
+    low, high = env.action_spec.space.low, env.action_spec.space.high
+    td, states = env.reset(), []
+    while len(states) < n:
+        states.append(td["observation"].float().reshape(-1))
+        td.set("action", low + (high - low) * torch.rand(low.shape, generator=gen))
+        td = env.step_and_maybe_reset(td)[1]
+    env.close()
+    return torch.stack(states)
 
 
 class Diagnostics:

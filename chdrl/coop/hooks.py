@@ -305,7 +305,7 @@ class CheckpointHook(TrainerHook):
         from chdrl.core.checkpoint import checkpoint_dir
 
         self.pool, self.run_dir, self.every, self.keep, self.capture = pool, run_dir, every, keep, capture
-        self.folder = checkpoint_dir(run_dir, folder)
+        self.folder = None if run_dir is None else checkpoint_dir(run_dir, folder)  # None: a run without files
         self.next_at = every
         self.signals = None  # a chdrl.core.safety.StopSignals while the run trains
 
@@ -317,6 +317,10 @@ class CheckpointHook(TrainerHook):
             return
         due = self.every is not None and steps >= self.next_at
         stop = self.signals is not None and self.signals.signum is not None  # SIGTERM / SIGINT received
+        if self.folder is None:  # no run directory: nothing is written
+            if stop and not chunk.budget_done:
+                raise RunStopped(self.signals.signum, steps, None)
+            return
         if due or stop or chunk.budget_done:
             while self.every is not None and self.next_at <= steps:
                 self.next_at += self.every

@@ -58,6 +58,9 @@ def _memory(recipe, pool: Pool, run_dir):
     learner = pool.global_agent if pool.global_agent.kind is AgentKind.OFF_POLICY else off_policy[0]
     single = recipe.coop is None  # one agent alone: a plain FIFO replay (the global storage)
     # memmap storage lives beside the checkpoints (a study keeps those out of its results folder)
+    if m.storage == "memmap" and run_dir is None:
+        raise ChdrlError("memory.storage 'memmap' keeps the replay memory in files: give the run a run_dir, "
+                         "or use memory.storage=memory")
     path = checkpoint_dir(run_dir) / "memory" if m.storage == "memmap" else None
     return LocalGlobalMemory(global_capacity=m.global_capacity, local_capacity=m.local_capacity, p_local=m.p_local,
                              min_local=min(m.min_local, m.local_capacity), batch_size=learner.config.batch_size,
@@ -77,8 +80,111 @@ class _NoSignals:
         pass
 
 
+def _recipe(recipe, overrides, env_factory):
+    """A validated Recipe from a recipe file, a dict or a Recipe, with ``key=value`` overrides; ``env_factory`` is
+    registered under the recipe's ``env`` first (``chdrl.register_env``)."""
+    import copy
+    from pathlib import Path
+
+    from chdrl.config import Recipe, validate_recipe
+    from chdrl.config.recipe import apply_overrides, read_recipe_file
+    from chdrl.core.envs import register_env
+    from chdrl.core.errors import RecipeError
+
+    if isinstance(recipe, (str, Path)):
+        raw, source = read_recipe_file(Path(recipe)), str(recipe)
+    elif isinstance(recipe, Recipe):
+        raw, source = recipe.to_dict(), "<Recipe>"
+    elif isinstance(recipe, dict):
+        raw, source = copy.deepcopy(recipe), "<dict>"
+    else:
+        raise TypeError(f"recipe: a recipe file's path, a dict of recipe keys or a Recipe, got {type(recipe).__name__}")
+    if overrides and isinstance(raw, dict):
+        if isinstance(overrides, str) or not all(isinstance(o, str) for o in overrides):
+            raise TypeError(f"overrides: a list of 'key=value' strings (as on the command line), got {overrides!r}")
+        raw = apply_overrides(raw, list(overrides))
+    if env_factory is not None:
+        env = raw.get("env") if isinstance(raw, dict) else None
+        if not isinstance(env, str) or not env:
+            raise RecipeError("recipe key 'env': with env_factory, name the env (any name: the factory is registered "
+                              "under it)")
+        register_env(env, env_factory)
+    return validate_recipe(raw, source=source)
+
+
 class Run:
-    """Everything of one run wired on a TorchRL Trainer; ``state_dict`` / ``load_state_dict`` for resume."""
+    """Everything of one run wired on a TorchRL Trainer; ``state_dict`` / ``load_state_dict`` for resume.
+
+    From Python: :meth:`from_recipe` (a new run, with or without a run directory) or :meth:`resume` (a run
+    directory's latest checkpoint), then :meth:`fit`, which returns a :class:`~chdrl.coop.result.RunResult`.
+    ``Run(recipe, run_log)`` itself is what ``chdrl train`` builds.
+    """
+
+    @classmethod
+    def from_recipe(cls, recipe, overrides=None, *, run_dir=None, env_factory=None, progress: bool = False) -> Run:
+        """A new run of ``recipe`` (a recipe file's path, a dict of the keys of the recipes reference, or a
+        ``Recipe``), with ``overrides`` (``["total_steps=20000", "coop.gap=50"]``, as on the command line).
+
+        ``run_dir``: None (the default) writes no file: scalars, events and summary stay in memory, no checkpoint is
+        kept, and ``memory.storage=memmap`` is refused. A folder: the run directory is made inside it, as by
+        ``chdrl train --run-dir`` (recipe.yaml, scalars/, events.jsonl, checkpoints, summary.json).
+        ``env_factory``: a callable returning a TorchRL env, registered under the recipe's ``env``
+        (:func:`chdrl.register_env`: this process only; a gymnasium-registered id works everywhere).
+        ``progress``: a progress bar on stderr.
+        """
+        from chdrl.core.runlog import MemoryLog, RunLog
+        from chdrl.runtime.setup import check_device, check_memory_fits
+
+        recipe = _recipe(recipe, overrides, env_factory)
+        check_device(recipe.device)
+        check_memory_fits(recipe)
+        log = MemoryLog() if run_dir is None else RunLog(recipe, root=run_dir)
+        try:
+            return cls(recipe, log, progress)
+        except BaseException:
+            log.close()
+            raise
+
+    @classmethod
+    def resume(cls, run_dir, *, checkpoint_dir=None, progress: bool = False) -> Run:
+        """The run of ``run_dir`` at its latest checkpoint (as ``chdrl train --resume``; ``checkpoint_dir``: its
+        ``--checkpoint-dir``). Continue it with :meth:`fit`: a resumed seed computes what it would have computed
+        uninterrupted. Resume a run from one process at a time (``chdrl train`` holds a lock; this does not)."""
+        from pathlib import Path
+
+        from chdrl.config import load_recipe
+        from chdrl.core.checkpoint import resume_checkpoint
+        from chdrl.core.runlog import RunLog
+
+        run_dir = Path(run_dir)
+        if not (run_dir / "recipe.yaml").is_file():
+            raise ChdrlError(f"resume: '{run_dir}' is not a chdrl run directory (no recipe.yaml in it)")
+        folder = None if checkpoint_dir is None else Path(checkpoint_dir) / run_dir.name
+        state = resume_checkpoint(run_dir, folder)
+        recipe = load_recipe(run_dir / "recipe.yaml")
+        log = RunLog(recipe, existing=run_dir)
+        run = None
+        try:
+            run = cls(recipe, log, progress)
+            run.load_state_dict(state)
+        except BaseException:
+            if run is not None:
+                run.bar.close()
+                run.close()
+            log.close()
+            raise
+        return run
+
+    def fit(self, handle_signals: bool = False):
+        """Train to the budget (:meth:`train`) and return a :class:`~chdrl.coop.result.RunResult`; the run log is
+        closed after. ``handle_signals``: as in :meth:`train` (off: the host program keeps its signals)."""
+        from chdrl.coop.result import RunResult
+
+        try:
+            summary = self.train(handle_signals=handle_signals)
+            return RunResult(summary=summary, events=self.run_log.read_events(), run_dir=self.run_log.dir)
+        finally:
+            self.run_log.close()
 
     def __init__(self, recipe, run_log, progress: bool = True):
         self.threads = setup_torch(recipe)
@@ -210,7 +316,7 @@ class Run:
                 exc.summed_step = self.pool.summed_steps
             raise
         except WorkerDied as exc:  # name the checkpoint a --resume continues from
-            found = list_checkpoints(self.run_log.dir, self.checkpoints.folder)
+            found = [] if self.run_log.dir is None else list_checkpoints(self.run_log.dir, self.checkpoints.folder)
             exc.checkpoint = found[-1] if found else None
             raise
         finally:

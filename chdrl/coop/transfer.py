@@ -187,7 +187,9 @@ class PolicyTransferHook(TrainerHook):
         for edge in chosen:
             dst = agents[edge.dst]
             dst.set_mean_policy(policies[edge.src], member=edge.member)
-            copy_value = edge.value and edge.src in values and getattr(dst, "kind", None) == "on_policy"
+            # V(s) goes along to an on-policy agent with a critic to take it (an agent without one gets the policy)
+            copy_value = (edge.value and edge.src in values and getattr(dst, "kind", None) == "on_policy"
+                          and getattr(dst, "has_value", False))
             if copy_value:
                 dst.set_value(values[edge.src])
             dst.reset_optimizers()

@@ -7,13 +7,56 @@ TorchRL's ``RewardSum`` (``episode_reward``) and ``StepCounter`` (``step_count``
 (``episode_stats=True``). Hopper-v5 here, one run of ``python bench/bench_env.py``: raw gymnasium
 4964 steps/s, TorchRL ``GymEnv`` 1811, the sota-implementations stack 1282, ``make_env`` 2366,
 ``make_env(episode_stats=True)`` 1409.
+
+An env of one's own: register it with gymnasium (``gymnasium.register(id, entry_point="pkg.module:Class")``; it
+then works everywhere, in worker processes too), or hand chdrl a factory of TorchRL envs with
+:func:`register_env` (this process only).
 """
 
 from __future__ import annotations
 
+from typing import Callable
+
 import gymnasium as gym
 import numpy as np
-from torchrl.envs import Compose, GymWrapper, RewardSum, StepCounter, TransformedEnv
+from torchrl.envs import Compose, EnvBase, GymWrapper, RewardSum, StepCounter, TransformedEnv
+
+_FACTORIES: dict[str, Callable[[], EnvBase]] = {}  # register_env: env name -> factory of TorchRL envs
+
+
+def register_env(name: str, factory: Callable[[], EnvBase]) -> None:
+    """Make ``name`` a recipe's ``env``: ``factory()`` returns a new TorchRL env (an ``EnvBase``) with an
+    ``"observation"`` entry and a continuous (bounded) action spec. chdrl seeds each env it makes
+    (``env.set_seed``), applies ``eval.max_episode_steps`` (TorchRL's ``StepCounter``) and reads
+    ``("next", "reward")`` / ``("next", "done")`` as for a gymnasium env. The factory lives in this process: a
+    run that moves agents to another one (``coop.worker``, a population's ``eval_workers``) needs a
+    gymnasium-registered id instead. Registering a name again replaces its factory."""
+    if not isinstance(name, str) or not name:
+        raise TypeError(f"register_env: name must be a non-empty string, got {name!r}")
+    if not callable(factory):
+        raise TypeError(f"register_env: factory must be callable (returning a TorchRL env), got {factory!r}")
+    _FACTORIES[name] = factory
+
+
+def registered_env(name: str) -> bool:
+    """Whether ``name`` is an env of :func:`register_env` (not a gymnasium id)."""
+    return name in _FACTORIES
+
+
+def _from_factory(name: str, max_episode_steps: int | None) -> EnvBase:
+    env = _FACTORIES[name]()
+    if not isinstance(env, EnvBase):
+        raise TypeError(f"env '{name}': its register_env factory returned {type(env).__name__}, not a TorchRL env "
+                        "(wrap a gymnasium env in torchrl.envs.GymWrapper)")
+    if "observation" not in env.observation_spec.keys():
+        raise ValueError(f"env '{name}': chdrl agents read the 'observation' entry; the env has "
+                         f"{', '.join(map(str, env.observation_spec.keys()))} (rename it with torchrl's RenameTransform)")
+    if not env.action_spec.dtype.is_floating_point or not hasattr(getattr(env.action_spec, "space", None), "low"):
+        raise ValueError(f"env '{name}': chdrl agents need a continuous bounded action spec, got "
+                         f"{type(env.action_spec).__name__}")
+    if max_episode_steps is not None:
+        env = TransformedEnv(env, StepCounter(max_steps=max_episode_steps))
+    return env
 
 
 def _float32_obs(env: gym.Env) -> gym.Env:
@@ -28,6 +71,13 @@ def make_env(env_id: str, seed: int | None = None, *, max_episode_steps: int | N
              episode_stats: bool = False, **gym_kwargs):
     """Build ``env_id`` as a seeded TorchRL env with float32 observations (``episode_stats``: also
     ``episode_reward`` and ``step_count``)."""
+    if env_id in _FACTORIES:
+        env = _from_factory(env_id, max_episode_steps)
+        if episode_stats:
+            env = TransformedEnv(env, Compose(RewardSum(), StepCounter()))
+        if seed is not None:
+            env.set_seed(seed)
+        return env
     kwargs = dict(gym_kwargs)
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = max_episode_steps

@@ -147,6 +147,11 @@ class RunLog:
         self._events.write(json.dumps(fields) + "\n")
         self._events.flush()
 
+    def read_events(self) -> list[dict]:
+        """Every event of the run so far (events.jsonl), a resumed run's earlier ones included."""
+        self._events.flush()
+        return [json.loads(line) for line in (self.dir / "events.jsonl").read_text().splitlines() if line.strip()]
+
     def summary(self, **fields) -> dict:
         fields.setdefault("wall_time_s", round(time.perf_counter() - self.start, 2))
         fields.setdefault("machine", machine_info())  # a seed reproduces exactly on the same CPU kind and versions
@@ -157,3 +162,40 @@ class RunLog:
         self._events.close()
         for fh in self.logger.experiment.files.values():
             fh.close()
+
+
+class MemoryLog:
+    """A run log that writes no file: the scalars, events and summary stay in this object (a run from Python
+    without a run directory, ``Run.from_recipe(run_dir=None)``). ``dir`` is None: no checkpoint is written."""
+
+    dir = None
+
+    def __init__(self):
+        self.scalars: dict[str, list[tuple[int, float]]] = {}  # "<agent>/<name>" -> [(summed step, value)]
+        self.events: list[dict] = []
+        self.start = time.perf_counter()
+
+    def scalar(self, agent: str, key: str, value: float, step: int) -> None:
+        self.scalars.setdefault(f"{agent}/{key}", []).append((int(step), float(value)))
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def event(self, **fields) -> None:
+        self.events.append(json.loads(json.dumps(fields)))  # as events.jsonl would give it back
+
+    def read_events(self) -> list[dict]:
+        return list(self.events)
+
+    def resume_at(self, step: int, elapsed_s: float) -> None:
+        self.scalars = {k: [(s, v) for s, v in rows if s <= step] for k, rows in self.scalars.items()}
+        self.events = [e for e in self.events if e.get("summed_step", 0) <= step]
+        self.start = time.perf_counter() - elapsed_s
+
+    def summary(self, **fields) -> dict:
+        fields.setdefault("wall_time_s", round(time.perf_counter() - self.start, 2))
+        fields.setdefault("machine", machine_info())
+        return fields
+
+    def close(self) -> None:
+        pass

@@ -68,6 +68,8 @@ class RunStopped(ChdrlError):
 
     def __str__(self) -> str:
         name = signal.Signals(self.signum).name
+        if self.checkpoint is None:
+            return f"stopped by {name} at summed step {self.summed_step}; a run without a run directory keeps no checkpoint"
         return (f"stopped by {name} at summed step {self.summed_step}; checkpoint written: {self.checkpoint}; "
                 f"continue with: chdrl train --resume {self.run_dir or 'RUN_DIR'}")
 

@@ -97,7 +97,26 @@ def agent_context(recipe, index: int = 0) -> AgentContext:
                         whole_generations=recipe.coop is not None and recipe.coop.turns == "reference")
 
 
+def _check_env_reach(recipe) -> None:
+    """An env of ``chdrl.register_env`` lives in this process: refuse, in one line, a run that would need it in
+    another one."""
+    from chdrl.core.envs import registered_env
+    from chdrl.core.errors import ChdrlError
+
+    if not registered_env(recipe.env):
+        return
+    fix = "or register the env with gymnasium.register (a string entry point), which every process can import"
+    if recipe.coop is not None and recipe.coop.worker:
+        raise ChdrlError(f"env '{recipe.env}' comes from chdrl.register_env in this process, but coop.worker runs "
+                         f"agents in another process; set coop.worker=false, {fix}")
+    for name, cfg in recipe.agents.items():
+        if getattr(cfg, "eval_workers", 1) > 1:
+            raise ChdrlError(f"env '{recipe.env}' comes from chdrl.register_env in this process, but "
+                             f"agents.{name}.eval_workers plays episodes on Ray workers; set it to 1, {fix}")
+
+
 def build_agents(recipe) -> dict:
+    _check_env_reach(recipe)
     return {name: build_agent(name, cfg, agent_context(recipe, i)) for i, (name, cfg) in enumerate(recipe.agents.items())}
 
 

@@ -1,0 +1,76 @@
+"""A run from Python (``Run.from_recipe`` / ``Run.fit``): no run directory unless asked, a result object, an env of
+one's own (Algorithm 1 as ``chdrl train`` runs it)."""
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+import chdrl
+from chdrl.core.errors import ChdrlError
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+from cspc_from_python import recipe as cspc_recipe  # noqa: E402
+
+
+def sac_recipe(env="Pendulum-v1", steps=1200):
+    return {"name": "sac_py", "method": "SAC", "env": env, "seed": 1, "total_steps": steps,
+            "network": {"hidden": [32, 32]}, "eval": {"episodes": 1, "every": 600, "heldout_episodes": 1},
+            "checkpoint": {"every": None},
+            "agents": {"sac": {"type": "sac", "random_steps": 300, "update_after": 200, "updates_per_step": 0.25}}}
+
+
+def test_a_run_without_run_dir_writes_nothing_and_computes_what_a_run_with_one_does(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    overrides = ["coop.gap=1"]  # low enough that transfers fire within the tiny budget
+    bare = chdrl.Run.from_recipe(cspc_recipe(3000), overrides).fit()
+    assert os.listdir(tmp_path) == []  # no file at all, not even the recipe's default runs/ folder
+    assert bare.run_dir is None and isinstance(bare, chdrl.RunResult)
+    filed = chdrl.Run.from_recipe(cspc_recipe(3000), overrides, run_dir=tmp_path / "runs").fit()
+    assert filed.run_dir.parent == tmp_path / "runs" and (filed.run_dir / "summary.json").is_file()
+    # the same seed computes the same run, files or not: curves, events and final scores
+    assert bare.curves == filed.curves and set(bare.curves) == {"sac", "ppo", "cem"}
+    assert bare.events == filed.events and len(bare.transfers) == bare.summary["transfers"] > 0
+    assert bare.final_scores == filed.final_scores
+    assert bare.final_score == bare.final_scores[bare.elite_agent] and bare.summed_steps >= 3000
+    on_disk = json.loads((filed.run_dir / "summary.json").read_text())
+    assert {name: [tuple(row) for row in curve] for name, curve in on_disk["curves"].items()} == bare.curves
+
+
+def test_an_env_factory_is_used_for_every_env_the_run_makes(tmp_path, monkeypatch):
+    from torchrl.envs import GymEnv
+
+    monkeypatch.chdir(tmp_path)
+    made = []
+
+    def factory():
+        made.append(1)
+        return GymEnv("Pendulum-v1")
+
+    result = chdrl.Run.from_recipe(sac_recipe(env="MyPendulum"), env_factory=factory).fit()
+    # training env, evaluation env, the diagnostics' probe env, the held-out env (final and best)
+    assert len(made) >= 4 and result.summed_steps >= 1200 and set(result.curves) == {"sac"}
+    assert os.listdir(tmp_path) == []
+    with pytest.raises(chdrl.core.errors.RecipeError, match="unknown gymnasium env id 'NoSuchEnv'"):
+        chdrl.Run.from_recipe(sac_recipe(env="NoSuchEnv"))
+
+
+def test_an_env_factory_cannot_reach_another_process(tmp_path):
+    from torchrl.envs import GymEnv
+
+    with pytest.raises(ChdrlError, match="coop.worker runs agents in another process; set coop.worker=false"):
+        chdrl.Run.from_recipe(cspc_recipe(3000), ["coop.worker=true"], env_factory=lambda: GymEnv("Pendulum-v1"))
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path):
+    with pytest.raises(TypeError, match="recipe: a recipe file's path, a dict of recipe keys or a Recipe, got int"):
+        chdrl.Run.from_recipe(42)
+    with pytest.raises(TypeError, match="overrides: a list of 'key=value' strings"):
+        chdrl.Run.from_recipe(cspc_recipe(3000), "total_steps=10")
+    with pytest.raises(ChdrlError, match="memory.storage 'memmap' keeps the replay memory in files: give the run a "
+                                         "run_dir"):
+        chdrl.Run.from_recipe(cspc_recipe(3000), ["memory.storage=memmap"])
+    with pytest.raises(ChdrlError, match="not a chdrl run directory"):
+        chdrl.Run.resume(tmp_path)
