@@ -17,7 +17,12 @@ nav:
   - Scaling on Ray: ray.md
   - Decisions: decisions.md
   - Results: results.md
-  - Python API: api.md
+  - Python API:
+      - Overview: api.md
+      - The local-global memory: api-memory.md
+      - The policy transfer hook: api-transfer.md
+      - Runs from Python: api-runs.md
+      - Agents and envs of your own: api-agents.md
   - Development: development.md
 markdown_extensions:
   - tables

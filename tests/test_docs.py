@@ -41,3 +41,17 @@ def test_the_public_api_is_importable_from_chdrl_lazily():
     probe = subprocess.run([sys.executable, "-c", "import sys, chdrl; print('torch' in sys.modules)"],
                            capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert probe.stdout.strip() == "False", probe.stderr
+
+
+def test_every_public_name_is_on_an_api_page():
+    """The public API is listed in the docs, with its contracts: every name of chdrl.__all__ is on an API page,
+    and each part's page states its contract."""
+    import chdrl
+
+    pages = {p.name: p.read_text() for p in (ROOT / "docs").glob("api*.md")}
+    text = "\n".join(pages.values())
+    missing = [name for name in chdrl.__all__ if name != "__version__" and f"`{name}" not in text
+               and f"chdrl.{name}" not in text]
+    assert not missing, f"public names on no docs/api*.md page: {missing}"
+    for page in ("api-memory.md", "api-transfer.md", "api-runs.md", "api-agents.md"):
+        assert "## The contract" in pages[page], page
