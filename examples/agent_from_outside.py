@@ -109,12 +109,12 @@ def main(steps: int = 3000) -> chdrl.RunResult:
     into_hill = [e for e in result.transfers if e["dst"] == "hill"]
     assert hill_steps > 0 and "hill" in result.curves, result.summary["agent_steps"]
     assert into_hill, "no transfer from sac into the new agent"
-    print(f"hill climber: {hill_steps} env steps, final score {result.final_scores['hill']:.1f}, "
-          f"{len(into_hill)} transfer(s) from sac into it; elite {result.elite_agent}")
+    score = result.final_scores["hill"]
+    print(f"hill climber: {hill_steps} env steps, final score {score:.1f}, {len(into_hill)} transfer(s) into it")
     return result
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser()
+    parser = argparse.ArgumentParser(description="An agent from outside the package, in a pool beside SAC.")
     parser.add_argument("--steps", type=int, default=3000)
     main(parser.parse_args().steps)

@@ -58,14 +58,13 @@ def main(steps: int = 3000, out: Path | None = None) -> dict:
     written = chdrl.make_report([root / "runs"], root / "report")
     index = written["README.md"].read_text()
     assert whole.run_dir.name in index and resumed.run_dir.name in index, "the report does not list both runs"
-    print(f"resumed run equal to the uninterrupted one ({len(resumed.transfers)} transfers); report: "
-          f"{written['README.md']}")
+    print(f"resumed run equal to the uninterrupted one ({len(resumed.transfers)} transfers): {written['README.md']}")
     return written
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--out", type=Path, default=None)
-    args = parser.parse_args()
-    main(args.steps, args.out)
+    parser = argparse.ArgumentParser(description="Resume a run from Python, and report on it.")
+    parser.add_argument("--steps", type=int, default=3000, help="summed env steps of each run")
+    parser.add_argument("--out", type=Path, default=None, help="the runs' and the report's folder (default: a new "
+                        "temporary one)")
+    main(**vars(parser.parse_args()))

@@ -90,3 +90,30 @@ SLOWEST_FIRST = ("test_study.py", "test_resume.py", "test_learning.py", "test_co
 def pytest_collection_modifyitems(items):
     rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
+
+
+def resumed_twin(make, advance, next_step):
+    """What "resumes exactly" means for an agent: ``a`` is made and advanced; its state goes through a checkpoint's
+    round trip into ``b``, made from other initial weights (torch seed 1, not 0). Each then takes ``next_step``
+    from the same global torch stream. Returns ``(a, b, next_step(a), next_step(b))``."""
+    torch.manual_seed(0)
+    a = make()
+    advance(a)
+    state = checkpoint_roundtrip(a.state_dict())
+    torch.manual_seed(1)
+    b = make()
+    b.load_state_dict(state)
+    rng = torch.get_rng_state()
+
+    def from_rng(agent):
+        torch.set_rng_state(rng)
+        return next_step(agent)
+
+    return a, b, from_rng(a), from_rng(b)
+
+
+def with_adam_moments(agent) -> None:
+    """One rollout and its update: the on-policy ``agent``'s Adam optimizers now hold moments (a transfer resets them)."""
+    for _ in agent.explore(64):
+        pass
+    assert agent.pi_optimizer.state and agent.vf_optimizer.state

@@ -17,7 +17,7 @@ from chdrl.config import load_recipe, validate_recipe
 from chdrl.coop import train
 from chdrl.core.runlog import RunLog
 from chdrl.coop.transfer import PolicyTransferHook
-from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe, seeded_pool
+from conftest import resumed_twin, seeded_pool, tiny_recipe, with_adam_moments
 
 
 def test_a2c_learns_inverted_pendulum(tmp_path):
@@ -46,9 +46,7 @@ def _vec(module) -> torch.Tensor:
 def test_sac_to_a2c_moves_mu_phi_and_value_and_resets_a2c_optimizers(sac_a2c_cmaes):
     pool, recipe = sac_a2c_cmaes
     sac, a2c, cmaes = pool.agents["sac"], pool.agents["a2c"], pool.agents["cmaes"]
-    for _ in a2c.explore(64):  # one rollout + update: A2C's Adam now has moments
-        pass
-    assert a2c.pi_optimizer.state and a2c.vf_optimizer.state
+    with_adam_moments(a2c)
     log_std_before = a2c.actor.module[0].module.log_std.detach().clone()
     a2c_scored = _vec(a2c.mean_policy)
     events = PolicyTransferHook(pool, recipe.coop.transfers, recipe.coop.gap).step({"sac": 500.0, "a2c": 300.0,
@@ -72,22 +70,14 @@ def test_a2c_resumes_exactly():
     """state_dict -> a fresh agent (other initial weights) -> the same next actions and the same next update."""
     ctx = AgentContext(env_id="Pendulum-v1", seed=0, hidden=[16, 16])
     config = A2CConfig(rollout_steps=32)
-    torch.manual_seed(0)
-    a = A2CAgent("a2c", config, ctx)
-    for _ in a.explore(64):  # two rollouts, two updates
-        pass
-    state = _roundtrip(a.state_dict())
-    torch.manual_seed(1)
-    b = A2CAgent("a2c", config, ctx)
-    b.load_state_dict(state)
-    rng = torch.get_rng_state()
 
     def next_rollout(agent):
-        torch.set_rng_state(rng)
         exps = list(agent.explore(32))  # one rollout and its update
         return exps[0].partial["action"], exps[0].info, agent.state_dict()
 
-    (acts_a, info_a, after_a), (acts_b, info_b, after_b) = next_rollout(a), next_rollout(b)
+    a, b, (acts_a, info_a, after_a), (acts_b, info_b, after_b) = resumed_twin(
+        lambda: A2CAgent("a2c", config, ctx), lambda agent: list(agent.explore(64)),  # two rollouts, two updates
+        next_rollout)
     torch.testing.assert_close(acts_a, acts_b, rtol=0, atol=0)
     assert info_a == info_b and a.updates == b.updates == 3
     for part in ("actor", "critic"):

@@ -6,14 +6,8 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ListStorage, RoundRobinWriter, TensorDictReplayBuffer
 
-from chdrl.memory import (
-    TO_LOCAL,
-    TRANSITION_KEYS,
-    BernoulliSampler,
-    LocalGlobalMemory,
-    LocalGlobalStorage,
-    LocalGlobalWriter,
-)
+from chdrl.memory import TO_LOCAL, TRANSITION_KEYS, LocalGlobalMemory
+from chdrl.memory import BernoulliSampler, LocalGlobalStorage, LocalGlobalWriter  # the parts
 
 torch.set_num_threads(1)
 

@@ -17,7 +17,7 @@ from chdrl.coop import train
 from chdrl.nets import squash
 from chdrl.core.runlog import RunLog
 from chdrl.coop.transfer import PolicyTransferHook
-from conftest import checkpoint_roundtrip as _roundtrip, tiny_recipe, seeded_pool
+from conftest import resumed_twin, seeded_pool, tiny_recipe, with_adam_moments
 
 KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "done"), ("next", "terminated"))
 
@@ -57,9 +57,7 @@ def tpc():
 def test_td3_to_ppo_and_cem_moves_mu_phi_only(tpc):
     pool, recipe = tpc
     td3, ppo, cem = pool.agents["td3"], pool.agents["ppo"], pool.agents["cem"]
-    for _ in ppo.explore(64):  # one rollout + update: PPO's Adam now has moments
-        pass
-    assert ppo.pi_optimizer.state and ppo.vf_optimizer.state
+    with_adam_moments(ppo)
     critic_before = TensorDict.from_module(ppo.critic).detach().clone()
     ppo_scored = _vec(ppo.mean_policy)
     assert not td3.has_value and td3.value_params() is None
@@ -101,24 +99,19 @@ def test_td3_resumes_exactly():
     """state_dict -> a fresh agent (other initial weights) -> the same next actions and the same next update."""
     ctx = AgentContext(env_id="Pendulum-v1", seed=0, hidden=[16, 16])
     config = TD3Config(random_steps=50, batch_size=16)
-    torch.manual_seed(0)
-    a = TD3Agent("td3", config, ctx)
-    batch = _transitions(a, 150)  # 50 random steps, then the noisy actor
-    for i in range(3):  # the 4th update is a delayed actor step
-        a.learn(batch[16 * i:16 * (i + 1)])
-    state = _roundtrip(a.state_dict())
-    torch.manual_seed(1)
-    b = TD3Agent("td3", config, ctx)
-    b.load_state_dict(state)
-    rng = torch.get_rng_state()
+    batches = []
+
+    def advance(agent):
+        batches.append(_transitions(agent, 150))  # 50 random steps, then the noisy actor
+        for i in range(3):  # the 4th update is a delayed actor step
+            agent.learn(batches[0][16 * i:16 * (i + 1)])
 
     def next_steps(agent):
-        torch.set_rng_state(rng)
         actions = _transitions(agent, 60)["action"]
-        agent.learn(batch[:16])
+        agent.learn(batches[0][:16])
         return actions, agent.loss.state_dict()
 
-    (acts_a, loss_a), (acts_b, loss_b) = next_steps(a), next_steps(b)
+    a, b, (acts_a, loss_a), (acts_b, loss_b) = resumed_twin(lambda: TD3Agent("td3", config, ctx), advance, next_steps)
     torch.testing.assert_close(acts_a, acts_b, rtol=0, atol=0)
     assert loss_a.keys() == loss_b.keys()
     for key in loss_a:

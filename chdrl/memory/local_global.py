@@ -169,6 +169,23 @@ def _identity(batch):
     return batch
 
 
+class _Setting:
+    """A memory setting that lives on its sampler and / or writer (the first owner is read, every owner set)."""
+
+    def __init__(self, *owners: str):
+        self.owners = owners
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, memory, objtype=None):
+        return self if memory is None else getattr(getattr(memory, self.owners[0]), self.name)
+
+    def __set__(self, memory, value) -> None:
+        for owner in self.owners:
+            setattr(getattr(memory, owner), self.name, value)
+
+
 class TransitionBuffer(NoIndexInData, TensorDictReplayBuffer):
     """A ``TensorDictReplayBuffer`` whose batches hold exactly the stored keys.
 
@@ -328,37 +345,10 @@ class LocalGlobalMemory(TransitionBuffer):
         return TransitionBuffer(storage=storage, writer=RoundRobinWriter(), generator=generator)
 
     # ------------------------------------------------------------------ settings (live in sampler / writer)
-    @property
-    def p_local(self) -> float:
-        return self._sampler.p_local
-
-    @p_local.setter
-    def p_local(self, value: float) -> None:
-        self._sampler.p_local = value
-
-    @property
-    def min_local(self) -> int:
-        return self._sampler.min_local
-
-    @min_local.setter
-    def min_local(self, value: int) -> None:
-        self._sampler.min_local = value
-
-    @property
-    def use_local(self) -> bool:
-        return self._writer.use_local
-
-    @use_local.setter
-    def use_local(self, value: bool) -> None:
-        self._writer.use_local = self._sampler.use_local = value
-
-    @property
-    def share_global(self) -> bool:
-        return self._writer.share_global
-
-    @share_global.setter
-    def share_global(self, value: bool) -> None:
-        self._writer.share_global = value
+    p_local = _Setting("_sampler")
+    min_local = _Setting("_sampler")
+    use_local = _Setting("_writer", "_sampler")
+    share_global = _Setting("_writer")
 
     # ------------------------------------------------------------------ writes
     def add_episode(
