@@ -122,11 +122,6 @@ class CEMAgent(PopulationAgent):
             load_vector(self.mu, self._best_module)
         return self._best_module
 
-    def member_policy(self, i: int):
-        module = self.new_mean_policy()
-        load_vector(self.population[i], module)
-        return module
-
     def set_mean_policy(self, params: TensorDictBase, member: int | None = None) -> None:
         """Replace population ``member`` (not the CEM mean); it is (re-)evaluated before the next update."""
         if member is None:

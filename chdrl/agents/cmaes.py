@@ -152,11 +152,6 @@ class CMAESAgent(PopulationAgent):
     def mean_policy(self):
         return self._best_module
 
-    def member_policy(self, i: int):
-        module = self.new_mean_policy()
-        load_vector(torch.from_numpy(self.population[i]).float(), module)
-        return module
-
     def set_mean_policy(self, params: TensorDictBase, member: int | None = None) -> None:
         """Replace member ``member`` of the current generation (not the mean); it is (re-)evaluated and told."""
         if member is None:

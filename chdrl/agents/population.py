@@ -70,6 +70,12 @@ class PopulationAgent(EnvAgent):
             done = (made >= n_steps and (generation_done or not whole)) or turn_cut_requested()  # (a stop: chdrl.core.safety)
             yield Experience(steps, [episode], info, last=done)
 
+    def member_policy(self, i: int):
+        """Member ``i`` of the current generation as a mean-policy module (a copy: changing it changes nothing)."""
+        module = self.new_mean_policy()
+        load_vector(self._member_vector(i), module)
+        return module
+
     def _vector_of(self, params: TensorDictBase) -> torch.Tensor:
         """Transferred mu_phi parameters as one flat float32 vector, in mu_phi's order."""
         module = self.new_mean_policy()
