@@ -83,12 +83,13 @@ class HillClimbAgent(EnvAgent):
 def recipe(steps: int) -> dict:
     return {
         "name": "sac_hillclimb_pendulum", "method": "SAC+HillClimb", "env": "Pendulum-v1", "seed": 0,
-        "total_steps": steps, "network": {"hidden": [64, 64]}, "eval": {"episodes": 2},
+        "total_steps": steps, "network": {"hidden": [32, 32]}, "eval": {"episodes": 2},
         "memory": {"global_capacity": 100_000, "local_capacity": 4_000, "min_local": 200},
         "checkpoint": {"every": None},
         "coop": {"global_agent": "sac", "order": ["hill", "sac"], "warmup_steps": steps // 3,
                  "iteration_steps": steps // 6, "gap": 1, "transfers": [{"src": "sac", "dst": "hill"}]},
-        "agents": {"sac": {"type": "sac", "random_steps": 300, "update_after": 200, "updates_per_step": 1.0},
+        "agents": {"sac": {"type": "sac", "random_steps": 300, "update_after": 200, "updates_per_step": 1.0,
+                           "batch_size": 64},
                    "hill": {"type": "hillclimb", "sigma": 0.05}},
     }
 

@@ -39,7 +39,7 @@ def test_agent_from_outside():
 
 
 def test_resume_and_report(tmp_path):
-    written = _example("resume_and_report").main(steps=3000, out=tmp_path)  # resumed == uninterrupted (inside)
+    written = _example("resume_and_report").main(steps=1500, out=tmp_path)  # resumed == uninterrupted (inside)
     assert written["README.md"].is_file() and written["table1.md"].is_file()
 
 

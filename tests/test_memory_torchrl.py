@@ -233,7 +233,7 @@ def test_arguments_validated_by_memory_config():
     with pytest.raises(ValueError, match="path"):
         LocalGlobalMemory(storage="memmap", keys=TRANSITION_KEYS)
     with pytest.raises(ValueError, match="device"):
-        LocalGlobalMemory(storage="memmap", path="/tmp/x", device="cuda", keys=TRANSITION_KEYS)
+        LocalGlobalMemory(storage="memmap", path="memory-files", device="cuda", keys=TRANSITION_KEYS)
     with pytest.raises(TypeError, match="global_capacity: .*valid integer"):
         LocalGlobalMemory(global_capacity=None, keys=TRANSITION_KEYS)
     with pytest.raises(ValueError, match=r"^p_local: Input should be less than or equal to 1, got 1.5$"):

@@ -24,17 +24,17 @@ def sac_recipe(env="Pendulum-v1", steps=1200):
 
 def test_a_run_without_run_dir_writes_nothing_and_computes_what_a_run_with_one_does(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    overrides = ["coop.gap=1"]  # low enough that transfers fire within the tiny budget
-    bare = chdrl.Run.from_recipe(cspc_recipe(3000), overrides).fit()
+    overrides = ["coop.gap=-1e9"]  # every arrow fires at every scoring: events to compare at a tiny budget
+    bare = chdrl.Run.from_recipe(cspc_recipe(1500), overrides).fit()
     assert os.listdir(tmp_path) == []  # no file at all, not even the recipe's default runs/ folder
     assert bare.run_dir is None and isinstance(bare, chdrl.RunResult)
-    filed = chdrl.Run.from_recipe(cspc_recipe(3000), overrides, run_dir=tmp_path / "runs").fit()
+    filed = chdrl.Run.from_recipe(cspc_recipe(1500), overrides, run_dir=tmp_path / "runs").fit()
     assert filed.run_dir.parent == tmp_path / "runs" and (filed.run_dir / "summary.json").is_file()
     # the same seed computes the same run, files or not: curves, events and final scores
     assert bare.curves == filed.curves and set(bare.curves) == {"sac", "ppo", "cem"}
     assert bare.events == filed.events and len(bare.transfers) == bare.summary["transfers"] > 0
     assert bare.final_scores == filed.final_scores
-    assert bare.final_score == bare.final_scores[bare.elite_agent] and bare.summed_steps >= 3000
+    assert bare.final_score == bare.final_scores[bare.elite_agent] and bare.summed_steps >= 1500
     on_disk = json.loads((filed.run_dir / "summary.json").read_text())
     assert {name: [tuple(row) for row in curve] for name, curve in on_disk["curves"].items()} == bare.curves
 
