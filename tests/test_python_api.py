@@ -15,6 +15,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 from cspc_from_python import recipe as cspc_recipe  # noqa: E402
 
 
+@pytest.fixture(autouse=True)
+def _own_env_registry(monkeypatch):
+    """Envs registered by a test stay in it (chdrl.register_env's registry is the process's)."""
+    from chdrl.core import envs
+
+    monkeypatch.setattr(envs, "_FACTORIES", {})
+
+
 def sac_recipe(env="Pendulum-v1", steps=1200):
     return {"name": "sac_py", "method": "SAC", "env": env, "seed": 1, "total_steps": steps,
             "network": {"hidden": [32, 32]}, "eval": {"episodes": 1, "every": 600, "heldout_episodes": 1},
@@ -61,7 +69,10 @@ def test_an_env_factory_cannot_reach_another_process(tmp_path):
     from torchrl.envs import GymEnv
 
     with pytest.raises(ChdrlError, match="coop.worker runs agents in another process; set coop.worker=false"):
-        chdrl.Run.from_recipe(cspc_recipe(3000), ["coop.worker=true"], env_factory=lambda: GymEnv("Pendulum-v1"))
+        chdrl.Run.from_recipe(cspc_recipe(3000), ["coop.worker=true", "env=MyPendulum"],
+                              env_factory=lambda: GymEnv("Pendulum-v1"))
+    with pytest.raises(ValueError, match="'Pendulum-v1' is a gymnasium env id; give your env a name of its own"):
+        chdrl.register_env("Pendulum-v1", lambda: GymEnv("Pendulum-v1"))
 
 
 def test_bad_arguments_are_one_line_errors(tmp_path):
@@ -74,3 +85,7 @@ def test_bad_arguments_are_one_line_errors(tmp_path):
         chdrl.Run.from_recipe(cspc_recipe(3000), ["memory.storage=memmap"])
     with pytest.raises(ChdrlError, match="not a chdrl run directory"):
         chdrl.Run.resume(tmp_path)
+    with pytest.raises(ChdrlError, match="coop.worker"):  # a start-up failure with a run directory: none is left
+        chdrl.Run.from_recipe(cspc_recipe(3000), ["coop.worker=true", "env=MyEnv"], run_dir=tmp_path / "runs",
+                              env_factory=lambda: None)
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())

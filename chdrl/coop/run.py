@@ -141,8 +141,12 @@ class Run:
         log = MemoryLog() if run_dir is None else RunLog(recipe, root=run_dir)
         try:
             return cls(recipe, log, progress)
-        except BaseException:
+        except BaseException:  # a start-up failure leaves no half-made run directory (as chdrl train)
             log.close()
+            if log.dir is not None:
+                import shutil
+
+                shutil.rmtree(log.dir, ignore_errors=True)
             raise
 
     @classmethod

@@ -35,6 +35,8 @@ def register_env(name: str, factory: Callable[[], EnvBase]) -> None:
         raise TypeError(f"register_env: name must be a non-empty string, got {name!r}")
     if not callable(factory):
         raise TypeError(f"register_env: factory must be callable (returning a TorchRL env), got {factory!r}")
+    if name in gym.registry:
+        raise ValueError(f"register_env: '{name}' is a gymnasium env id; give your env a name of its own")
     _FACTORIES[name] = factory
 
 
