@@ -193,7 +193,7 @@ def test_ablation_table_is_cspc_minus_each_other_cooperative_method(tmp_path, fe
     assert float(lm["p_improve"]) == pytest.approx(1.0)  # every CSPC seed beats every CSPC-LM seed
     assert float(sac3["diff"]) == pytest.approx(0.0) and sac3["verdict"] == "level"
     readme = (out / "README.md").read_text()
-    assert "CSPC minus each ablation" in readme
+    assert "CSPC minus each ablation or variant" in readme
     assert "| max average return | Walker2d-v5 | 100 | CSPC 110.0 (n=3) | CSPC-LM 60.0 (n=3) | +50.0 [" in readme
     # the cooperative ablations are still compared with the best single agent too
     assert {r["method"] for r in _csv(out / "comparison.csv")} == {"CSPC", "CSPC-LM", "3SAC"}

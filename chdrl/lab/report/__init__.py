@@ -127,8 +127,11 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
                   f"{ci}. {VERDICTS}\n",
                   comparison_markdown(cmp), verdict_sentences(cmp)]
     if abl:
-        index += ["## CSPC minus each ablation, at the env's budget: what the part an ablation removes is worth\n",
-                  f"Difference of means and P(CSPC > ablation) on each figure, {ci}. {VERDICTS}\n",
+        index += ["## CSPC minus each ablation or variant, at the env's budget\n",
+                  "Each other cooperative method of the env against CSPC: for an ablation (CSPC-LM, CSPC-CE, 3SAC, "
+                  "...) the difference is what the part it removes is worth; for a variant (CSPC-ref: the reference "
+                  "code's cooperation keys) what its keys change. The column says 'ablation' for both.\n",
+                  f"Difference of means and P(CSPC > the other) on each figure, {ci}. {VERDICTS}\n",
                   ablations_markdown(abl)]
     index += [f"## Interquartile mean of the max average return at the env's budget ({ci}, stratified over envs)\n",
               iqm_markdown(t3), f"Normalised scores (the 'all envs' rows, the performance profile): {NORMALISATION}.\n"]

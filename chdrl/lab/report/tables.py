@@ -14,8 +14,9 @@
   agent's batches and each agent's mean share of the local memory (from its diagnostics, when it wrote them).
 * Figures: every figure of :data:`METRICS` per method and env, the unbiased ones (held-out, final-k, common
   grid) beside the max average return, and the evaluation steps a run spent on its scorings.
-* Ablations: the full method (CSPC) minus each other cooperative method of its env (CSPC-LM,
-  CSPC-CE, 3SAC, ...): what the part an ablation removes is worth there, with the same CI and verdict.
+* Ablations and variants: the full method (CSPC) minus each other cooperative method of its env (the ablations
+  CSPC-LM, CSPC-CE, 3SAC, ...: what the part one removes is worth there; the variant CSPC-ref: what the reference
+  code's keys change), with the same CI and verdict.
 
 The budget of an env is the smallest final summed step among its runs; a run that went further is
 scored on its evaluations up to that budget only. Normalised scores (IQM over envs, performance
