@@ -42,6 +42,10 @@ def test_a_run_without_run_dir_writes_nothing_and_computes_what_a_run_with_one_d
     assert bare.curves == filed.curves and set(bare.curves) == {"sac", "ppo", "cem"}
     assert bare.events == filed.events and len(bare.transfers) == bare.summary["transfers"] > 0
     assert bare.final_scores == filed.final_scores
+    clock = {name for name in bare.scalars if name.endswith("wall_time_s")}  # the one thing a seed does not fix
+    assert clock and "sac/eval_score" in bare.scalars and set(bare.scalars) == set(filed.scalars)
+    assert {k: v for k, v in bare.scalars.items() if k not in clock} == \
+        {k: v for k, v in filed.scalars.items() if k not in clock}  # every other logged scalar, files or not
     assert bare.final_score == bare.final_scores[bare.elite_agent] and bare.summed_steps >= 1500
     on_disk = json.loads((filed.run_dir / "summary.json").read_text())
     assert {name: [tuple(row) for row in curve] for name, curve in on_disk["curves"].items()} == bare.curves

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 
@@ -11,14 +11,16 @@ class RunResult:
     """A finished run, as Python reads it.
 
     ``summary`` is what ``summary.json`` holds (the run directory's, or the same dict for a run without one);
-    ``events`` are the transfer and re-injection events (``events.jsonl``), in order; ``run_dir`` is None for a run
-    without files. The properties read the summary: every score is an evaluation score of the recipe's
+    ``events`` are the transfer and re-injection events (``events.jsonl``), in order; ``scalars`` every logged
+    scalar (``scalars/<agent>/<name>.csv``: losses, scores, memory and diagnostics figures) as
+    ``{"<agent>/<name>": [(summed step, value), ...]}``; ``run_dir`` is None for a run without files. The properties read the summary: every score is an evaluation score of the recipe's
     ``eval`` section, at a summed step (all agents' env steps together).
     """
 
     summary: dict
     events: list[dict]
     run_dir: Path | None = None
+    scalars: dict[str, list[tuple[int, float]]] = field(default_factory=dict)
 
     @property
     def curves(self) -> dict[str, list[tuple[int, float]]]:

@@ -186,7 +186,8 @@ class Run:
 
         try:
             summary = self.train(handle_signals=handle_signals)
-            return RunResult(summary=summary, events=self.run_log.read_events(), run_dir=self.run_log.dir)
+            return RunResult(summary=summary, events=self.run_log.read_events(), run_dir=self.run_log.dir,
+                             scalars=self.run_log.read_scalars())
         finally:
             self.run_log.close()
 

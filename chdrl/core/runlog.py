@@ -147,6 +147,21 @@ class RunLog:
         self._events.write(json.dumps(fields) + "\n")
         self._events.flush()
 
+    def read_scalars(self) -> dict[str, list[tuple[int, float]]]:
+        """Every scalar row of the run so far, as ``{"<agent>/<name>": [(summed step, value), ...]}`` (the CSV
+        files under scalars/; a row that does not parse is passed over)."""
+        root, out = self.dir / "scalars", {}
+        for fh in self.logger.experiment.files.values():
+            fh.flush()
+        for csv in sorted(root.rglob("*.csv")):
+            rows = []
+            for row in csv.read_text(errors="replace").splitlines():
+                if _csv_row(row) is not None:
+                    step, value = row.split(",")
+                    rows.append((int(step), float(value)))
+            out[csv.relative_to(root).with_suffix("").as_posix()] = rows
+        return out
+
     def read_events(self) -> list[dict]:
         """Every event of the run so far (events.jsonl), a resumed run's earlier ones included."""
         self._events.flush()
@@ -186,6 +201,9 @@ class MemoryLog:
 
     def read_events(self) -> list[dict]:
         return list(self.events)
+
+    def read_scalars(self) -> dict[str, list[tuple[int, float]]]:
+        return {name: list(rows) for name, rows in sorted(self.scalars.items())}
 
     def resume_at(self, step: int, elapsed_s: float) -> None:
         self.scalars = {k: [(s, v) for s, v in rows if s <= step] for k, rows in self.scalars.items()}
