@@ -93,3 +93,21 @@ def test_bad_arguments_are_one_line_errors(tmp_path):
         chdrl.Run.from_recipe(cspc_recipe(3000), ["coop.worker=true", "env=MyEnv"], run_dir=tmp_path / "runs",
                               env_factory=lambda: None)
     assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
+
+
+def test_a_recipe_file_or_a_recipe_object_with_overrides(tmp_path, monkeypatch):
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(tmp_path)
+    run = chdrl.Run.from_recipe(root / "recipes" / "pendulum" / "sac.yaml", ["total_steps=600", "seed=3"])
+    try:
+        assert (run.recipe.total_steps, run.recipe.seed, run.recipe.env) == (600, 3, "Pendulum-v1")
+    finally:
+        run.close()
+    again = chdrl.Run.from_recipe(run.recipe, ["seed=4"])  # a Recipe, overridden: the given one is left as it was
+    try:
+        assert (again.recipe.seed, run.recipe.seed, again.recipe.total_steps) == (4, 3, 600)
+    finally:
+        again.close()
+    with pytest.raises(chdrl.RecipeError, match="recipe key 'total_stepz'"):
+        chdrl.Run.from_recipe(root / "recipes" / "pendulum" / "sac.yaml", ["total_stepz=600"])
+    assert os.listdir(tmp_path) == []
