@@ -101,6 +101,24 @@ def test_tables_match_hand_computation(runs, tmp_path):
     assert "| method | Hopper-v5 at 200 steps |" in table and "SAC | 46.7 ± 25.2 (n=3)" in table
 
 
+def test_table2_is_set_beside_the_papers(runs, tmp_path, fewer_resamples):
+    """Each seed's elite agent beside the paper's Table 2 (Hopper: CEM, CEM, CEM, SAC, CEM), seeds without a run
+    here marked, and each column's count of elites; an env the paper does not have gets no such table."""
+    out = tmp_path / "report"
+    make_report([runs], out)
+    table = (out / "table2.md").read_text()
+    assert "| env | seed | paper's CSPC | CSPC |" in table
+    assert "| Hopper-v5 | 0 | CEM | PPO |" in table and "| Hopper-v5 | 1 | CEM | SAC |" in table
+    assert "| Hopper-v5 | 3 | SAC | - |" in table and "| Hopper-v5 | 4 | CEM | - |" in table
+    assert "| Hopper-v5 | elites | CEM 4/5, SAC 1/5 | PPO 1/2, SAC 1/2 |" in table
+    assert "| Hopper-v5 | 3 | SAC | - |" in (out / "README.md").read_text()
+    other = tmp_path / "other"
+    for seed, curves in CSPC.items():
+        _write_run(other, f"cspc_{seed}", "CSPC", seed, curves, env="Pendulum-v1")
+    make_report([other], tmp_path / "report_other")
+    assert "paper's CSPC" not in (tmp_path / "report_other" / "table2.md").read_text()
+
+
 def test_own_budget_when_all_runs_reach_it(runs, tmp_path):
     """CSPC alone: its own 240 steps, so the pool curve's 240 scores count: max(60, 90, 50) = 90, 110."""
     for seed in SAC:

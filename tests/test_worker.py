@@ -37,6 +37,20 @@ def test_worker_keeps_schedule_memory_traffic_and_transfers(tmp_path):
     assert run.worker is None and not multiprocessing.active_children()  # the worker process is gone
 
 
+@pytest.mark.parametrize("worker", [False, True])
+def test_a_budget_met_mid_generation_ends_the_run_at_the_generations_end(tmp_path, worker):
+    """coop.turns: reference runs CEM in whole generations (4 members x 200 steps). A budget of 1000 is met
+    two episodes into the first iteration's CEM turn (600 + 400): the run ends with that turn, at 1400, and
+    scores every agent there. With the agents in a worker the last scoring must not read the turn's
+    unconsumed chunks as scores (it did: a float() of an Experience at the run's end)."""
+    summary, run = _run(tmp_path, worker, "w" if worker else "s",
+                        ["coop.turns=reference", "agents.cem.pop_size=4", "agents.cem.parents=2", "total_steps=1000"])
+    assert summary["summed_steps"] == 1400 and summary["agent_steps"]["cem"] == 800
+    assert summary["agent_steps"]["ppo"] == 0  # the budget is met: no turn after CEM's
+    assert {name: curve[-1][0] for name, curve in summary["curves"].items()} == {"sac": 1400, "ppo": 1400, "cem": 1400}
+    assert all(isinstance(score, float) for score in summary["final_scores"].values())
+
+
 def _events(run: Run) -> str:
     return (run.run_log.dir / "events.jsonl").read_text()
 

@@ -18,6 +18,7 @@ iteration and is scored after each, so the paper's SAC / PPO / CEM columns run t
 
 from __future__ import annotations
 
+import sys
 from dataclasses import asdict
 
 from torchrl.trainers import Trainer
@@ -207,7 +208,10 @@ class Run:
             turn_cap=coop.turn_cap, warmup_turn_steps=coop.warmup_turn_steps)
         glob = pool.global_agent
         self.trainer = trainer = Trainer(
-            collector=collector, total_frames=recipe.total_steps, frame_skip=1, optim_steps_per_batch=None,
+            # the collector ends the run, at the end of the turn that meets the budget; the Trainer's own stop
+            # (collected frames >= total_frames, checked after every batch) would cut a turn of whole CEM
+            # generations that crosses the budget mid-generation, so it is set out of reach
+            collector=collector, total_frames=sys.maxsize, frame_skip=1, optim_steps_per_batch=None,
             loss_module=None,  # the global agent steps itself (GlobalLearnerStepper)
             optimization_stepper=GlobalLearnerStepper(glob) if glob.kind is AgentKind.OFF_POLICY else None,
             optimizer=None, logger=None, clip_grad_norm=False, progress_bar=False, save_trainer_file=None,

@@ -17,8 +17,10 @@ last as many steps as that first turn made. The warm-up's turns last ``warmup_tu
 Callbacks in ``turn_start`` run before each turn with the agent's name (the re-injection, CE).
 
 The summed step budget is met exactly by agents that step one frame at a time (SAC); an agent that
-explores in whole units (a PPO rollout, a CEM episode) completes its unit, so a run may end up to one
-unit past the budget.
+explores in whole units (a PPO rollout, a CEM episode; with ``turns: reference``, a CEM generation)
+completes its unit, so a run may end up to one unit past the budget. The budget ends the run only at the
+end of a turn (``budget_done`` is set on a turn's last chunk): every agent, a worker's included, stands at
+the end of its turn when the run's last scoring asks it for its score.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ class Chunk:
     last_of_turn: bool  # the agent's turn of T (or the warm-up's) env steps ends with this chunk
     warmup_done: bool = False  # T_g is reached (set from the warm-up's last chunk on)
     iteration_done: bool = False  # every agent explored its T steps: the iteration is to be scored (line 10)
-    budget_done: bool = False  # the run's summed step budget is reached
+    budget_done: bool = False  # the run's summed step budget is reached, at the end of this turn
 
 
 CHUNK_KEY = "chunk"
@@ -108,7 +110,8 @@ class CooperativeCollector:
                     self._turn_made(phase, made)
                 iteration_done = self._advance(phase) if last else False
                 chunk = Chunk(name, phase, exp, last_of_turn=last, warmup_done=self.warmup_done,
-                              iteration_done=iteration_done, budget_done=pool.summed_steps >= self.total_steps)
+                              iteration_done=iteration_done,
+                              budget_done=last and pool.summed_steps >= self.total_steps)
                 batch = TensorDict(batch_size=[exp.steps])  # the Trainer counts frames by numel()
                 batch.set_non_tensor(CHUNK_KEY, chunk)
                 yield batch

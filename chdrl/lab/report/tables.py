@@ -1,7 +1,8 @@
 """The report's tables, every method of an env compared at the same summed-step budget.
 
 * Table 1: max average return (highest evaluation score reached), mean +- std over seeds.
-* Table 2: the elite agent of each cooperative run (best final score, at the run's own end).
+* Table 2: the elite agent of each cooperative run (best final score, at the run's own end), set beside the
+  paper's Table 2 for the envs it has.
 * IQM: rliable's interquartile mean with a stratified bootstrap CI, per env, and over all envs of a
   method on normalised scores.
 * Comparison: each cooperative method (CSPC) minus the best single-agent method of its env, on two figures:
@@ -423,6 +424,50 @@ def table2_markdown(rows: list[dict]) -> str:
     lines = ["| method | env | seed | elite agent | final scores |", "| --- | --- | --- | --- | --- |"]
     lines += [f"| {r['method']} | {r['env']} | {r['seed']} | {r['elite_agent']} | "
               + ", ".join(f"{a} {s}" for a, s in r["final_scores"].items()) + " |" for r in rows]
+    beside = table2_beside_paper_markdown(rows)
+    return "\n".join(lines) + "\n" + ("\n" + beside if beside else "")
+
+
+PAPER_TABLE2 = {"Humanoid-v5": ("SAC", "CEM", "PPO", "PPO", "SAC"), "Ant-v5": ("SAC", "SAC", "CEM", "CEM", "PPO"),
+                "Walker2d-v5": ("PPO", "CEM", "CEM", "CEM", "CEM"), "Hopper-v5": ("CEM", "CEM", "CEM", "SAC", "CEM"),
+                "Swimmer-v5": ("CEM", "CEM", "CEM", "CEM", "CEM")}
+"""The paper's Table 2: CSPC's elite agent on seeds 0-4 of each task (-v2 tasks, 1e6 summed steps)."""
+
+
+def table2_beside_paper(rows: list[dict]) -> list[dict]:
+    """Per env of the paper's Table 2 and seed: the paper's elite agent and each cooperative method's here
+    (``None`` where a method has no run of that seed), and per env a count of each agent's elites."""
+    out = []
+    methods = sorted({r["method"] for r in rows})
+    for env in sorted({r["env"] for r in rows} & set(PAPER_TABLE2)):
+        elite = {(r["method"], r["seed"]): r["elite_agent"].upper() for r in rows if r["env"] == env}
+        seeds = sorted({s for _, s in elite} | set(range(len(PAPER_TABLE2[env]))))
+        for seed in seeds:
+            paper = PAPER_TABLE2[env][seed] if seed < len(PAPER_TABLE2[env]) else None
+            out.append({"env": env, "seed": seed, "paper": paper, **{m: elite.get((m, seed)) for m in methods}})
+    return out
+
+
+def _elite_counts(names: list[str | None]) -> str:
+    names = [n for n in names if n]
+    counts = {n: names.count(n) for n in sorted(set(names))}
+    return ", ".join(f"{n} {k}/{len(names)}" for n, k in counts.items()) or "-"
+
+
+def table2_beside_paper_markdown(rows: list[dict]) -> str:
+    beside = table2_beside_paper(rows)
+    if not beside:
+        return ""
+    methods = [k for k in beside[0] if k not in ("env", "seed", "paper")]
+    lines = ["Beside the paper's Table 2 (CSPC's elite agent per seed, -v2 tasks at 1e6 summed steps; '-': no run of "
+             "that seed here):\n", "| env | seed | paper's CSPC | " + " | ".join(methods) + " |",
+             "| --- | --- | --- |" + " --- |" * len(methods)]
+    for env in dict.fromkeys(r["env"] for r in beside):
+        of_env = [r for r in beside if r["env"] == env]
+        lines += [f"| {env} | {r['seed']} | {r['paper'] or '-'} | " + " | ".join(r[m] or "-" for m in methods) + " |"
+                  for r in of_env]
+        lines.append(f"| {env} | elites | {_elite_counts([r['paper'] for r in of_env])} | "
+                     + " | ".join(_elite_counts([r[m] for r in of_env]) for m in methods) + " |")
     return "\n".join(lines) + "\n"
 
 
