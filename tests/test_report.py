@@ -447,6 +447,27 @@ def test_figures_beside_the_max_average_return(tmp_path, fewer_resamples):
     assert {r["metric"] for r in _csv(out / "comparison.csv")} == {"max", "final", "final_k", "common"}
 
 
+def test_held_out_comparison_uses_the_seeds_that_recorded_it(tmp_path, fewer_resamples):
+    """A method whose first seeds predate held-out scoring is compared on the held-out score by its later seeds
+    alone, with their count; a method with no held-out seed at all stays out of the held-out rows."""
+    root = tmp_path / "runs"
+    for seed in (0, 1, 2):
+        _write_run(root, f"cspc_{seed}", "CSPC", seed, {"sac": [(0, 0.0), (100, 60.0 + seed)],
+                                                         "ppo": [(0, 0.0), (100, 5.0)]})
+        _summary(root / f"cspc_{seed}", heldout={"final": 50.0 + seed, "best": 55.0 + seed})
+        _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 40.0 + seed)]})
+        if seed > 0:  # seed 0 predates held-out scoring
+            _summary(root / f"sac_{seed}", heldout={"final": 30.0 + seed, "best": 35.0 + seed})
+        _write_run(root, f"cem_{seed}", "CEM", seed, {"cem": [(0, 0.0), (100, 10.0)]})  # none recorded
+    make_report([root], tmp_path / "r")
+    rows = {r["metric"]: r for r in _csv(tmp_path / "r" / "comparison.csv")}
+    final = rows["heldout_final"]
+    assert final["best_single"] == "SAC" and final["single_seeds"] == "2" and final["seeds"] == "3"
+    assert float(final["single_mean"]) == pytest.approx(31.5)
+    assert float(final["diff"]) == pytest.approx(51.0 - 31.5)
+    assert rows["max"]["single_seeds"] == "3"
+
+
 def _warm_run(root, name, method, train_returns, sampled=False, cpu="AMD EPYC"):
     run = _write_run(root, name, method, 0, {"sac": [(0, 1.0), (100, 2.0), (300, 5.0)],
                                               "ppo": [(0, 0.0), (100, 1.0), (300, 3.0)]})

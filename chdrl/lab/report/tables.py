@@ -215,6 +215,12 @@ def iqm(runs: list[RunRecord]) -> list[dict]:
     return rows
 
 
+def _recorded(values: np.ndarray) -> np.ndarray:
+    """The seeds that recorded the figure: a held-out score is NaN for a run that predates held-out scoring, and
+    such a method is compared on its other seeds (the row's seed count says how many)."""
+    return values[~np.isnan(values)]
+
+
 def comparison(runs: list[RunRecord], metrics=tuple(METRICS)) -> list[dict]:
     """Per env and metric, each cooperative method minus the best single-agent method by that metric's mean
     (``max``: Table 1's max average return, the paper's comparison; ``final``: the last evaluation by the budget)."""
@@ -222,8 +228,9 @@ def comparison(runs: list[RunRecord], metrics=tuple(METRICS)) -> list[dict]:
     for metric in metrics:
         for env, budget in budgets.items():
             grid = common_grid(runs, env, budget)
-            entries = {m: figures(members, budget, metric, grid) for (m, e), members in groups.items() if e == env}
-            entries = {m: v for m, v in entries.items() if not np.isnan(v).any()}  # held-out: recorded runs only
+            entries = {m: _recorded(figures(members, budget, metric, grid)) for (m, e), members in groups.items()
+                       if e == env}
+            entries = {m: v for m, v in entries.items() if len(v)}
             coop = [m for (m, e), members in groups.items() if e == env and _is_cooperative(members) and m in entries]
             single = [m for (m, e), members in groups.items()
                       if e == env and not any(r.cooperative for r in members) and m in entries]
@@ -268,14 +275,14 @@ def ablations(runs: list[RunRecord], reference: str = "CSPC", metrics=tuple(METR
             if (reference, env) not in groups:
                 continue
             grid = common_grid(runs, env, budget)
-            full = figures(groups[(reference, env)], budget, metric, grid)
-            if np.isnan(full).any():
+            full = _recorded(figures(groups[(reference, env)], budget, metric, grid))
+            if not len(full):
                 continue
             for (method, e), members in groups.items():
                 if e != env or method == reference or not _is_cooperative(members):
                     continue
-                ablated = figures(members, budget, metric, grid)
-                if np.isnan(ablated).any():
+                ablated = _recorded(figures(members, budget, metric, grid))
+                if not len(ablated):
                     continue
                 rows.append(_difference(full, ablated, metric=metric, env=env, budget=budget, method=reference,
                                         ablation=method, ablation_seeds=len(ablated),
