@@ -17,7 +17,7 @@ from chdrl.core.checkpoint import checkpoint_dir, list_checkpoints, record_check
 from chdrl.config import load_recipe
 from chdrl.core.errors import ChdrlError, RecipeError
 from chdrl.cli import main
-from chdrl.lab.study import (Study, StudyError, load_study, lock_holders, plan, report_runs, run_study, select,
+from chdrl.lab.study import (LAUNCH_MARK, Study, StudyError, load_study, lock_holders, plan, report_runs, run_study, select,
                          study_status)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -335,6 +335,24 @@ def test_status_flag_starts_nothing(recipes, capsys):
     assert f"2 runs at {TOTAL} summed steps: 2 starts" in printed
     assert "| tiny_cspc_seed0 | starts | 0 | - | - | - |" in printed
     assert not (path.parent / "results").exists()  # no folder, log or lock made
+
+
+def test_status_names_a_run_whose_last_process_failed(recipes, capsys):
+    """A run whose last process ended in a traceback is flagged with its log; one whose failed process was
+    followed by another (a resume) is not."""
+    path = _write_study(recipes.parent / "failed", "results", seeds=[0])
+    runs = {r.name: r for r in plan(load_study(path))}
+    sac, cspc = runs["tiny_sac_seed0"], runs["tiny_cspc_seed0"]
+    sac.log.parent.mkdir(parents=True)
+    sac.log.write_text(f"{LAUNCH_MARK}study.yaml (fresh) 2026-01-01 00:00:00: cmd\n"
+                       "Traceback (most recent call last):\n  File x\nTypeError: boom\n")
+    cspc.log.write_text(f"{LAUNCH_MARK}study.yaml (fresh) 2026-01-01 00:00:00: cmd\nTraceback (most recent call "
+                        f"last):\nTypeError: boom\n{LAUNCH_MARK}study.yaml (resume) 2026-01-01 01:00:00: cmd\n")
+    assert main(["study", str(path), "--status"]) in (0, None)
+    lines = {line.split("|")[1].strip(): line for line in capsys.readouterr().out.splitlines()
+             if line.startswith("| tiny_")}
+    assert f"its last process failed: see {sac.log}" in lines["tiny_sac_seed0"]
+    assert "failed" not in lines["tiny_cspc_seed0"]
 
 
 def test_study_refuses_a_run_made_with_another_recipe(recipes):

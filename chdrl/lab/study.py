@@ -277,6 +277,18 @@ def select(runs: list[StudyRun], only: list[str], source: Path) -> list[StudyRun
     return chosen
 
 
+LAUNCH_MARK = "# chdrl study "  # the line _launch writes into a run's log before each process it starts
+
+
+def last_process_failed(log: Path) -> bool:
+    """Whether the run's log shows a traceback after the last process the study started for it."""
+    try:
+        text = log.read_text(errors="replace")
+    except OSError:
+        return False
+    return "Traceback (most recent call last)" in text[text.rfind(LAUNCH_MARK) + 1:]
+
+
 def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> str:
     """``chdrl study STUDY --status``: each run's state (finished, running, resumes at its checkpoint, starts) with
     its latest summed step and scores, read from the folders only: nothing is started, locked or changed."""
@@ -296,6 +308,8 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
             where += f" (checkpoint {_checkpoint_step(run, checkpoint_dir)})"
         elif state == "starts" and step > 0:
             where += " (no checkpoint: starts again at 0)"
+        if state in ("resumes", "starts") and last_process_failed(run.log):
+            where += f"; its last process failed: see {run.log}"
         elif state == "running":
             pace = run_pace(run.dir, study.total_steps)
             shown_pace = (f"; {pace[0]:.{0 if pace[0] >= 10 else 1}f} steps/s, ~{pace[1] / 60:.0f} min left"
@@ -405,7 +419,7 @@ def _launch(run: StudyRun, study: Study, checkpoint_dir: Path | None, env: dict,
         shutil.rmtree(run.dir)
     cmd = command(run, study, checkpoint_dir)
     log = open(run.log, "a" if run.status == "resume" else "w")
-    log.write(f"# chdrl study {study.source} ({run.status}) {time.strftime('%Y-%m-%d %H:%M:%S')}: "
+    log.write(f"{LAUNCH_MARK}{study.source} ({run.status}) {time.strftime('%Y-%m-%d %H:%M:%S')}: "
               f"{' '.join(cmd)}\n")
     log.flush()
     try:
