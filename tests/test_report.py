@@ -101,6 +101,24 @@ def test_tables_match_hand_computation(runs, tmp_path):
     assert "| method | Hopper-v5 at 200 steps |" in table and "SAC | 46.7 ± 25.2 (n=3)" in table
 
 
+def test_table2_is_set_beside_the_papers(runs, tmp_path, fewer_resamples):
+    """Each seed's elite agent beside the paper's Table 2 (Hopper: CEM, CEM, CEM, SAC, CEM), seeds without a run
+    here marked, and each column's count of elites; an env the paper does not have gets no such table."""
+    out = tmp_path / "report"
+    make_report([runs], out)
+    table = (out / "table2.md").read_text()
+    assert "| env | seed | paper's CSPC | CSPC |" in table
+    assert "| Hopper-v5 | 0 | CEM | PPO |" in table and "| Hopper-v5 | 1 | CEM | SAC |" in table
+    assert "| Hopper-v5 | 3 | SAC | - |" in table and "| Hopper-v5 | 4 | CEM | - |" in table
+    assert "| Hopper-v5 | elites | CEM 4/5, SAC 1/5 | PPO 1/2, SAC 1/2 |" in table
+    assert "| Hopper-v5 | 3 | SAC | - |" in (out / "README.md").read_text()
+    other = tmp_path / "other"
+    for seed, curves in CSPC.items():
+        _write_run(other, f"cspc_{seed}", "CSPC", seed, curves, env="Pendulum-v1")
+    make_report([other], tmp_path / "report_other")
+    assert "paper's CSPC" not in (tmp_path / "report_other" / "table2.md").read_text()
+
+
 def test_own_budget_when_all_runs_reach_it(runs, tmp_path):
     """CSPC alone: its own 240 steps, so the pool curve's 240 scores count: max(60, 90, 50) = 90, 110."""
     for seed in SAC:
@@ -427,6 +445,27 @@ def test_figures_beside_the_max_average_return(tmp_path, fewer_resamples):
     text = (out / "figures.md").read_text()
     assert "not recorded" in text and "held-out score of the best policy" in text
     assert {r["metric"] for r in _csv(out / "comparison.csv")} == {"max", "final", "final_k", "common"}
+
+
+def test_held_out_comparison_uses_the_seeds_that_recorded_it(tmp_path, fewer_resamples):
+    """A method whose first seeds predate held-out scoring is compared on the held-out score by its later seeds
+    alone, with their count; a method with no held-out seed at all stays out of the held-out rows."""
+    root = tmp_path / "runs"
+    for seed in (0, 1, 2):
+        _write_run(root, f"cspc_{seed}", "CSPC", seed, {"sac": [(0, 0.0), (100, 60.0 + seed)],
+                                                         "ppo": [(0, 0.0), (100, 5.0)]})
+        _summary(root / f"cspc_{seed}", heldout={"final": 50.0 + seed, "best": 55.0 + seed})
+        _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 40.0 + seed)]})
+        if seed > 0:  # seed 0 predates held-out scoring
+            _summary(root / f"sac_{seed}", heldout={"final": 30.0 + seed, "best": 35.0 + seed})
+        _write_run(root, f"cem_{seed}", "CEM", seed, {"cem": [(0, 0.0), (100, 10.0)]})  # none recorded
+    make_report([root], tmp_path / "r")
+    rows = {r["metric"]: r for r in _csv(tmp_path / "r" / "comparison.csv")}
+    final = rows["heldout_final"]
+    assert final["best_single"] == "SAC" and final["single_seeds"] == "2" and final["seeds"] == "3"
+    assert float(final["single_mean"]) == pytest.approx(31.5)
+    assert float(final["diff"]) == pytest.approx(51.0 - 31.5)
+    assert rows["max"]["single_seeds"] == "3"
 
 
 def _warm_run(root, name, method, train_returns, sampled=False, cpu="AMD EPYC"):
