@@ -17,8 +17,8 @@ from chdrl.core.checkpoint import checkpoint_dir, list_checkpoints, record_check
 from chdrl.config import load_recipe
 from chdrl.core.errors import ChdrlError, RecipeError
 from chdrl.cli import main
-from chdrl.lab.study import (LAUNCH_MARK, Study, StudyError, load_study, lock_holders, plan, report_runs, run_study, select,
-                         study_status)
+from chdrl.lab.study import (LAUNCH_MARK, Study, StudyError, load_study, lock_holders, plan, report_runs, run_study,
+                         select, study_status)
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["network.hidden=[32,32]", "eval.episodes=2", "checkpoint.every=200", "checkpoint.keep=2",

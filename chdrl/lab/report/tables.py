@@ -443,7 +443,7 @@ PAPER_TABLE2 = {"Humanoid-v5": ("SAC", "CEM", "PPO", "PPO", "SAC"), "Ant-v5": ("
 
 def table2_beside_paper(rows: list[dict]) -> list[dict]:
     """Per env of the paper's Table 2 and seed: the paper's elite agent and each cooperative method's here
-    (``None`` where a method has no run of that seed), and per env a count of each agent's elites."""
+    (``None`` where a method has no run of that seed)."""
     out = []
     methods = sorted({r["method"] for r in rows})
     for env in sorted({r["env"] for r in rows} & set(PAPER_TABLE2)):
