@@ -1,9 +1,9 @@
-# CSPC-ref on the task of cspc_walker2d.yaml: the behaviour of the authors' code (zhan0903/CSPS) on every key
+# CSPC-ref on the task of cspc_own_walker2d.yaml: the behaviour of the authors' code (zhan0903/CSPS) on every key
 # where it differs from CSPC (README, Decisions): re-injection into CEM, SAC and PPO scored with sampled
 # actions, the reference's turn lengths (CEM's whole generations set each iteration's turns; first target
 # 5000, then min(1e4, steps CEM made)), and SAC's updates for a local turn as one block after it.
 # The warm-up is CSPC's (turns of 1e4, scored after each): a seed's CSPC and CSPC-ref agree through it.
-extends: cspc_walker2d.yaml
+extends: cspc_own_walker2d.yaml
 name: cspc_reference_walker2d
 method: CSPC-ref
 eval:

@@ -1,4 +1,7 @@
-# CSPC on Walker2d-v5: the paper's settings, as recipes/cspc_hopper.yaml.
-extends: cspc_hopper.yaml
+# CSPC on Walker2d-v5, as shipped: the paper's settings with the reference code's cooperation keys (CSPC-ref:
+# re-injection into CEM, SAC and PPO scored with sampled actions, the reference's turn lengths, SAC's updates for
+# a local turn as one block after it). The MuJoCo study (results/study-mujoco/README.md, Walker2d-v5, 5 seeds at
+# 3e5 summed steps) found CSPC-ref ahead of CSPC's own keys on the held-out score and never behind; docs/decisions.md
+# says which keys and why. CSPC's own keys: recipes/cspc_own_walker2d.yaml.
+extends: cspc_reference_walker2d.yaml
 name: cspc_walker2d
-env: Walker2d-v5

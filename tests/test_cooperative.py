@@ -119,7 +119,7 @@ def test_cspc_ce_is_cspc_less_its_transfers(tmp_path):
     the two runs are the same run (the transfer hook that never fires draws no random number)."""
     curves = {}
     for name, path, gap in [("cspc_ce", "recipes/ablations/cspc_ce.yaml", "-.inf"),
-                            ("cspc", "recipes/cspc_walker2d.yaml", ".inf")]:  # cspc_ce.yaml extends cspc_walker2d
+                            ("cspc", "recipes/cspc_own_walker2d.yaml", ".inf")]:  # cspc_ce.yaml extends it
         recipe = _tiny(ROOT / path, [f"coop.gap={gap}", FEWER_UPDATES], steps=2400, warmup=600)
         summary, events, run = _run(tmp_path / name, recipe)
         assert summary["transfers"] == 0 and events == []

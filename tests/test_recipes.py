@@ -31,6 +31,19 @@ def test_committed_study_files_load(path):
     assert study.recipes and study.seeds and study.total_steps > 0
 
 
+@pytest.mark.parametrize("path", STUDIES, ids=lambda p: str(p.relative_to(ROOT / "results")))
+def test_committed_runs_are_the_runs_their_study_file_defines(path):
+    """Every committed run folder was made with the recipe its study file resolves to today (the study refuses a
+    folder made with another: `recipe_differences`), so moving or renaming a recipe cannot silently change a run
+    the study says it holds."""
+    from chdrl.lab.study import load_study, plan
+
+    study = load_study(path)
+    runs = plan(study, check_locks=False)  # raises StudyError on a folder made with another recipe
+    summaries = {p.parent.name for p in study.out.glob("*/summary.json")}
+    assert {r.name for r in runs if r.status == "finished"} == summaries & {r.name for r in runs}
+
+
 def _err(raw) -> str:
     with pytest.raises(RecipeError) as info:
         validate_recipe(raw)

@@ -217,11 +217,29 @@ def test_heldout_score_is_a_function_of_the_policy(pool):
 
 
 def test_reference_presets_differ_from_cspc_only_on_the_reference_keys():
+    """Each CSPC-ref preset is the CSPC recipe it extends plus the reference's keys, and nothing else."""
+    import yaml
+
     for env in ("hopper", "walker2d", "ant", "humanoid", "swimmer"):
-        ref = load_recipe(ROOT / f"recipes/cspc_reference_{env}.yaml").to_dict()
-        base = load_recipe(ROOT / f"recipes/cspc_{env}.yaml").to_dict()
+        path = ROOT / f"recipes/cspc_reference_{env}.yaml"
+        ref = load_recipe(path).to_dict()
+        base = load_recipe(path.parent / yaml.safe_load(path.read_text())["extends"]).to_dict()
         assert ref["method"] == "CSPC-ref" and base["method"] == "CSPC"
         assert ref["agents"] == base["agents"] and ref["env"] == base["env"]
         diff = {k for k in ref["coop"] if ref["coop"][k] != base["coop"][k]}
         assert diff == {"reinject", "turns", "iteration_steps", "warmup_turn_steps", "update_timing"}, env
         assert ref["eval"]["sampled_agents"] == ["sac", "ppo"]
+
+
+def test_shipped_cspc_recipes_carry_the_keys_the_study_chose():
+    """recipes/cspc_<env>.yaml ships the cooperation keys the MuJoCo study chose for its env (docs/decisions.md):
+    CSPC-ref's on Walker2d-v5, where it was ahead on the held-out score; CSPC's own keys elsewhere."""
+    shipped = {env: load_recipe(ROOT / f"recipes/cspc_{env}.yaml").to_dict()
+               for env in ("hopper", "walker2d", "ant", "humanoid", "swimmer")}
+    for env, recipe in shipped.items():
+        ref = load_recipe(ROOT / f"recipes/cspc_reference_{env}.yaml").to_dict()
+        same_as_ref = {k for k in set(recipe) | set(ref) if recipe.get(k) != ref.get(k)} == {"name"}
+        assert same_as_ref == (env == "walker2d"), env
+        assert recipe["name"] == f"cspc_{env}" and recipe["method"] == ("CSPC-ref" if same_as_ref else "CSPC")
+    own = load_recipe(ROOT / "recipes/cspc_own_walker2d.yaml").to_dict()
+    assert own["method"] == "CSPC" and own["coop"] == shipped["hopper"]["coop"] and own["env"] == "Walker2d-v5"

@@ -1,6 +1,6 @@
 # C3SAC: three SAC agents with CE and LGM - one global SAC transfers to two local SACs;
 # the local SACs learn from the shared global memory, the global one from local-global memory.
-extends: ../cspc_walker2d.yaml
+extends: ../cspc_own_walker2d.yaml
 name: c3sac_walker2d
 method: C3SAC
 coop:

@@ -1,5 +1,5 @@
 # CSPC-CEM: CSPC without its CEM agent (SAC global, PPO local).
-extends: ../cspc_walker2d.yaml
+extends: ../cspc_own_walker2d.yaml
 name: cspc_no_cem_walker2d
 method: CSPC-CEM
 coop:

@@ -1,5 +1,5 @@
 # CSPC-PPO: CSPC without its PPO agent (SAC global, CEM local).
-extends: ../cspc_walker2d.yaml
+extends: ../cspc_own_walker2d.yaml
 name: cspc_no_ppo_walker2d
 method: CSPC-PPO
 coop:

@@ -1,6 +1,6 @@
 # CSPC-SAC: CSPC without its SAC agent: PPO is the top of the hierarchy and transfers to CEM.
 # With no off-policy agent there is no replay learner; the memories are unused.
-extends: ../cspc_walker2d.yaml
+extends: ../cspc_own_walker2d.yaml
 name: cspc_no_sac_walker2d
 method: CSPC-SAC
 coop:
