@@ -264,6 +264,22 @@ def test_iqm_comes_from_rliable(tmp_path):
     assert float(overall["ci_low"]) <= float(overall["iqm"]) <= float(overall["ci_high"])
 
 
+def test_the_report_names_the_fixed_references_of_its_envs_only(tmp_path):
+    """Beside the figures, the two policies that learn nothing (random, still) on each env of the report, as
+    references.json holds them; an env without references adds nothing."""
+    from chdrl.lab.report.tables import references
+
+    root = tmp_path / "runs"
+    for seed in (0, 1):
+        _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 10.0 + seed)]}, env="Ant-v5")
+        _write_run(root, f"sacp_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 5.0 + seed)]}, env="Pendulum-v1")
+    make_report([root], tmp_path / "r")
+    readme = (tmp_path / "r" / "README.md").read_text()
+    ant = references()["Ant-v5"]
+    assert f"Ant-v5 random {ant['random']:.1f}, still {ant['still']:.1f}." in readme
+    assert "Pendulum-v1 random" not in readme
+
+
 def test_probability_of_improvement_equals_rliables():
     """Our pair count is rliable's Mann-Whitney probability to the last bit: on continuous scores, on scores
     with ties (rounded to a coarse grid), with equal samples (rliable's 0.5 case), over several tasks, and

@@ -7,7 +7,9 @@ single-agent run), and the copy of the policy its best in-run score selected, ar
 deterministically on ``eval.heldout_episodes`` episodes from an evaluation env seeded
 :data:`HELDOUT_SEED`, the same start states for every run of an env, whatever its seed or method; these
 steps are not counted. :func:`random_reference` scores a uniformly random policy on those start states,
-the 0 of the report's fixed-reference normalisation.
+the 0 of the report's fixed-reference normalisation; :func:`still_reference` the policy that always plays the
+middle of the action box (no torque on a MuJoCo body), which on an env that pays for staying healthy (Ant)
+is the score of standing still, a floor a learned policy must clear to have learned to move.
 """
 
 from __future__ import annotations
@@ -54,13 +56,31 @@ def random_reference(env_id: str, episodes: int = 20, max_episode_steps: int | N
         env.close()
 
 
+@torch.no_grad()
+def still_reference(env_id: str, episodes: int = 20, max_episode_steps: int | None = None) -> float:
+    """The mean return of the policy that plays the middle of the action box at every step, on the held-out
+    start states."""
+    env = heldout_env(env_id, max_episode_steps)
+    try:
+        spec = env.action_spec
+        middle = (spec.space.low + spec.space.high) / 2
+
+        def still(td):
+            return td.set("action", middle.clone())
+
+        return play_episodes(env, still, episodes)[0]
+    finally:
+        env.close()
+
+
 PAPER_SAC = {"Hopper-v5": 3558.0, "Walker2d-v5": 4222.0, "Ant-v5": 3766.0, "Humanoid-v5": 5142.0, "Swimmer-v5": 44.0}
 """The paper's SAC column (max average return; -v2 tasks, 1e6 steps; REFERENCE_NOTES.md): the 1 of the report's
 fixed-reference normalisation."""
 
 
 def write_references(path: str, envs: list[str], episodes: int = 20) -> dict:
-    """Measure each env's random reference and write the fixed references (with the command) to ``path``."""
+    """Measure each env's random and still references and write the fixed references (with the command) to
+    ``path``."""
     import json
     import sys
 
@@ -69,7 +89,9 @@ def write_references(path: str, envs: list[str], episodes: int = 20) -> dict:
     out = {"command": "python -m chdrl.coop.heldout " + " ".join(envs) + f" --out {path}",
            "heldout_seed": HELDOUT_SEED, "episodes": episodes,
            "paper_sac_note": "the paper's SAC max average return, a -v2 figure at 1e6 steps (REFERENCE_NOTES.md)",
-           "envs": {env: {"random": round(random_reference(env, episodes), 3), "paper_sac": PAPER_SAC[env]}
+           "still_note": "the middle of the action box at every step (no torque): standing still, not a normaliser",
+           "envs": {env: {"random": round(random_reference(env, episodes), 3),
+                          "still": round(still_reference(env, episodes), 3), "paper_sac": PAPER_SAC[env]}
                     for env in envs}}
     atomic_write(path, lambda fh: fh.write(json.dumps(out, indent=2) + "\n"))
     print(json.dumps(out["envs"]), file=sys.stdout)
@@ -80,7 +102,8 @@ if __name__ == "__main__":
     import argparse
 
     parser = argparse.ArgumentParser(prog="python -m chdrl.coop.heldout",
-                                     description="Measure a random policy's return on the held-out start states.")
+                                     description="Measure a random and a still policy's return on the held-out "
+                                                 "start states.")
     parser.add_argument("envs", nargs="+", choices=sorted(PAPER_SAC))
     parser.add_argument("--out", default="chdrl/lab/report/references.json")
     parser.add_argument("--episodes", type=int, default=20)

@@ -18,7 +18,8 @@ from chdrl.lab.report.plots import plot_agents, plot_diagnostics, plot_methods, 
 from chdrl.lab.report.runs import ReportError, RunRecord, find_runs, load_run
 from chdrl.lab.report.tables import (NORMALISATION, VERDICTS, ablations, ablations_markdown, comparison,
                                  comparison_markdown, cooperation, cooperation_csv_rows, cooperation_markdown,
-                                 env_budgets, figures_markdown, figures_table, iqm, iqm_markdown, steps_label, table1,
+                                 env_budgets, figures_markdown, figures_table, iqm, iqm_markdown, references_sentence,
+                                 steps_label, table1,
                                  table1_markdown, table2, table2_markdown, to_csv, verdict_sentences, warmup_agreement,
                                  warmup_markdown)
 import chdrl.lab.report.stats as stats
@@ -115,7 +116,7 @@ def make_report(paths, out: str | Path, command: str | None = None, include_unfi
               "policy of the reported agent, and the policy its best in-run score selected, each scored "
               "deterministically on held-out start states at the run's end; 'not recorded' for runs that predate "
               "them). Evaluation steps: the env steps a run spent on its scorings (not counted in its budget).\n",
-              figures_markdown(figs)]
+              figures_markdown(figs), references_sentence(budgets)]
     if cmp:
         index += ["## Cooperative (CSPC) minus the best single-agent method, at the env's budget\n",
                   f"On every figure: the max average return (Table 1's, the paper's comparison), the final "

@@ -48,8 +48,22 @@ REFERENCES = Path(__file__).with_name("references.json")
 
 
 def references() -> dict[str, dict]:
-    """The fixed references per env: ``random`` (measured, with the command in the file) and ``paper_sac``."""
+    """The fixed references per env: ``random`` and ``still`` (measured, with the command in the file) and
+    ``paper_sac``."""
     return json.loads(REFERENCES.read_text())["envs"] if REFERENCES.is_file() else {}
+
+
+def references_sentence(envs) -> str:
+    """The fixed references of ``envs`` on the held-out start states, as a sentence to read the figures by
+    ('' when none of them has any)."""
+    refs = references()
+    parts = [f"{env} random {refs[env]['random']:.1f}, still {refs[env]['still']:.1f}"
+             for env in envs if "still" in refs.get(env, {})]
+    if not parts:
+        return ""
+    return ("Two policies that learn nothing, scored on the held-out start states (chdrl/lab/report/references.json): "
+            "uniformly random actions, and 'still', the middle of the action box at every step (where an env pays "
+            "for staying healthy, standing still): " + "; ".join(parts) + ".\n")
 
 
 def group(runs: list[RunRecord]) -> dict[tuple[str, str], list[RunRecord]]:
