@@ -42,35 +42,32 @@ def heldout_score(env_id: str, params: TensorDictBase, hidden: list[int], activa
         env.close()
 
 
-@torch.no_grad()
-def random_reference(env_id: str, episodes: int = 20, max_episode_steps: int | None = None) -> float:
-    """The mean return of a uniformly random policy on the held-out start states (its draws seeded too)."""
-    from torchrl.envs.utils import RandomPolicy
-
+def _reference(env_id: str, make_policy, episodes: int, max_episode_steps: int | None) -> float:
+    """The mean return on the held-out start states of ``make_policy(action_spec)``, its draws seeded too."""
     env = heldout_env(env_id, max_episode_steps)
     try:
-        with torch.random.fork_rng(devices=[]):
+        with torch.no_grad(), torch.random.fork_rng(devices=[]):
             torch.manual_seed(HELDOUT_SEED)
-            return play_episodes(env, RandomPolicy(env.action_spec), episodes)[0]
+            return play_episodes(env, make_policy(env.action_spec), episodes)[0]
     finally:
         env.close()
 
 
-@torch.no_grad()
+def random_reference(env_id: str, episodes: int = 20, max_episode_steps: int | None = None) -> float:
+    """The mean return of a uniformly random policy on the held-out start states."""
+    from torchrl.envs.utils import RandomPolicy
+
+    return _reference(env_id, RandomPolicy, episodes, max_episode_steps)
+
+
 def still_reference(env_id: str, episodes: int = 20, max_episode_steps: int | None = None) -> float:
     """The mean return of the policy that plays the middle of the action box at every step, on the held-out
     start states."""
-    env = heldout_env(env_id, max_episode_steps)
-    try:
-        spec = env.action_spec
+    def still(spec):
         middle = (spec.space.low + spec.space.high) / 2
+        return lambda td: td.set("action", middle.clone())
 
-        def still(td):
-            return td.set("action", middle.clone())
-
-        return play_episodes(env, still, episodes)[0]
-    finally:
-        env.close()
+    return _reference(env_id, still, episodes, max_episode_steps)
 
 
 PAPER_SAC = {"Hopper-v5": 3558.0, "Walker2d-v5": 4222.0, "Ant-v5": 3766.0, "Humanoid-v5": 5142.0, "Swimmer-v5": 44.0}
