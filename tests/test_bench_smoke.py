@@ -41,3 +41,18 @@ def test_update_benchmark_smoke():
 def test_loop_profile_smoke():
     out = _run("profile_sac_loop.py", "--warmup", "300", "--start", "5", "--stop", "15", "--rows", "5")
     assert "per env step + update" in out and "us/step" in out
+
+
+def test_heldout_from_checkpoint_scores_what_the_run_scored_at_its_end(tmp_path):
+    """bench/heldout_from_checkpoint.py reads SAC's mean policy from a run's last checkpoint and scores it on the
+    held-out start states: for a SAC run, whose held-out final policy is that policy, the run's own figure."""
+    from chdrl.config import validate_recipe
+    from chdrl.core.checkpoint import list_checkpoints
+    from conftest import run_recipe, tiny_recipe
+
+    recipe = validate_recipe(tiny_recipe({"type": "sac", "random_steps": 200, "update_after": 200, "batch_size": 32,
+                                          "compile": False}, steps=600, checkpoint={"every": 600}))
+    summary, _, run = run_recipe(tmp_path, recipe)
+    out = _run("heldout_from_checkpoint.py", str(list_checkpoints(run)[-1]), "--episodes", "1")
+    row = out.strip().splitlines()[-1].split(" | ")
+    assert row[1] == "600" and float(row[3]) == round(summary["heldout"]["final"], 1), out
