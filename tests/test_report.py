@@ -264,6 +264,29 @@ def test_iqm_comes_from_rliable(tmp_path):
     assert float(overall["ci_low"]) <= float(overall["iqm"]) <= float(overall["ci_high"])
 
 
+def test_an_env_with_under_half_a_methods_seeds_is_left_out_of_its_row_over_envs(tmp_path):
+    """One CSPC seed on Walker2d beside three on Hopper would cut CSPC's over-env IQM to one seed: Walker2d is
+    left out of that row, which says so; SAC, with three seeds on each, keeps both envs."""
+    root = tmp_path / "runs"
+    for seed in (0, 1, 2):
+        _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 100.0 + seed)]})
+        _write_run(root, f"sacw_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 50.0 + seed)]}, env="Walker2d-v5")
+        _write_run(root, f"cspc_{seed}", "CSPC", seed, {"sac": [(0, 0.0), (100, 200.0 + seed)]})
+    _write_run(root, "cspcw_0", "CSPC", 0, {"sac": [(0, 0.0), (100, 60.0)]}, env="Walker2d-v5")
+    make_report([root], tmp_path / "r")
+    rows = {(r["method"], r["env"]): r for r in _csv(tmp_path / "r" / "iqm.csv")}
+    assert ("CSPC", "all envs (normalised)") not in rows  # it would be over Hopper alone: no row over envs
+    sac = rows[("SAC", "all envs (normalised)")]
+    assert sac["seeds"] == "3" and sac["left_out"] == ""
+    _write_run(root, "cspcw_1", "CSPC", 1, {"sac": [(0, 0.0), (100, 61.0)]}, env="Walker2d-v5")
+    _write_run(root, "cspca_0", "CSPC", 0, {"sac": [(0, 0.0), (100, 900.0)]}, env="Ant-v5")
+    make_report([root], tmp_path / "r2")
+    rows = {(r["method"], r["env"]): r for r in _csv(tmp_path / "r2" / "iqm.csv")}
+    cspc = rows[("CSPC", "all envs (normalised)")]
+    assert cspc["seeds"] == "2" and cspc["left_out"] == "Ant-v5 (1 seed)"
+    assert "CSPC's row over envs leaves out Ant-v5 (1 seed)" in (tmp_path / "r2" / "iqm.md").read_text()
+
+
 def test_the_report_names_the_fixed_references_of_its_envs_only(tmp_path):
     """Beside the figures, the two policies that learn nothing (random, still) on each env of the report, as
     references.json holds them; an env without references adds nothing."""

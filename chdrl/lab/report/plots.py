@@ -169,13 +169,13 @@ def plot_profiles(runs: list[RunRecord], out: Path) -> Path:
 
     matrices = method_matrices(runs)
     taus = np.linspace(0.0, 1.0, 101)
-    profiles, cis = stats.performance_profiles({m: x for m, (_, x) in matrices.items()}, taus)
+    profiles, cis = stats.performance_profiles({m: o.matrix for m, o in matrices.items()}, taus)
     fig, ax = plt.subplots(figsize=(6, 4))
     plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=cis, ax=ax,
                                          xlabel="normalised max average return (τ)",
                                          ylabel="fraction of runs with score > τ", labelsize="medium",
                                          ticklabelsize="medium")
-    envs = sorted({e for envs, _ in matrices.values() for e in envs})
+    envs = sorted({e for o in matrices.values() for e in o.envs})
     ax.set_title(f"performance profile over {len(envs)} env{'s' if len(envs) > 1 else ''} (95% CI)", fontsize="medium")
     ax.legend(fontsize="small")
     fig.tight_layout()

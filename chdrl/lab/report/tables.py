@@ -34,6 +34,7 @@ import io
 import json
 from collections import defaultdict
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -198,17 +199,29 @@ def normalised(runs: list[RunRecord]) -> dict[tuple[str, str], np.ndarray]:
     return out
 
 
-def method_matrices(runs: list[RunRecord]) -> dict[str, tuple[list[str], np.ndarray]]:
-    """Per method: its envs and a (seeds x envs) matrix of normalised figures. rliable needs as many runs
-    per env, so an env with more seeds than the method's smallest count contributes its lowest seeds."""
+class OverEnvs(NamedTuple):
+    """A method's figures over its envs: ``matrix`` is (seeds x envs) over ``envs``; ``left_out`` maps an env
+    left out to its seed count."""
+    envs: list[str]
+    matrix: np.ndarray
+    left_out: dict[str, int]
+
+
+def method_matrices(runs: list[RunRecord]) -> dict[str, OverEnvs]:
+    """Per method: a (seeds x envs) matrix of normalised figures. rliable needs as many runs per env, so an env
+    with more seeds than the method's smallest count contributes its lowest seeds; an env with fewer than half
+    the seeds of the method's best-covered env is left out (one seed of one env would otherwise cut every env
+    to one seed, and the row to no CI)."""
     by_method: dict[str, dict[str, np.ndarray]] = defaultdict(dict)
     for (method, env), values in normalised(runs).items():
         by_method[method][env] = values
     out = {}
     for method, per_env in sorted(by_method.items()):
-        envs = sorted(per_env)
-        n = min(len(v) for v in per_env.values())
-        out[method] = (envs, np.stack([per_env[e][:n] for e in envs], axis=1))
+        most = max(len(v) for v in per_env.values())
+        envs = sorted(e for e, v in per_env.items() if 2 * len(v) >= most)
+        n = min(len(per_env[e]) for e in envs)
+        out[method] = OverEnvs(envs, np.stack([per_env[e][:n] for e in envs], axis=1),
+                               {e: len(v) for e, v in sorted(per_env.items()) if e not in envs})
     return out
 
 
@@ -220,12 +233,13 @@ def iqm(runs: list[RunRecord]) -> list[dict]:
         values = figures(members, budgets[env])
         point, low, high = stats.iqm_ci(values.reshape(-1, 1))
         rows.append({"method": method, "env": env, "budget": budgets[env], "seeds": len(values), "iqm": point,
-                     "ci_low": low, "ci_high": high})
-    for method, (envs, matrix) in method_matrices(runs).items():
+                     "ci_low": low, "ci_high": high, "left_out": ""})
+    for method, (envs, matrix, left_out) in method_matrices(runs).items():
         if len(envs) > 1:
             point, low, high = stats.iqm_ci(matrix)
             rows.append({"method": method, "env": "all envs (normalised)", "budget": "", "seeds": matrix.shape[0],
-                         "iqm": point, "ci_low": low, "ci_high": high})
+                         "iqm": point, "ci_low": low, "ci_high": high,
+                         "left_out": "; ".join(f"{e} ({k} seed{'s' * (k > 1)})" for e, k in left_out.items())})
     return rows
 
 
@@ -499,7 +513,9 @@ def iqm_markdown(rows: list[dict]) -> str:
         budget, d = ("each env's", 3) if overall else (steps_label(r["budget"]), 1)
         ci = f"[{r['ci_low']:.{d}f}, {r['ci_high']:.{d}f}]" if r["seeds"] >= MIN_SEEDS else "no CI: one seed"
         lines.append(f"| {r['method']} | {r['env']} | {budget} | {r['seeds']} | {r['iqm']:.{d}f} | {ci} |")
-    return "\n".join(lines) + "\n"
+    notes = [f"{r['method']}'s row over envs leaves out {r['left_out']}: under half the seeds of its "
+             f"best-covered env." for r in rows if r.get("left_out")]
+    return "\n".join(lines) + "\n" + "".join(f"\n{n}\n" for n in notes)
 
 
 def _difference_markdown(rows: list[dict], other: tuple[str, str, str], header: str) -> str:
