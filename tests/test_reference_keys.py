@@ -233,7 +233,8 @@ def test_reference_presets_differ_from_cspc_only_on_the_reference_keys():
 
 def test_shipped_cspc_recipes_carry_the_keys_the_study_chose():
     """recipes/cspc_<env>.yaml ships the cooperation keys the MuJoCo study chose for its env (docs/decisions.md):
-    CSPC-ref's on Walker2d-v5, where it was ahead on the held-out score; CSPC's own keys elsewhere."""
+    CSPC-ref's on Walker2d-v5, where it was ahead on the held-out score; CSPC's own on Ant-v5, where CSPC was ahead
+    on it, and where no study result tells the two apart."""
     shipped = {env: load_recipe(ROOT / f"recipes/cspc_{env}.yaml").to_dict()
                for env in ("hopper", "walker2d", "ant", "humanoid", "swimmer")}
     for env, recipe in shipped.items():
