@@ -48,8 +48,8 @@ def main() -> None:
     extra = list(args.set)
     if args.quick:
         args.env, args.steps, args.rounds = "Pendulum-v1", 400, 1
-        extra += ["network.hidden=[16,16]", "eval.episodes=1", "agents.ppo.epochs=2", "agents.ppo.value_epochs=2",
-                  "agents.sac.compile=false"]  # a smoke run: no compile time
+        extra += ["network.hidden=[16,16]", "eval.episodes=1", "eval.heldout_episodes=1", "agents.ppo.epochs=2",
+                  "agents.ppo.value_epochs=2", "agents.sac.compile=false"]  # a smoke run: no compile time
     n = args.steps
     common = [f"env={args.env}", f"total_steps={n}", "checkpoint.every=null", "eval.episodes=5",
               f"memory.global_capacity={n + 1}", f"agents.sac.random_steps={n // 8}", f"agents.sac.update_after={n // 8}"]

@@ -83,7 +83,7 @@ class HillClimbAgent(EnvAgent):
 def recipe(steps: int) -> dict:
     return {
         "name": "sac_hillclimb_pendulum", "method": "SAC+HillClimb", "env": "Pendulum-v1", "seed": 0,
-        "total_steps": steps, "network": {"hidden": [32, 32]}, "eval": {"episodes": 2},
+        "total_steps": steps, "network": {"hidden": [32, 32]}, "eval": {"episodes": 2, "heldout_episodes": 2},
         "memory": {"global_capacity": 100_000, "local_capacity": 4_000, "min_local": 200},
         "checkpoint": {"every": None},
         "coop": {"global_agent": "sac", "order": ["hill", "sac"], "warmup_steps": steps // 3,

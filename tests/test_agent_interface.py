@@ -84,7 +84,7 @@ def _recipe(tmp_path: Path, member: int | None = 0, worker: bool = False):
     transfer = {"src": "sac", "dst": "rs"} if member is None else {"src": "sac", "dst": "rs", "member": member}
     raw = {
         "name": "cspc_shaped", "method": "CSPC", "env": "Pendulum-v1", "seed": 0, "total_steps": 2200,
-        "network": {"hidden": [16, 16]}, "eval": {"episodes": 1},
+        "network": {"hidden": [16, 16]}, "eval": {"episodes": 1, "heldout_episodes": 1},
         "memory": {"global_capacity": 10000, "local_capacity": 2000, "min_local": 200},
         "checkpoint": {"every": None},
         "coop": {"global_agent": "sac", "order": ["rs", "ppo", "sac"], "warmup_steps": 1000, "iteration_steps": 400,

@@ -39,7 +39,9 @@ def test_update_benchmark_smoke():
 
 
 def test_loop_profile_smoke():
-    out = _run("profile_sac_loop.py", "--warmup", "300", "--start", "5", "--stop", "15", "--rows", "5")
+    # batch 32: updates start once the memory holds a batch, so a 100-step warm-up reaches the 15th update
+    out = _run("profile_sac_loop.py", "--warmup", "100", "--start", "5", "--stop", "15", "--rows", "5",
+               "--set", "batch_size=32")
     assert "per env step + update" in out and "us/step" in out
 
 

@@ -66,7 +66,8 @@ def test_local_memory_stays_empty_during_the_warmup(tmp_path):
     SAC's warm-up episodes beat the random agents' scores; true lets them in."""
     lens = {}
     for flag in ("false", "true"):
-        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", [f"memory.local_during_warmup={flag}"], steps=1000)
+        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", [f"memory.local_during_warmup={flag}", FEWER_UPDATES],
+                       steps=1000)
         _, _, run = _run(tmp_path / flag, recipe)
         rows = (run / "scalars/memory/len_local.csv").read_text().split()
         lens[flag] = float(rows[-1].split(",")[1])

@@ -1,8 +1,9 @@
 """Each agent learns a cheap task within a small budget (seeded; thresholds set from runs made here).
 
 Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. These tests' own runs
-(torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1456 -> -210 at
-4000 steps (bfloat16: -207); PPO Pendulum (gamma 0.9) -1311 -> -234 at 20000; CEM InvertedPendulum-v5 6 -> 174 at 20014.
+(torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1456 -> -218 at
+3000 steps (bfloat16, at 4000: -207); PPO Pendulum (gamma 0.9) -1456 -> -377 at 20000; CEM InvertedPendulum-v5 6 -> 174
+at 20014.
 """
 
 import pytest
@@ -26,7 +27,7 @@ def _run(tmp_path, raw):
     "time and no run would use it; test_sac_loss.py::test_bfloat16_update_stays_close_to_float32 still checks it"))])
 def test_sac_learns_pendulum(tmp_path, precision):
     raw = tiny_recipe({"type": "sac", "random_steps": 1000, "update_after": 500, "batch_size": 128, "polyak": 0.99,
-                       "precision": precision}, steps=4000, hidden=(64, 64), every=1000, episodes=5)
+                       "precision": precision}, steps=3000, hidden=(64, 64), every=1000, episodes=5)
     summary = _run(tmp_path, raw)
     assert summary["curve"][0][1] < -1000  # untrained
     assert summary["final_score"] > -400, summary["curve"]

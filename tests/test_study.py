@@ -21,8 +21,8 @@ from chdrl.lab.study import (LAUNCH_MARK, Study, StudyError, load_study, lock_ho
                          select, study_status)
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ["network.hidden=[32,32]", "eval.episodes=2", "checkpoint.every=200", "checkpoint.keep=2",
-        "agents.sac.random_steps=200", "agents.sac.update_after=200", "agents.sac.batch_size=32",
+TINY = ["network.hidden=[32,32]", "eval.episodes=2", "eval.heldout_episodes=1", "checkpoint.every=200",
+        "checkpoint.keep=2", "agents.sac.random_steps=200", "agents.sac.update_after=200", "agents.sac.batch_size=32",
         "agents.sac.updates_per_step=0.25"]  # the study's machinery is under test, not SAC: a quarter of the updates
 SAC = ["name=tiny_sac", "eval.every=200"]
 CSPC = ["name=tiny_cspc", "coop.worker=false", "coop.warmup_steps=200", "coop.iteration_steps=200",
@@ -61,7 +61,7 @@ def _write_study(folder: Path, results: str, **changes) -> Path:
     """A study file in ``folder``; its recipes (the ``recipes`` fixture's folder beside it) by relative path."""
     recipes = [f"../{RECIPES}/sac.yaml", f"../{RECIPES}/cspc.yaml"]
     study = {"recipes": recipes, "seeds": [0, 1], "total_steps": TOTAL,
-             "overrides": ["eval.episodes=2"], "out": results, **changes}
+             "overrides": ["eval.episodes=1"], "out": results, **changes}
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "study.yaml"
     path.write_text(yaml.safe_dump(study))
@@ -359,7 +359,7 @@ def test_study_refuses_a_run_made_with_another_recipe(recipes):
     path = _write_study(recipes.parent / "changed", "results", seeds=[0])
     run = path.parent / "results" / "tiny_sac_seed0"
     run.mkdir(parents=True)
-    raw = load_recipe(recipes / "sac.yaml", ["seed=0", "total_steps=999", "eval.episodes=2"]).to_dict()
+    raw = load_recipe(recipes / "sac.yaml", ["seed=0", "total_steps=999", "eval.episodes=1"]).to_dict()
     (run / "recipe.yaml").write_text(yaml.safe_dump(raw))
     with pytest.raises(StudyError, match=r"another recipe \(differs in: total_steps\)"):
         plan(load_study(path))

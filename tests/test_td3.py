@@ -1,7 +1,7 @@
 """TD3: it learns Pendulum, gives and takes mu_phi (and has no V to give), and resumes exactly from a checkpoint.
 
 Random policy, seed 0: Pendulum-v1 eval return -1456 (the initial actor); this test's run (torch 2.13 CPU):
--1456 -> -199 at 4000 steps (seeds 1 and 2: -195, -222).
+-1456 -> -264 at 3000 steps (at 4000: -199; seeds 1 and 2 -195, -222).
 """
 
 
@@ -36,11 +36,11 @@ def _transitions(agent, n: int):
 
 def test_td3_learns_pendulum(tmp_path):
     raw = tiny_recipe({"type": "td3", "random_steps": 500, "update_after": 250, "batch_size": 128, "polyak": 0.99,
-                       "lr": 0.002}, steps=4000, hidden=(64, 64), episodes=5)
+                       "lr": 0.002}, steps=3000, hidden=(64, 64), episodes=5)
     recipe = validate_recipe(raw)
     summary = train(recipe, RunLog(recipe, root=tmp_path), progress=False)
     print([(s, round(v, 1)) for s, v in summary["curve"]])  # pytest -s shows the curve
-    assert summary["global_updates"] == 4000 - 250  # one per env step past update_after
+    assert summary["global_updates"] == 3000 - 250  # one per env step past update_after
     assert summary["curve"][0][1] < -1000  # untrained
     assert summary["final_score"] > -400, summary["curve"]
 

@@ -22,9 +22,15 @@ def _run(tmp_path, worker: bool, tag: str, extra=()) -> tuple[dict, Run]:
     return summary, run
 
 
-def test_worker_keeps_schedule_memory_traffic_and_transfers(tmp_path):
+@pytest.fixture(scope="module")
+def in_worker(tmp_path_factory) -> tuple[dict, Run]:
+    """The tiny run with PPO and CEM in the worker process, made once for the two tests that compare with it."""
+    return _run(tmp_path_factory.mktemp("worker"), True, "par")
+
+
+def test_worker_keeps_schedule_memory_traffic_and_transfers(tmp_path, in_worker):
     seq, _ = _run(tmp_path, False, "seq")
-    par, run = _run(tmp_path, True, "par")
+    par, run = in_worker
     assert isinstance(run.pool.agents["ppo"], RemoteAgent) and isinstance(run.pool.agents["cem"], RemoteAgent)
     assert not isinstance(run.pool.agents["sac"], RemoteAgent)  # the global learner stays with the memory
     # the same turns, the same summed-step split, one global update per env step of any agent
@@ -55,10 +61,10 @@ def _events(run: Run) -> str:
     return (run.run_log.dir / "events.jsonl").read_text()
 
 
-def test_worker_runs_are_reproducible_on_a_process_and_on_ray(tmp_path):
+def test_worker_runs_are_reproducible_on_a_process_and_on_ray(tmp_path, in_worker):
     """A run with its worker in a process and the same run with it in a Ray actor (coop.backend: ray, a local
     Ray), each from scratch: the same eval curves, final scores and transfer events."""
-    a, run_a = _run(tmp_path, True, "a")
+    a, run_a = in_worker
     pytest.importorskip("ray")
     import ray
 
