@@ -81,10 +81,11 @@ def checkpoint_roundtrip(state):
 # `make test` runs one file per xdist worker (--dist loadfile --no-loadscope-reorder): the files go out in this
 # order, the slowest first (summed test + fixture seconds per file, from a `make test` run's junit XML), so neither worker is left with a long file at the end while the other idles. Order
 # only changes the suite's wall time.
-SLOWEST_FIRST = ("test_study.py", "test_resume.py", "test_learning.py", "test_cooperative.py", "test_bench_smoke.py",
-                 "test_safety.py", "test_worker.py", "test_td3.py", "test_agent_interface.py", "test_new_instances.py",
-                 "test_cli.py", "test_reference_keys.py", "test_hardening.py", "test_report.py", "test_a2c.py",
-                 "test_diagnostics.py", "test_checkpoint_safety.py", "test_cmaes.py", "test_parallel_episodes.py")
+SLOWEST_FIRST = ("test_study.py", "test_resume.py", "test_cooperative.py", "test_bench_smoke.py", "test_learning.py",
+                 "test_worker.py", "test_examples.py", "test_report.py", "test_reference_keys.py", "test_cli.py",
+                 "test_safety.py", "test_hardening.py", "test_new_instances.py", "test_agent_interface.py",
+                 "test_td3.py", "test_checkpoint_safety.py", "test_a2c.py", "test_diagnostics.py", "test_python_api.py",
+                 "test_cmaes.py", "test_parallel_episodes.py")
 
 
 def pytest_collection_modifyitems(items):
