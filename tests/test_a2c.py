@@ -1,9 +1,11 @@
 """A2C: it learns InvertedPendulum, takes mu_phi and V(s) from SAC, gives mu_phi to CMA-ES, and resumes exactly.
 
 Random policy, seed 0: InvertedPendulum-v5 eval return 7. This test's run (torch 2.13 CPU, scored every 2000 steps,
-so its turns are 2000 steps; AMD EPYC Zen 4, AVX-512 kernels): 7 -> 255 at 2000, 167, 71, 63 at 8000. Scored every 4000
-it read 297 at 4000 on another CPU kind and 93 on this one: A2C is noisy and float sums differ by CPU kind, so the
-test asserts the best of four scorings, as the PPO and CEM learning tests assert a best score. Its settings are tuned for this budget (rollouts of 16, log-std -1), not TorchRL's (recipes/a2c_hopper.yaml).
+so its turns are 2000 steps): 7 -> 255 at 2000 on an AMD EPYC Zen 4 (AVX-512 kernels) and on a Zen 3 (AVX2), then
+167 and 113 at 4000, the test's budget (8000 steps: 63 and 100). Scored every 4000 it read 297 at 4000 on another CPU
+kind and 93 on the Zen 4: A2C is noisy and float sums differ by CPU kind, so the test asserts the best of its
+scorings, as the PPO and CEM learning tests assert a best score. Its settings are tuned for this budget (rollouts of
+16, log-std -1), not TorchRL's (recipes/a2c_hopper.yaml).
 """
 
 
@@ -22,11 +24,11 @@ from conftest import resumed_twin, seeded_pool, tiny_recipe, with_adam_moments
 
 def test_a2c_learns_inverted_pendulum(tmp_path):
     raw = tiny_recipe({"type": "a2c", "rollout_steps": 16, "pi_lr": 0.001, "vf_lr": 0.003, "log_std_init": -1.0},
-                      env="InvertedPendulum-v5", steps=8000, hidden=(64, 64), every=2000, episodes=5)
+                      env="InvertedPendulum-v5", steps=4000, hidden=(64, 64), every=2000, episodes=5)
     recipe = validate_recipe(raw)
     summary = train(recipe, RunLog(recipe, root=tmp_path), progress=False)
     print([(s, round(v, 1)) for s, v in summary["curve"]])  # pytest -s shows the curve
-    assert summary["summed_steps"] == 8000  # 500 rollouts of 16 steps
+    assert summary["summed_steps"] == 4000  # 250 rollouts of 16 steps
     assert summary["curve"][0][1] < 20  # untrained
     assert summary["best_score"] > 100, summary["curve"]
 

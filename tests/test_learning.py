@@ -2,8 +2,8 @@
 
 Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. These tests' own runs
 (torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1456 -> -218 at
-3000 steps (bfloat16, at 4000: -207); PPO Pendulum (gamma 0.9) -1456 -> -377 at 20000; CEM InvertedPendulum-v5 6 -> 174
-at 20014.
+3000 steps (bfloat16, at 4000: -207); PPO InvertedPendulum-v5 7 -> 84, 86, 161, 173 at 8000 (AMD EPYC Zen 3);
+CEM InvertedPendulum-v5 6 -> 170 at 20014.
 """
 
 import pytest
@@ -33,13 +33,14 @@ def test_sac_learns_pendulum(tmp_path, precision):
     assert summary["final_score"] > -400, summary["curve"]
 
 
-def test_ppo_learns_pendulum(tmp_path):
+def test_ppo_learns_inverted_pendulum(tmp_path):
     raw = tiny_recipe({"type": "ppo", "rollout_steps": 1000, "epochs": 10, "value_epochs": 10, "minibatch_size": 200,
-                       "target_kl": None, "log_std_init": 0.0, "pi_lr": 0.001, "gamma": 0.9, "lam": 0.95},
-                      steps=20000, hidden=(64, 64), every=5000, episodes=5)
+                       "target_kl": None, "log_std_init": -1.0, "pi_lr": 0.001},
+                      env="InvertedPendulum-v5", steps=8000, hidden=(64, 64), every=2000, episodes=5)
     summary = _run(tmp_path, raw)
-    assert summary["summed_steps"] == 20000
-    assert summary["best_score"] > -600, summary["curve"]
+    assert summary["summed_steps"] == 8000  # 8 rollouts of 1000 steps
+    assert summary["curve"][0][1] < 20  # untrained
+    assert summary["best_score"] > 100, summary["curve"]
 
 
 def test_cem_learns_inverted_pendulum(tmp_path):
