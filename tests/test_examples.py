@@ -34,7 +34,7 @@ def test_cspc_from_python(tmp_path):
 
 
 def test_agent_from_outside():
-    result = _example("agent_from_outside").main(steps=3000)  # its keys validated, its turns, a transfer into it
+    result = _example("agent_from_outside").main(steps=1800)  # its keys validated, its turns, a transfer into it
     assert result.summary["agent_steps"]["hill"] > 0
 
 

@@ -44,16 +44,16 @@ def recipe_file(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def uninterrupted(recipe_file, tmp_path_factory):
-    """``uninterrupted(worker)``: the run never stopped, made once per layout (PPO and CEM in this process or in
-    the worker) and shared by the SIGKILL and the signal tests (suite time)."""
+    """``uninterrupted(worker)``: the run never stopped, made once per layout (PPO and CEM in the run's process or
+    in the worker) and shared by the SIGKILL and the signal tests; `chdrl train` in this process (suite time: the
+    runs it is compared with are made in their own processes, so a seed computes the same in either)."""
     made = {}
 
     def run(worker: bool) -> Path:
         if worker not in made:
             folder = tmp_path_factory.mktemp(f"whole_worker_{worker}")
-            out = subprocess.run(_cmd(recipe_file, f"coop.worker={str(worker).lower()}", "--run-dir", folder),
-                                 capture_output=True, text=True, timeout=600)
-            assert out.returncode == 0, out.stderr
+            assert main(["train", str(recipe_file), f"coop.worker={str(worker).lower()}", "--run-dir", str(folder),
+                         "--no-progress"]) == 0
             (made[worker],) = folder.iterdir()
         return made[worker]
 
