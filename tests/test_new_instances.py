@@ -54,7 +54,8 @@ def _tiny(path, worker: bool, extra=()):
     divide T exactly."""
     over = ["env=Pendulum-v1", "total_steps=1800", "coop.warmup_steps=600", "coop.iteration_steps=400",
             "coop.gap=-.inf", "network.hidden=[16,16]", "eval.episodes=1", "eval.heldout_episodes=1",
-            "memory.global_capacity=5000", "memory.min_local=200", "checkpoint.every=null", f"coop.worker={str(worker).lower()}"]
+            "memory.global_capacity=5000", "memory.min_local=200", "checkpoint.every=null",
+            f"coop.worker={str(worker).lower()}"]
     for name, cfg in load_recipe(path).agents.items():
         if cfg.type in ("sac", "td3"):
             over += [f"agents.{name}.random_steps=200", f"agents.{name}.update_after=200", f"agents.{name}.batch_size=32"]

@@ -22,8 +22,8 @@ OVERRIDES = ["env=Pendulum-v1", "total_steps=1400", "coop.warmup_steps=600", "co
              "coop.gap=-.inf", "network.hidden=[16,16]", "eval.episodes=1", "eval.heldout_episodes=1",
              "memory.global_capacity=5000", "memory.min_local=200", "agents.sac.random_steps=200",
              "agents.sac.update_after=200", "agents.sac.batch_size=32", "agents.sac.compile=false",
-             "agents.ppo.rollout_steps=200", "agents.ppo.epochs=2", "agents.ppo.value_epochs=2", "checkpoint.every=600", "checkpoint.keep=2",
-             "agents.sac.updates_per_step=0.25"]  # suite time; the fractional update credit is checkpointed too
+             "agents.ppo.rollout_steps=200", "agents.ppo.epochs=2", "agents.ppo.value_epochs=2", "checkpoint.every=600",
+             "checkpoint.keep=2", "agents.sac.updates_per_step=0.25"]  # suite time; the fractional update credit is checkpointed too
 
 
 def _cmd(*args):
