@@ -49,24 +49,25 @@ def main() -> None:
         if not sep:
             sys.exit(f"profile_sac_loop: --set {item!r} is not KEY=VALUE")
         keys[key] = yaml.safe_load(value)
-    # updates start at warmup // 2: enough steps past the warm-up to reach the --stop-th update
-    steps = max(args.warmup // 2 + args.stop + 100, args.warmup + 1) - args.warmup
-    raw = {
-        "name": "profile_sac", "env": "Hopper-v5", "seed": 0, "total_steps": args.warmup + steps,
-        "threads": args.threads, "flush_denormal": args.flush_denormal,
-        "network": {"hidden": [256, 256]}, "eval": {"episodes": 1},
-        "memory": {"global_capacity": args.warmup + steps + 1, "use_local": False}, "checkpoint": {"every": None},
-        "coop": {"global_agent": "sac", "warmup_steps": args.warmup, "iteration_steps": steps},
-        "agents": {"sac": {"type": "sac", "variant": "twin_q", "batch_size": 256, "random_steps": args.warmup,
-                           "update_after": args.warmup // 2, **keys}}}
+    network = {"hidden": [256, 256]}
+    agent = {"type": "sac", "variant": "twin_q", "batch_size": 256}
     if args.recipe:
         from chdrl.config import load_recipe
 
         shipped = load_recipe(args.recipe).to_dict()
         (name,) = shipped["agents"]
-        raw["network"] = shipped["network"]
-        raw["agents"] = {"sac": {**shipped["agents"][name], "random_steps": args.warmup,
-                                 "update_after": args.warmup // 2, **keys}}
+        network, agent = shipped["network"], shipped["agents"][name]
+    agent = {**agent, "random_steps": args.warmup, "update_after": args.warmup // 2, **keys}
+    # updates start at update_after, once the memory holds a batch: enough steps past the warm-up to reach the
+    # --stop-th update
+    first_update = max(agent["update_after"], int(agent.get("batch_size", 256)))
+    steps = max(first_update + args.stop + 100, args.warmup + 1) - args.warmup
+    raw = {
+        "name": "profile_sac", "env": "Hopper-v5", "seed": 0, "total_steps": args.warmup + steps,
+        "threads": args.threads, "flush_denormal": args.flush_denormal, "network": network, "eval": {"episodes": 1},
+        "memory": {"global_capacity": args.warmup + steps + 1, "use_local": False}, "checkpoint": {"every": None},
+        "coop": {"global_agent": "sac", "warmup_steps": args.warmup, "iteration_steps": steps},
+        "agents": {"sac": agent}}
     recipe = validate_recipe(raw)
     prof = cProfile.Profile() if args.python else profile(activities=[ProfilerActivity.CPU])
     learn, calls, clock = sac.SACAgent.learn, [0], {}
