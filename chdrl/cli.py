@@ -3,7 +3,8 @@
 Exit codes (:data:`EXIT_CODES`, also in ``--help`` and docs/cli.md): 0 done; 1 a failure inside chdrl or a
 library (a traceback: a bug to report); 2 bad input (one line on stderr: a recipe, an argument, a file, an
 unwritable run directory, a run another process writes); 3 a non-finite value stopped the run; 4 the agent
-worker died; 130 / 143 SIGINT / SIGTERM stopped the run after a checkpoint; 138 SIGUSR1 paused it. Nothing heavy is imported
+worker died or stopped answering; 130 / 143 SIGINT / SIGTERM stopped the run after a checkpoint (or, its agent
+worker silent, without a new one); 138 SIGUSR1 paused it. Nothing heavy is imported
 before the arguments are parsed: ``--help`` and ``--version`` answer without torch.
 """
 
@@ -24,10 +25,13 @@ EXIT_CODES = {
     2: "bad input: a recipe, an argument, a file, an unwritable folder, a run another process writes "
     "(one line on stderr)",
     3: "a non-finite value (NaN / inf) stopped the run; no checkpoint after it",
-    4: "the agent worker (coop.worker) died; --resume continues from the latest checkpoint",
-    130: "SIGINT (Ctrl-C) stopped the run after a checkpoint (its turn cut)",
+    4: "the agent worker (coop.worker) died, or gave no heartbeat for coop.worker_timeout_s and was killed; "
+    "--resume continues from the latest checkpoint",
+    130: "SIGINT (Ctrl-C) stopped the run after a checkpoint (its turn cut); its agent worker silent: within 10 s, "
+    "no new checkpoint",
     138: "SIGUSR1 (a study's pause) stopped the run at its turn's end after a checkpoint (resumes exactly)",
-    143: "SIGTERM stopped the run after a checkpoint (its turn cut)",
+    143: "SIGTERM stopped the run after a checkpoint (its turn cut); its agent worker silent: within 10 s, "
+    "no new checkpoint",
 }
 
 EPILOG = """examples:
@@ -98,7 +102,7 @@ def _parser() -> argparse.ArgumentParser:
         "--allow-damaged",
         action="store_true",
         help="render even when a run's files are damaged (non-finite, or not what its summary.json "
-        "records): such runs are left out and listed",
+        "records): such runs are left out of every figure and marked in every table they belong to",
     )
     study = sub.add_parser(
         "study",

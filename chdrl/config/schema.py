@@ -104,6 +104,21 @@ class CoopConfig(Section):
     # where that worker runs: a local process, or a Ray actor (chdrl/runtime/ray_worker.py; chdrl[ray]) on this
     # machine or the cluster at RAY_ADDRESS; the same seed gives the same curves either way
     backend: Literal["process", "ray"] = "process"
+    # seconds a run waits on a process worker (backend: process) that gives no heartbeat before it kills it and
+    # stops, exit 4, without a new checkpoint (--resume continues from the last). The worker beats every second
+    # whatever it computes; stopped (SIGSTOP) or frozen, it does not. Once a stop was asked for (SIGTERM, SIGINT,
+    # SIGUSR1): at most 10 s, then exit 128 + signal
+    worker_timeout_s: float = 60.0
+
+    @model_validator(mode="after")
+    def _timeout_is_positive_and_finite(self) -> CoopConfig:
+        value = self.worker_timeout_s
+        if not (math.isfinite(value) and value > 0):
+            raise KeyProblem(
+                "worker_timeout_s",
+                f"the seconds to wait on a silent agent worker must be a positive finite number, e.g. 60; got {value}",
+            )
+        return self
 
     @model_validator(mode="after")
     def _gap_is_finite_and_not_negative(self) -> CoopConfig:

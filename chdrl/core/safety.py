@@ -12,7 +12,8 @@
   equals the uninterrupted run's up to the cut, and the run whose turn was cut there, beyond it.
   SIGUSR1 is a pause (what ``chdrl study`` sends its runs on Ctrl-C): no cut, the checkpoint comes at the
   turn's end, so the resumed run is the uninterrupted one (exit 138); a SIGTERM / SIGINT after it stops
-  sooner, cutting the turn.
+  sooner, cutting the turn. While a stop is asked for, :func:`stop_signal` names its signal, so a wait on an
+  agent worker that stopped answering gives it up after a short grace (chdrl/runtime/worker.py).
 """
 
 from __future__ import annotations
@@ -143,6 +144,17 @@ PAUSE_NOTICE = (
     "(it then resumes exactly), and exits {code}; SIGTERM or SIGINT to stop sooner\n"
 )
 PAUSE = signal.SIGUSR1  # a pause (chdrl study's Ctrl-C): no cut, the stop waits for the turn's end
+_active = None  # the StopSignals of the run training in this process, while it is active
+
+
+def stop_signal() -> int | None:
+    """The signal that asked the run training in this process to stop, if one came.
+
+    Returns:
+        SIGTERM, SIGINT or SIGUSR1 (the latest that changed the stop) while a :class:`StopSignals` is active and
+        has received one; None otherwise.
+    """
+    return None if _active is None else _active.signum
 
 
 class StopSignals:
@@ -173,14 +185,19 @@ class StopSignals:
             pass
 
     def __enter__(self) -> StopSignals:
+        global _active
         clear_turn_cut()
+        _active = self
         if threading.current_thread() is threading.main_thread():  # handlers can only be set there
             for sig in self.SIGNALS:
                 self._previous[sig] = signal.signal(sig, self._handle)
         return self
 
     def __exit__(self, *exc) -> None:
+        global _active
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
         self._previous.clear()
         clear_turn_cut()
+        if _active is self:
+            _active = None

@@ -143,12 +143,19 @@ def build_agents(recipe) -> dict:
 
 
 def start_worker(
-    agents: dict, contexts: dict, threads: int, flush_denormal: bool = False, seed: int = 0, backend: str = "process"
+    agents: dict,
+    contexts: dict,
+    threads: int,
+    flush_denormal: bool = False,
+    seed: int = 0,
+    backend: str = "process",
+    timeout_s: float | None = None,
 ):
     """Move the agents that may run in a worker there, in the state built here (weights, env RNG, ...).
 
     ``backend``: a local process (:class:`AgentWorker`) or a Ray actor (``chdrl.runtime.ray_worker``); all of them
     in one worker, whose global random streams (torch, numpy, random) are seeded with :func:`worker_seed`.
+    ``timeout_s``: a process worker silent this long is killed (``coop.worker_timeout_s``; None: the default).
     Returns the worker (None when no agent moves) and the pool's new name -> agent map.
     """
     moving = [n for n, a in agents.items() if in_worker(a)]
@@ -160,7 +167,7 @@ def start_worker(
 
         worker = RayAgentWorker(specs, threads, flush_denormal, cores=max(threads, available_cores()))
     else:
-        worker = AgentWorker(specs, threads, flush_denormal)
+        worker = AgentWorker(specs, threads, flush_denormal, timeout_s=timeout_s)
     out = dict(agents)
     for name in moving:
         local = agents[name]

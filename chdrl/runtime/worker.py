@@ -11,6 +11,15 @@ its own, seeded from the run's seed by :func:`chdrl.core.seeding.worker_seed`). 
 The worker starts from the very agents the main process built (same initial weights, env seeds),
 and a checkpoint holds their full state and the worker's RNG, so a run resumes exactly.
 
+Every wait on the worker is bounded. A thread of the worker counts a heartbeat every second, whatever its agents
+compute (a long turn, a long evaluation); a worker that is stopped (SIGSTOP) or frozen stops counting. While
+the main process waits for a reply it looks at the worker each second: dead, the run stops with
+:class:`WorkerDied`; silent for ``coop.worker_timeout_s`` (``AgentWorker``'s ``timeout_s``), it is killed and the run
+stops with :class:`WorkerHung`; after a stop was asked for (SIGTERM / SIGINT / SIGUSR1,
+:func:`chdrl.core.safety.stop_signal`), silent for :data:`STOP_GRACE_S`, it is killed and the run stops with
+:class:`WorkerStopped` (exit 128 + signal). None of them writes a checkpoint: ``--resume`` continues from the
+last one. A second signal (``KeyboardInterrupt``) during a wait kills the worker at once.
+
 :class:`RemoteAgent` is the main process's stand-in: it implements the :class:`~chdrl.agents.Agent`
 interface explicitly, by messages (``explore`` streams; everything else is a call). The worker builds
 each agent from its class (pickled by reference), so an agent registered anywhere runs there too.
@@ -21,12 +30,15 @@ from __future__ import annotations
 import atexit
 import multiprocessing as mp
 import queue
+import threading
+import time
 import traceback
 from collections.abc import Iterator
 from typing import Any
 
 from chdrl.agents import Agent, AgentKind, Experience
 from chdrl.core.errors import ChdrlError
+from chdrl.core.safety import RunStopped, stop_signal
 
 _STOP = "__stop__"
 
@@ -83,15 +95,40 @@ def explore_replies(agents: dict, name: str, n_steps: int) -> Iterator[tuple[str
         yield "error", traceback.format_exc()
 
 
+def _beat(beats, period: float) -> None:
+    """(Agent worker) add one to ``beats`` every ``period`` seconds for as long as this process runs.
+
+    A daemon thread of its own, so the heartbeat does not depend on how long the agents' work takes; a stopped
+    (SIGSTOP) or frozen process stops counting.
+
+    Args:
+        beats: a ``multiprocessing`` shared unsigned integer the main process reads.
+        period: seconds between beats.
+    """
+    while True:
+        beats.value += 1
+        time.sleep(period)
+
+
 def _serve(
-    requests, replies, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool, cut=None
+    requests,
+    replies,
+    specs: list[tuple[str, type, Any, Any]],
+    threads: int,
+    flush_denormal: bool,
+    cut=None,
+    beats=None,
+    period: float = 1.0,
 ) -> None:
     """Worker process main loop: build the agents, then answer requests in order until told to close. ``cut``:
-    the main process's turn-cut Event (a stop: the agent exploring here ends its turn at its next chunk)."""
+    the main process's turn-cut Event (a stop: the agent exploring here ends its turn at its next chunk).
+    ``beats``: the heartbeat counter, counted every ``period`` seconds from the start (:func:`_beat`)."""
     import signal
 
     from chdrl.core.safety import follow_turn_cut
 
+    if beats is not None:
+        threading.Thread(target=_beat, args=(beats, period), daemon=True, name="chdrl-heartbeat").start()
     if cut is not None:
         follow_turn_cut(cut)
 
@@ -128,6 +165,9 @@ class WorkerError(RuntimeError):
 
 WORKER_DIED_EXIT = 4  # the CLI's exit code when the agent worker died (documented in the README's exit codes)
 POLL_S = 1.0  # every wait on the worker is a bounded wait of this long, then a check that it is alive
+BEAT_S = 1.0  # the worker's heartbeat period (shorter for a timeout under 4 s: a quarter of it)
+WORKER_TIMEOUT_S = 60.0  # coop.worker_timeout_s's default (chdrl/config/schema.py)
+STOP_GRACE_S = 10.0  # after a stop was asked for, a worker silent this long (or the timeout, if shorter) is killed
 
 
 class WorkerDied(ChdrlError):
@@ -146,6 +186,56 @@ class WorkerDied(ChdrlError):
         return (
             f"the agent worker holding {', '.join(self.agents)} died ({self.how}); the run stopped; {since}; "
             f"continue with: chdrl train --resume {self.run_dir or 'RUN_DIR'}"
+        )
+
+
+def _kept(checkpoint, run_dir) -> str:
+    """What a stop that wrote no checkpoint leaves to continue from."""
+    if checkpoint is None:
+        return "no checkpoint was written yet: start the run again"
+    return (
+        f"no new checkpoint was written; the last one is kept ({checkpoint}) and "
+        f"chdrl train --resume {run_dir or 'RUN_DIR'} continues from it"
+    )
+
+
+class WorkerHung(WorkerDied):
+    """The agent worker stopped answering (no heartbeat for ``coop.worker_timeout_s``): killed, the run stopped
+    without a new checkpoint (exit 4)."""
+
+    def __init__(self, agents: list[str], pid: int, silent_s: float, timeout_s: float):
+        super().__init__(agents, f"pid {pid}, no heartbeat for {silent_s:.0f} s, killed")
+        self.pid, self.silent_s, self.timeout_s = pid, silent_s, timeout_s
+
+    def __str__(self) -> str:
+        return (
+            f"the agent worker holding {', '.join(self.agents)} (pid {self.pid}) stopped answering for "
+            f"{self.silent_s:.0f} s (no heartbeat: stopped or frozen; coop.worker_timeout_s is {self.timeout_s:g}), "
+            f"so it was killed and the run stopped; {_kept(self.checkpoint, self.run_dir)}"
+        )
+
+
+class WorkerStopped(WorkerDied, RunStopped):
+    """A stop (SIGTERM / SIGINT / SIGUSR1) while the agent worker stopped answering: the worker was killed after
+    :data:`STOP_GRACE_S` and the run stopped without waiting for its turn's end, so without a new checkpoint
+    (exit 128 + signal)."""
+
+    def __init__(self, signum: int, agents: list[str], pid: int, silent_s: float):
+        ChdrlError.__init__(self, signum, agents, pid, silent_s)
+        self.signum, self.agents, self.pid, self.silent_s = signum, agents, pid, silent_s
+        self.how = f"pid {pid}, no heartbeat for {silent_s:.0f} s at a stop, killed"
+        self.exit_code = 128 + signum
+        self.summed_step = None  # (not known to the worker's wait)
+        self.run_dir = None  # set by the CLI
+        self.checkpoint = None  # the run's latest checkpoint, set by the loop
+
+    def __str__(self) -> str:
+        import signal
+
+        return (
+            f"stopped by {signal.Signals(self.signum).name}: the agent worker holding {', '.join(self.agents)} "
+            f"(pid {self.pid}) stopped answering for {self.silent_s:.0f} s (no heartbeat: stopped or frozen), so it "
+            f"was killed instead of waiting for the turn's end; {_kept(self.checkpoint, self.run_dir)}"
         )
 
 
@@ -182,18 +272,42 @@ def stream_chunks(replies: Iterator[tuple[str, Any]], n_steps: int) -> Iterator[
 
 
 class AgentWorker:
-    """One process hosting several agents; requests are answered strictly in order."""
+    """One process hosting several agents; requests are answered strictly in order.
 
-    def __init__(self, specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool = False):
+    ``timeout_s``: seconds without a heartbeat after which a wait gives the worker up (the recipe's
+    ``coop.worker_timeout_s``; None: :data:`WORKER_TIMEOUT_S`).
+    """
+
+    def __init__(
+        self,
+        specs: list[tuple[str, type, Any, Any]],
+        threads: int,
+        flush_denormal: bool = False,
+        timeout_s: float | None = None,
+    ):
         ctx = mp.get_context("spawn")  # no fork of a process that holds torch / MuJoCo state
         self.names = [spec[0] for spec in specs]
         self.requests, self.replies = ctx.Queue(), ctx.Queue()
         self.cut = ctx.Event()  # set with the main process's turn cut (chdrl.core.safety)
+        self.timeout_s = float(WORKER_TIMEOUT_S if timeout_s is None else timeout_s)
+        self._poll_s = min(POLL_S, self.timeout_s / 4)
+        self.beats = ctx.Value("Q", 0, lock=False)  # the worker's heartbeat count (_beat)
+        self._seen, self._seen_at, self._looked_at = 0, 0.0, None  # the count last seen changing, when; last look
+        self._closing = False
         self.process = ctx.Process(
             target=_serve,
             daemon=True,
             name="chdrl-agent-worker",
-            args=(self.requests, self.replies, specs, threads, flush_denormal, self.cut),
+            args=(
+                self.requests,
+                self.replies,
+                specs,
+                threads,
+                flush_denormal,
+                self.cut,
+                self.beats,
+                min(BEAT_S, self.timeout_s / 4),
+            ),
         )
         self.process.start()
         # The worker ignores SIGTERM (see _serve), so multiprocessing's exit-time terminate() could not stop it
@@ -206,16 +320,45 @@ class AgentWorker:
         self.pending = 0  # replies owed for requests sent with ``send`` (evaluations started early)
 
     def _get(self) -> tuple[str, Any]:
-        """The next reply; a bounded wait at a time, so a dead worker ends the run instead of hanging it."""
-        while True:
-            try:
-                return self.replies.get(timeout=POLL_S)
-            except queue.Empty:
-                if not self.process.is_alive():
-                    try:  # a reply it sent just before it ended
-                        return self.replies.get(timeout=POLL_S)
-                    except queue.Empty:
-                        raise self._died() from None
+        """The next reply; a bounded wait at a time, so a dead or silent worker ends the run instead of hanging it."""
+        try:
+            while True:
+                try:
+                    reply = self.replies.get(timeout=self._poll_s)
+                except queue.Empty:
+                    if not self.process.is_alive():
+                        try:  # a reply it sent just before it ended
+                            return self.replies.get(timeout=POLL_S)
+                        except queue.Empty:
+                            raise self._died() from None
+                    self._check_heartbeat()
+                    continue
+                self._looked_at = None  # a reply: the worker lives; the next wait starts its own count
+                return reply
+        except KeyboardInterrupt:  # a second signal: stop at once; the reply it owes would never be read
+            self._kill_if_alive()
+            raise
+
+    def _check_heartbeat(self) -> None:
+        """(In a wait) kill the worker and raise when it gave no heartbeat for the timeout, or after a stop
+        (or while closing) for :data:`STOP_GRACE_S`. Only waiting time counts: a look after a long pause of this
+        process (its own work between waits, or both processes stopped and continued, as by Ctrl-Z) starts anew."""
+        now, beats = time.monotonic(), self.beats.value
+        if beats != self._seen or self._looked_at is None or now - self._looked_at > 2 * self._poll_s + 1:
+            self._seen, self._seen_at = beats, now
+        self._looked_at = now
+        if beats == 0:  # still starting (its imports, before the first beat): watched for death only
+            return
+        signum = stop_signal()
+        limit = min(self.timeout_s, STOP_GRACE_S) if signum is not None or self._closing else self.timeout_s
+        silent = now - self._seen_at
+        if silent < limit:
+            return
+        pid = self.process.pid
+        self._kill_if_alive()
+        if signum is not None:
+            raise WorkerStopped(signum, self.names, pid, silent)
+        raise WorkerHung(self.names, pid, silent, self.timeout_s)
 
     def _died(self) -> WorkerDied:
         code = self.process.exitcode
@@ -256,22 +399,30 @@ class AgentWorker:
 
     def _kill_if_alive(self) -> None:
         if self.process.is_alive():
-            self.process.kill()
+            self.process.kill()  # (SIGKILL ends a stopped process too)
             self.process.join(timeout=10)
+            for q in (self.requests, self.replies):  # nobody reads them now: exit must not wait on their pipes
+                q.cancel_join_thread()
 
     def close(self) -> None:
+        """Close the agents and end the worker; a silent one is given up after :data:`STOP_GRACE_S`, and one closed
+        while a ``KeyboardInterrupt`` goes up (a second signal: stop at once) is killed at once."""
+        import sys
+
         from chdrl.core.safety import unshare_turn_cut
 
         atexit.unregister(self._kill_if_alive)
         unshare_turn_cut(self.cut)
-        if self.process.is_alive():
-            try:
-                self.call("close", None)
-            except (WorkerError, WorkerDied, EOFError, OSError):
-                pass
-            self.process.join(timeout=30)
-        if self.process.is_alive():
-            self.process.kill()
+        self._closing = True
+        try:
+            if self.process.is_alive() and not isinstance(sys.exc_info()[1], KeyboardInterrupt):
+                try:
+                    self.call("close", None)
+                except (WorkerError, WorkerDied, EOFError, OSError):
+                    pass
+                self.process.join(timeout=30)
+        finally:
+            self._kill_if_alive()
 
 
 class RemoteAgent(Agent):
@@ -280,7 +431,7 @@ class RemoteAgent(Agent):
     def __init__(self, worker: AgentWorker, name: str, local_agent: Agent):
         self._worker, self.name = worker, name
         self.kind, self.config = local_agent.kind, local_agent.config
-        self._has_value = local_agent.has_value
+        self._has_value, self._takes_value = local_agent.has_value, local_agent.takes_value
         self.env_steps = local_agent.env_steps
         self._accepted = local_agent.accepted_transfer
         self._pending_eval = False
@@ -327,6 +478,10 @@ class RemoteAgent(Agent):
     @property
     def has_value(self) -> bool:
         return self._has_value
+
+    @property
+    def takes_value(self) -> bool:
+        return self._takes_value
 
     def value_params(self):
         return self._call("value_params")
