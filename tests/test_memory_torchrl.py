@@ -197,11 +197,14 @@ def test_memmap_state_dict_references_files_and_restores_exactly(tmp_path):
         resumed.load_state_dict(saved_mm)
     assert resumed.len_global == 200
     assert_same_draws(ram, resumed)
-    # a write into the full local memory after the checkpoint overwrote some of its transitions: said so
+    # a write into the full local memory after the checkpoint overwrote some of its transitions: the undo journal
+    # restores them, so the memory is exactly the checkpoint's again, without a word
     resumed.add_episode(transitions(4, mark=3.0), from_global_agent=True)
     again = LocalGlobalMemory(seed=0, storage="memmap", path=tmp_path, **kw, keys=TRANSITION_KEYS)
-    with pytest.warns(RuntimeWarning, match=r"local.* 4 of its 100 transitions are newer"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         again.load_state_dict(saved_mm)
+    assert ids(again.local_buffer.storage) == ids(ram.local_buffer.storage)
 
 
 def test_memmap_loads_an_in_ram_state_and_refuses_the_reverse(tmp_path):

@@ -12,6 +12,11 @@ tensors and plain containers. What else a run's state holds (TensorDicts, numpy 
 numpy RNG state) is written in a plain form by :func:`encode` and rebuilt by :func:`decode`. A file
 that needs code to load (a crafted one, or one of format 1, written by an earlier chdrl) is refused
 with one line; ``python -m chdrl.core.checkpoint convert FILE...`` rewrites format-1 files the user trusts.
+
+A state may reference files outside the checkpoint (a memmap replay memory: ``chdrl.memory.storage``): such a
+part holds ``{FILES_KEY: {"kind": ..., "path": ...}}``, and the module that writes it registers, with
+:func:`register_files`, how a resume brings those files back to the checkpoint's state (or refuses) and what a
+save may prune. A checkpoint whose files cannot be restored is passed over like a damaged one.
 """
 
 from __future__ import annotations
@@ -22,8 +27,9 @@ import pickle
 import random
 import re
 import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -42,6 +48,55 @@ class CheckpointError(ChdrlError):
 
 class CorruptCheckpoint(CheckpointError):
     """A checkpoint file that is truncated or damaged (a resume falls back to an older sound one)."""
+
+
+FILES_KEY = "__files__"  # in a part of a state that references files outside the checkpoint: {"kind", "path"}
+
+
+class _FileKind(NamedTuple):
+    restore: Callable[[dict[str, Any], Path], None]
+    saved: Callable[[dict[str, Any], str, list[str]], None]
+
+
+_FILE_KINDS: dict[str, _FileKind] = {}
+
+
+def register_files(
+    kind: str,
+    *,
+    restore: Callable[[dict[str, Any], Path], None],
+    saved: Callable[[dict[str, Any], str, list[str]], None],
+) -> None:
+    """Say how the files that state parts of ``kind`` reference are restored on a resume and pruned on a save.
+
+    Args:
+        kind: the ``"kind"`` of the parts' ``FILES_KEY`` entry.
+        restore: ``restore(part, folder)``: bring the files in ``folder`` back to the part's state, or raise
+            :class:`CorruptCheckpoint` with one line naming the file (the resume then tries an older checkpoint).
+        saved: ``saved(part, name, kept)``: checkpoint ``name`` holding ``part`` was written, ``kept`` are the
+            names of the checkpoints kept (``name`` among them): what no kept one needs may go.
+    """
+    _FILE_KINDS[kind] = _FileKind(restore, saved)
+
+
+def referenced_files(state: Any) -> Iterator[dict[str, Any]]:
+    """The parts of ``state`` that reference files outside the checkpoint.
+
+    Args:
+        state: a run's state, plain or encoded (:func:`encode`).
+
+    Yields:
+        Each dict that holds a ``FILES_KEY`` entry (not searched further).
+    """
+    if isinstance(state, dict):
+        if isinstance(state.get(FILES_KEY), dict):
+            yield state
+            return
+        for value in state.values():
+            yield from referenced_files(value)
+    elif isinstance(state, (list, tuple)):
+        for value in state:
+            yield from referenced_files(value)
 
 
 def checkpoint_dir(run_dir: Path, folder: Path | None = None) -> Path:
@@ -229,6 +284,12 @@ def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int =
             torch.save(data, hashed["w"])
 
         data = {"format": FORMAT_VERSION, **encode(state)}
+        for part in referenced_files(data):  # (the encoded copy) where its files are, from the checkpoints
+            spec = part[FILES_KEY]
+            try:
+                spec["in_checkpoints"] = Path(spec["path"]).absolute().relative_to(folder.absolute()).as_posix()
+            except ValueError:  # elsewhere: only the absolute path
+                pass
         atomic_write(path, write, binary=True)
         atomic_write(checksum_path(path), lambda fh: fh.write(f"{hashed['w'].digest.hexdigest()}  {path.name}\n"))
     except (OSError, RuntimeError) as exc:  # a full or failing disk (torch.save wraps some OSErrors in RuntimeError)
@@ -240,6 +301,14 @@ def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int =
     for old in list_checkpoints(run_dir, folder)[:-keep]:
         old.unlink()
         checksum_path(old).unlink(missing_ok=True)
+    kept = [p.name for p in list_checkpoints(run_dir, folder)]
+    for part in referenced_files(state):
+        kind = _FILE_KINDS.get(part[FILES_KEY]["kind"])
+        if kind is not None:
+            try:
+                kind.saved(part, path.name, kept)
+            except OSError as exc:  # only what is kept beside the files grows: the checkpoint is whole
+                print(f"chdrl: warning: cannot prune the files beside {path.name}: {exc}", file=sys.stderr)
     return path
 
 
@@ -293,9 +362,45 @@ def latest_checkpoint(run_dir: Path, folder: Path | None = None) -> Path:
     return found[-1]
 
 
+def restore_referenced_files(state: dict[str, Any], folder: Path, path: Path) -> None:
+    """Bring the files that a checkpoint's state references back to that state.
+
+    A part's files are looked for where the save found them, relative to the checkpoint folder (so a moved run
+    folder still finds them), else at their absolute path. Each part restored is marked so: its ``FILES_KEY``
+    entry's ``"restored"`` is the folder (its own ``load_state_dict`` need not restore it again).
+
+    Args:
+        state: the checkpoint's state (:func:`load_checkpoint`).
+        folder: the checkpoint folder.
+        path: the checkpoint file (named in the error).
+
+    Raises:
+        CorruptCheckpoint: one line, the checkpoint and the file that cannot be restored.
+    """
+    for part in referenced_files(state):
+        spec = part[FILES_KEY]
+        kind = _FILE_KINDS.get(spec["kind"])
+        if kind is None:  # no module that writes them is loaded: the part's own load_state_dict checks them
+            continue
+        inside = spec.get("in_checkpoints")
+        if inside is None or Path(inside).is_absolute() or ".." in Path(inside).parts:  # (only inside the folder)
+            where = Path(spec["path"])
+        else:
+            where = Path(folder) / inside
+        try:
+            kind.restore(part, where)
+        except CorruptCheckpoint as exc:
+            raise CorruptCheckpoint(f"checkpoint '{path}': {exc.args[0]}") from None
+        except (OSError, RuntimeError, ValueError, KeyError, IndexError) as exc:  # a file unreadable, not of its kind
+            what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise CorruptCheckpoint(f"checkpoint '{path}': its files in '{where}' cannot be read ({what})") from None
+        spec["restored"] = str(where.resolve())
+
+
 def resume_checkpoint(run_dir: Path, folder: Path | None = None) -> dict[str, Any]:
-    """The state of the newest sound checkpoint of a run; a corrupt or truncated newer one is passed over with one
-    warning line (it stays on disk; the run's next checkpoint replaces the set)."""
+    """The state of the newest sound checkpoint of a run; a corrupt or truncated newer one, or one whose referenced
+    files (a memmap memory) cannot be restored to its state, is passed over with one warning line (it stays on
+    disk; the run's next checkpoint replaces the set). The files of the one returned are restored to its state."""
     check_owner(run_dir, checkpoint_dir(run_dir, folder))  # only this run's own checkpoints
     found = list_checkpoints(run_dir, folder) if Path(run_dir).is_dir() else []
     latest = latest_checkpoint(run_dir, folder)  # (the one-line errors for no run / no checkpoint)
@@ -306,7 +411,9 @@ def resume_checkpoint(run_dir: Path, folder: Path | None = None) -> dict[str, An
                     f"checkpoint '{path}' does not match the SHA-256 written with it "
                     f"({checksum_path(path).name}): it was damaged or changed since"
                 )
-            return load_checkpoint(path)
+            state = load_checkpoint(path)
+            restore_referenced_files(state, checkpoint_dir(run_dir, folder), path)
+            return state
         except CorruptCheckpoint as exc:
             older = found[-2 - i] if len(found) >= i + 2 else None
             if older is None:
