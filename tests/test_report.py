@@ -729,6 +729,129 @@ def test_a_damaged_scalar_file_is_named_and_the_report_refuses_unless_allowed(
     assert sac["seeds"] == "2"  # seeds 1 and 2 only
 
 
+def _pools_with_warmups(root):
+    """Runs that fill every table a report writes: SAC alone (seeds 0-2), and CSPC and its ablation CSPC-LM
+    (seeds 0-1) with SAC as global agent, one warm-up code path per seed (a warm-up pair each) and SAC's own
+    env steps recorded (the cooperation table's "its agent alone" cell)."""
+    for seed, value in enumerate([50.0, 70.0, 20.0]):
+        _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, value), (200, value - 10.0)]})
+    for method, name in (("CSPC", "cspc"), ("CSPC-LM", "lm")):
+        for seed in (0, 1):
+            curves = {
+                "sac": [(0, 1.0), (100, 60.0 + 10 * seed), (200, 80.0 + seed)],
+                "ppo": [(0, 0.0), (100, 30.0), (200, 90.0 - seed)],
+            }
+            run = _write_run(
+                root, f"{name}_{seed}", method, seed, curves, [{"summed_step": 100, "src": "sac", "dst": "ppo"}]
+            )
+            recipe = yaml.safe_load((run / "recipe.yaml").read_text())
+            recipe.update(
+                {
+                    "agents": {"sac": {"type": "sac"}, "ppo": {"type": "ppo"}},
+                    "coop": {"global_agent": "sac", "warmup_steps": 100, "iteration_steps": 100},
+                }
+            )
+            (run / "recipe.yaml").write_text(yaml.safe_dump(recipe))
+            (run / "scalars/sac/train_return.csv").write_text("40,1.0\n90,2.0\n")
+            (run / "scalars/sac/train_length.csv").write_text("40,40\n90,60\n")
+
+
+def _cut_last_row(run, agent, row):
+    csv = run / "scalars" / agent / "eval_score.csv"
+    csv.write_text("\n".join(csv.read_text().splitlines()[:-1] + [row]) + "\n")
+    return csv
+
+
+def test_a_damaged_run_is_marked_in_every_table_it_would_have_been_in(tmp_path, fewer_resamples):
+    """With --allow-damaged, a run with a cut row (SAC seed 0: '200,4' for 40.0) and one with a NaN row (CSPC seed
+    1) count in no figure, and every table file names each damaged run of its own: a cell that leaves one out
+    says so, a table of a row per run has the run's row with no figures, a footnote names run and reason, and
+    each CSV has a damaged_left_out column. Every figure is the report's without those runs."""
+    root = tmp_path / "runs"
+    _pools_with_warmups(root)
+    cut = _cut_last_row(root / "sac_0", "sac", "200,4")
+    nan = _cut_last_row(root / "cspc_1", "ppo", "200,nan")
+    with pytest.raises(ReportError, match="2 run\\(s\\) with damaged files"):
+        make_report([root], tmp_path / "refused")
+    out = subprocess.run(
+        [sys.executable, "-m", "chdrl.cli", "report", str(root), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 2 and "Traceback" not in out.stderr and not (tmp_path / "o").exists()
+    written = make_report([root], tmp_path / "r", allow_damaged=True)
+    sac, cspc = (
+        f"`{root / 'sac_0'}` (SAC, Hopper-v5, seed 0): '{cut}'",
+        f"`{root / 'cspc_1'}` (CSPC, Hopper-v5, seed 1): '{nan}'",
+    )
+    tables = {n: p.read_text() for n, p in written.items() if n.endswith(".md") and n != "README.md"}
+    assert set(tables) == {
+        f"{t}.md" for t in ("table1", "figures", "table2", "iqm", "comparison", "warmup", "ablations", "cooperation")
+    }
+    # whose damaged runs each table names: SAC alone's is in the tables of every method, and the cooperation
+    # table's (its "SAC alone by then" cell); CSPC's is in every table
+    has_sac = {"table1.md", "figures.md", "iqm.md", "comparison.md", "cooperation.md"}
+    for name, text in tables.items():
+        footnote = text[text.index("Left out, damaged (--allow-damaged): ") :]
+        count = 2 if name in has_sac else 1
+        assert footnote.startswith(
+            f"Left out, damaged (--allow-damaged): {count} run{'s' * (count > 1)} of this table"
+        ), name
+        assert cspc in footnote and "a non-finite score (nan) at 200" in footnote, name
+        assert (sac in footnote) == (name in has_sac), name
+        if name in has_sac:
+            assert "the first that differs is row 3 ((200, 4.0) against (200, 40.0))" in footnote, name
+    # the cells that would have held them
+    t1 = tables["table1.md"]
+    assert "| SAC | 45.0 (n=2; 1 damaged left out) |" in t1 and "| CSPC | 90.0 (n=1; 1 damaged left out) |" in t1
+    assert "| CSPC-LM | 89.5 (n=2) |" in t1  # no damaged run of its own
+    assert "| SAC | Hopper-v5 | 200 | 45.0 ± 35.4 (n=2; 1 damaged left out) |" in tables["figures.md"]
+    assert "| CSPC | Hopper-v5 | 200 | 1 (1 damaged left out) | 90.0 | no CI: one seed |" in tables["iqm.md"]
+    cmp = tables["comparison.md"]
+    assert (
+        "| max average return | Hopper-v5 | 200 | CSPC 90.0 (n=1; 1 damaged left out) | "
+        "SAC 45.0 (n=2; 1 damaged left out) |"
+    ) in cmp
+    assert "| max average return | Hopper-v5 | 200 | CSPC-LM 89.5 (n=2) | SAC 45.0 (n=2; 1 damaged left out) |" in cmp
+    assert "| CSPC 90.0 (n=1; 1 damaged left out) | CSPC-LM 89.5 (n=2) |" in tables["ablations.md"]
+    t2 = tables["table2.md"]
+    assert "| CSPC | Hopper-v5 | 1 | damaged, left out | - |" in t2 and "| CSPC | Hopper-v5 | 0 | ppo | " in t2
+    assert "| Hopper-v5 | 1 | CEM | damaged, left out | PPO |" in t2  # beside the paper's: CSPC, CSPC-LM
+    assert "| Hopper-v5 | elites | CEM 4/5, SAC 1/5 | PPO 1/1 | PPO 2/2 |" in t2  # a damaged seed is no elite
+    coop = tables["cooperation.md"]
+    assert "| CSPC | Hopper-v5 | 1 | damaged, left out | - | - | - | - | - | - |" in coop
+    assert "| sac 100 | 45.0 (n=2; 1 damaged left out) |" in coop  # SAC alone by 100 steps: seeds 1 and 2
+    warm = tables["warmup.md"]
+    assert (
+        "| Hopper-v5 | 0 | CSPC (cspc_0) | CSPC-LM (lm_0) | not recorded | equal (2 episodes) | equal | agree |" in warm
+    )
+    assert (
+        "| Hopper-v5 | 1 | CSPC (cspc_1) | CSPC-LM (lm_1) | not recorded | damaged, left out | damaged, left out "
+        "| not checked: damaged, left out |"
+    ) in warm
+    # the README: each table as its file has it, the runs listed once more, a verdict sentence counts them too
+    readme = written["README.md"].read_text()
+    assert all(text in readme for text in tables.values())
+    assert "Left out, damaged (--allow-damaged): `" in readme and "(n = 1 and 2 seeds; 2 damaged left out)." in readme
+    # every CSV names them in its damaged_left_out column; its figures are those of the report without them
+    for dead in ("sac_0", "cspc_1"):
+        shutil.move(root / dead, tmp_path / dead)
+    sound = make_report([root], tmp_path / "sound")
+    for name in [n for n in written if n.endswith(".csv")]:
+        rows = _csv(written[name])
+        assert rows and all("damaged_left_out" in r for r in rows), name
+        assert str(root / "cspc_1") in ";".join(r["damaged_left_out"] for r in rows), name
+        kept = [
+            {k: v for k, v in r.items() if k != "damaged_left_out"}
+            for r in rows
+            if "damaged, left out" not in r.values()
+        ]
+        assert kept == _csv(sound[name]), name
+    text = "".join(p.read_text() for n, p in sound.items() if not n.endswith(".png"))
+    assert not any(mark in text for mark in ("damaged left out", "damaged, left out", "damaged_left_out", "Left out"))
+
+
 def test_a_cut_events_file_names_its_run_and_line_and_the_rest_renders(runs, tmp_path, capsys, fewer_resamples):
     events = runs / "cspc_0" / "events.jsonl"
     events.write_text(events.read_text() + '{"summed_step": 240, "src": "sa')

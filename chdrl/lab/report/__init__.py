@@ -14,7 +14,9 @@ import shlex
 import sys
 from pathlib import Path
 
+import chdrl.lab.report.damaged as dmg
 import chdrl.lab.report.stats as stats
+from chdrl.lab.report.damaged import Damaged
 from chdrl.lab.report.plots import plot_agents, plot_diagnostics, plot_methods, plot_profiles
 from chdrl.lab.report.runs import ReportError, RunRecord, find_runs, load_run
 from chdrl.lab.report.tables import (
@@ -83,7 +85,8 @@ def make_report(
         command: the command line to print in the report (default: the equivalent ``chdrl report``).
         include_unfinished: report runs without a ``summary.json`` too, at their last scoring.
         allow_damaged: render even when a run's files are damaged (:meth:`RunRecord.damage`); such a run is
-            left out of every table and listed as damaged. Without it a damaged run is a ReportError.
+            left out of every figure and listed as damaged, and every table that would have held it marks it
+            (:mod:`chdrl.lab.report.damaged`). Without it a damaged run is a ReportError.
 
     Returns:
         ``{file name: path}`` of every file written.
@@ -120,35 +123,52 @@ def make_report(
     if not runs:
         raise ReportError(
             f"no finished run (with a summary.json) in {', '.join(map(str, paths))}: "
-            f"{len(unfinished)} unfinished; finish or resume them first"
+            f"{len(unfinished)} unfinished"
+            + (f", {len(mixed)} made on more than one commit" if mixed else "")
+            + (f", {len(damaged)} damaged (--allow-damaged)" if damaged else "")
+            + "; finish or resume them first"
         )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     budgets = env_budgets(runs)
-    t1, t2, t3, cmp, abl = table1(runs), table2(runs), iqm(runs), comparison(runs), ablations(runs)
-    figs, warm = figures_table(runs), warmup_agreement(runs)
+    # the damaged runs that would have counted, had they been sound; each table marks those it would have held
+    left_out = [Damaged(r, why) for r, why in damaged if (r.finished or include_unfinished) and not r.mixed_code]
+    of = {
+        "all": left_out,
+        "table2": dmg.of_pools(left_out),
+        "comparison": dmg.of_comparison(runs, left_out),
+        "ablations": dmg.of_ablations(runs, left_out),
+        "cooperation": dmg.of_cooperation(runs, left_out),
+        "warmup": dmg.of_warmup(runs, left_out),
+    }
+    t1, t2, t3 = table1(runs, of["all"]), table2(runs, of["table2"]), iqm(runs, of["all"])
+    cmp, abl = comparison(runs, damaged=of["comparison"]), ablations(runs, damaged=of["ablations"])
+    figs, warm = figures_table(runs, of["all"]), warmup_agreement(runs, of["warmup"])
     files = {
         "table1.csv": to_csv(t1),
-        "table1.md": table1_markdown(t1),
+        "table1.md": table1_markdown(t1, of["all"]),
         "figures.csv": to_csv(figs),
-        "figures.md": figures_markdown(figs),
+        "figures.md": figures_markdown(figs, of["all"]),
         "table2.csv": to_csv(
             [{**r, "final_scores": ";".join(f"{a}={s}" for a, s in r["final_scores"].items())} for r in t2]
         ),
-        "table2.md": table2_markdown(t2),
+        "table2.md": table2_markdown(t2, of["table2"]),
         "iqm.csv": to_csv(t3),
-        "iqm.md": iqm_markdown(t3),
+        "iqm.md": iqm_markdown(t3, of["all"]),
         "comparison.csv": to_csv(cmp),
-        "comparison.md": comparison_markdown(cmp),
+        "comparison.md": comparison_markdown(cmp, of["comparison"]),
     }
     if warm:
-        files.update({"warmup.csv": to_csv(warm), "warmup.md": warmup_markdown(warm)})
+        files.update({"warmup.csv": to_csv(warm), "warmup.md": warmup_markdown(warm, of["warmup"])})
     if abl:
-        files.update({"ablations.csv": to_csv(abl), "ablations.md": ablations_markdown(abl)})
-    coop = cooperation(runs)
+        files.update({"ablations.csv": to_csv(abl), "ablations.md": ablations_markdown(abl, of["ablations"])})
+    coop = cooperation(runs, of["cooperation"])
     if coop:
         files.update(
-            {"cooperation.csv": to_csv(cooperation_csv_rows(coop)), "cooperation.md": cooperation_markdown(coop)}
+            {
+                "cooperation.csv": to_csv(cooperation_csv_rows(coop)),
+                "cooperation.md": cooperation_markdown(coop, of["cooperation"]),
+            }
         )
     written = {}
     for name, text in files.items():
@@ -185,7 +205,7 @@ def make_report(
         "CPU kinds (a seed reproduces bit for bit only on one kind; compare a seed's methods on runs of "
         "one kind): " + cpu_kinds(runs) + ".\n",
         "## Table 1: max average return at the env's budget (mean ± std over seeds)\n",
-        table1_markdown(t1),
+        table1_markdown(t1, of["all"]),
         "## Every figure, beside the max average return (mean ± std over seeds)\n",
         "The max average return is the highest of all scorings, and for a pool of the highest over its agents, "
         "on the start states that also decide the transfers: it flatters a pool that is scored more often and "
@@ -195,7 +215,7 @@ def make_report(
         "policy of the reported agent, and the policy its best in-run score selected, each scored "
         "deterministically on held-out start states at the run's end; 'not recorded' for runs that predate "
         "them). Evaluation steps: the env steps a run spent on its scorings (not counted in its budget).\n",
-        figures_markdown(figs),
+        figures_markdown(figs, of["all"]),
         references_sentence(budgets),
     ]
     if cmp:
@@ -208,8 +228,8 @@ def make_report(
             f"single-agent method with the highest mean of that figure. "
             f"Difference of means and probability of improvement P(method > single) (Mann-Whitney form), "
             f"{ci}. {VERDICTS}\n",
-            comparison_markdown(cmp),
-            verdict_sentences(cmp),
+            comparison_markdown(cmp, of["comparison"]),
+            verdict_sentences(cmp, of["comparison"]),
         ]
     if abl:
         index += [
@@ -218,11 +238,11 @@ def make_report(
             "...) the difference is what the part it removes is worth; for a variant (CSPC-ref: the reference "
             "code's cooperation keys) what its keys change. The column says 'ablation' for both.\n",
             f"Difference of means and P(CSPC > the other) on each figure, {ci}. {VERDICTS}\n",
-            ablations_markdown(abl),
+            ablations_markdown(abl, of["ablations"]),
         ]
     index += [
         f"## Interquartile mean of the max average return at the env's budget ({ci}, stratified over envs)\n",
-        iqm_markdown(t3),
+        iqm_markdown(t3, of["all"]),
         f"Normalised scores (the 'all envs' rows, the performance profile): {NORMALISATION}.\n",
     ]
     if warm:
@@ -231,10 +251,13 @@ def make_report(
             "A seed's warm-up is the same code path for every cooperative method with the same agents and "
             "warm-up keys, so on one CPU kind their global agent's warm-up must agree exactly: its training "
             "returns always, its scores where both score it alike.\n",
-            warmup_markdown(warm),
+            warmup_markdown(warm, of["warmup"]),
         ]
     if t2:
-        index += ["## Table 2: elite agent per seed (best final score at the run's end)\n", table2_markdown(t2)]
+        index += [
+            "## Table 2: elite agent per seed (best final score at the run's end)\n",
+            table2_markdown(t2, of["table2"]),
+        ]
     if coop:
         index += [
             "## How each cooperative run's agents worked together\n",
@@ -245,7 +268,7 @@ def make_report(
             "and the mean max average return of that agent run alone on the env by as many steps: what it reaches "
             "with its share of the budget and no cooperation. Over the whole run, not cut at the env's "
             "budget.\n",
-            cooperation_markdown(coop),
+            cooperation_markdown(coop, of["cooperation"]),
         ]
     index += [f"![{p.stem}]({p.name})\n" for n, p in written.items() if n.endswith(".png")]
     (out / "README.md").write_text("\n".join(index))

@@ -25,6 +25,9 @@ profiles) are min-max per env: 0 is the lowest evaluation score any run of the e
 budget (in practice an untrained policy's), 1 the best max average return any run of it reached; envs
 listed in ``references.json`` are normalised by fixed references instead (a random policy's held-out
 return, the paper's SAC score).
+
+A damaged run (``--allow-damaged``) counts in no figure; every table marks the damaged runs it would have held
+(:mod:`chdrl.lab.report.damaged`).
 """
 
 from __future__ import annotations
@@ -38,7 +41,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+import chdrl.lab.report.damaged as dmg
 import chdrl.lab.report.stats as stats
+from chdrl.lab.report.damaged import Damaged
 from chdrl.lab.report.runs import RunRecord, read_curve
 
 NORMALISATION = (
@@ -138,9 +143,17 @@ def figures(members: list[RunRecord], budget: int, metric: str = "max", grid: li
     return np.array([get(r, budget) for r in members])
 
 
-def figures_table(runs: list[RunRecord]) -> list[dict]:
+def figures_table(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict]:
     """Per (method, env): the mean and std over seeds of every figure of :data:`METRICS`, and the evaluation
-    steps a run spent on the scorings that decided transfers and R_m (mean over the seeds that recorded them)."""
+    steps a run spent on the scorings that decided transfers and R_m (mean over the seeds that recorded them).
+
+    Args:
+        runs: the sound runs, the only ones any figure is computed from.
+        damaged: the damaged runs left out; each row names its own (:data:`chdrl.lab.report.damaged.COLUMN`).
+
+    Returns:
+        One row per (method, env).
+    """
     budgets, rows = env_budgets(runs), []
     grids = {env: common_grid(runs, env, b) for env, b in budgets.items()}
     for (method, env), members in group(runs).items():
@@ -158,32 +171,44 @@ def figures_table(runs: list[RunRecord]) -> list[dict]:
         ]
         row["evaluation_steps"] = float(np.mean(steps)) if steps else None
         rows.append(row)
-    return rows
+    return dmg.marked_rows(rows, damaged, lambda r: dmg.of(damaged, r["method"], r["env"]))
 
 
-def figures_markdown(rows: list[dict]) -> str:
+def figures_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
+    """The figures table; each cell that leaves out a damaged run says so, and a footnote names them."""
     heads = " | ".join(METRICS.values())
     lines = [f"| method | env | budget | {heads} | evaluation steps |", "| --- " * (len(METRICS) + 4) + "|"]
     for r in rows:
-        cells = []
+        cells, left_out = [], len(dmg.of(damaged, r["method"], r["env"]))
         for metric in METRICS:
             if r[metric] is None:
-                cells.append(NOT_RECORDED)
+                cells.append(NOT_RECORDED + dmg.note(left_out))
                 continue
             spread = f" ± {r[f'{metric}_std']:.1f}" if r[f"{metric}_std"] is not None else ""
-            cells.append(f"{r[metric]:.1f}{spread} (n={r[f'{metric}_n']})")
+            cells.append(f"{r[metric]:.1f}{spread} (n={r[f'{metric}_n']}{dmg.mark(left_out)})")
         steps = NOT_RECORDED if r["evaluation_steps"] is None else f"{r['evaluation_steps']:.0f}"
         lines.append(
-            f"| {r['method']} | {r['env']} | {steps_label(r['budget'])} | " + " | ".join(cells) + f" | {steps} |"
+            f"| {r['method']} | {r['env']} | {steps_label(r['budget'])} | "
+            + " | ".join(cells)
+            + f" | {steps}{dmg.note(left_out)} |"
         )
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + dmg.footnote(damaged)
 
 
 def _is_cooperative(members: list[RunRecord]) -> bool:
     return all(r.cooperative for r in members)
 
 
-def table1(runs: list[RunRecord]) -> list[dict]:
+def table1(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict]:
+    """Table 1: per (method, env), the max average return at the env's budget, mean and std over seeds.
+
+    Args:
+        runs: the sound runs, the only ones any figure is computed from.
+        damaged: the damaged runs left out; each row names its own (:data:`chdrl.lab.report.damaged.COLUMN`).
+
+    Returns:
+        One row per (method, env).
+    """
     budgets, rows = env_budgets(runs), []
     for (method, env), members in group(runs).items():
         values = figures(members, budgets[env])
@@ -197,11 +222,21 @@ def table1(runs: list[RunRecord]) -> list[dict]:
                 "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
             }
         )
-    return rows
+    return dmg.marked_rows(rows, damaged, lambda r: dmg.of(damaged, r["method"], r["env"]))
 
 
-def table2(runs: list[RunRecord]) -> list[dict]:
-    return [
+def table2(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict]:
+    """Table 2: each cooperative run's elite agent and every agent's final score.
+
+    Args:
+        runs: the sound runs.
+        damaged: the damaged cooperative runs: each has its row, its elite agent
+            :data:`chdrl.lab.report.damaged.CELL` and no final scores.
+
+    Returns:
+        One row per cooperative run, by method, env and seed.
+    """
+    rows = [
         {
             "method": r.method,
             "env": r.env,
@@ -213,6 +248,15 @@ def table2(runs: list[RunRecord]) -> list[dict]:
         for r in members
         if r.cooperative
     ]
+    if not damaged:
+        return rows
+    rows = [{**r, dmg.COLUMN: ""} for r in rows]
+    rows += [
+        {"method": d.run.method, "env": d.run.env, "seed": d.run.seed, "elite_agent": dmg.CELL, "final_scores": {}}
+        | {dmg.COLUMN: str(d.run.path)}
+        for d in damaged
+    ]
+    return sorted(rows, key=lambda r: (r["method"], r["env"], r["seed"]))  # stable: the sound rows' order kept
 
 
 def normalised(runs: list[RunRecord]) -> dict[tuple[str, str], np.ndarray]:
@@ -263,9 +307,18 @@ def method_matrices(runs: list[RunRecord]) -> dict[str, OverEnvs]:
     return out
 
 
-def iqm(runs: list[RunRecord]) -> list[dict]:
+def iqm(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict]:
     """rliable IQM of the max average return at the env's budget, 95% stratified percentile-bootstrap CI;
-    for a method on several envs also one row over all its envs on normalised scores."""
+    for a method on several envs also one row over all its envs on normalised scores.
+
+    Args:
+        runs: the sound runs, the only ones any figure is computed from.
+        damaged: the damaged runs left out; each row names its own (:data:`chdrl.lab.report.damaged.COLUMN`):
+            those of its method and env, and over envs those of its method.
+
+    Returns:
+        One row per (method, env), then one per method over its envs.
+    """
     budgets, rows = env_budgets(runs), []
     for (method, env), members in group(runs).items():
         values = figures(members, budgets[env])
@@ -297,7 +350,12 @@ def iqm(runs: list[RunRecord]) -> list[dict]:
                     "left_out": "; ".join(f"{e} ({k} seed{'s' * (k > 1)})" for e, k in left_out.items()),
                 }
             )
-    return rows
+    return dmg.marked_rows(rows, damaged, lambda r: dmg.of(damaged, r["method"], _env_of(r)))
+
+
+def _env_of(row: dict) -> str | None:
+    """A row's env, None for a row over all envs (normalised scores: its ``budget`` is '')."""
+    return None if row["budget"] == "" else row["env"]
 
 
 def _recorded(values: np.ndarray) -> np.ndarray:
@@ -306,9 +364,19 @@ def _recorded(values: np.ndarray) -> np.ndarray:
     return values[~np.isnan(values)]
 
 
-def comparison(runs: list[RunRecord], metrics=tuple(METRICS)) -> list[dict]:
+def comparison(runs: list[RunRecord], metrics=tuple(METRICS), damaged: list[Damaged] = ()) -> list[dict]:
     """Per env and metric, each cooperative method minus the best single-agent method by that metric's mean
-    (``max``: Table 1's max average return, the paper's comparison; ``final``: the last evaluation by the budget)."""
+    (``max``: Table 1's max average return, the paper's comparison; ``final``: the last evaluation by the budget).
+
+    Args:
+        runs: the sound runs, the only ones any figure is computed from.
+        metrics: the figures compared (keys of :data:`METRICS`).
+        damaged: the damaged runs left out; each row names those of its two methods on its env
+            (:data:`chdrl.lab.report.damaged.COLUMN`).
+
+    Returns:
+        One row per (metric, env, cooperative method).
+    """
     budgets, groups, rows = env_budgets(runs), group(runs), []
     for metric in metrics:
         for env, budget in budgets.items():
@@ -340,7 +408,9 @@ def comparison(runs: list[RunRecord], metrics=tuple(METRICS)) -> list[dict]:
                         single_mean=float(entries[best].mean()),
                     )
                 )
-    return rows
+    return dmg.marked_rows(
+        rows, damaged, lambda r: dmg.of(damaged, r["method"], r["env"]) + dmg.of(damaged, r["best_single"], r["env"])
+    )
 
 
 def _difference(x: np.ndarray, y: np.ndarray, **fields) -> dict:
@@ -383,8 +453,21 @@ def verdict(bootstrap: tuple[float, float], welch: tuple[float, float], seeds: t
     return "level"
 
 
-def ablations(runs: list[RunRecord], reference: str = "CSPC", metrics=tuple(METRICS)) -> list[dict]:
-    """Per env with ``reference`` and other cooperative methods, and per metric: ``reference`` minus each of them."""
+def ablations(
+    runs: list[RunRecord], reference: str = "CSPC", metrics=tuple(METRICS), damaged: list[Damaged] = ()
+) -> list[dict]:
+    """Per env with ``reference`` and other cooperative methods, and per metric: ``reference`` minus each of them.
+
+    Args:
+        runs: the sound runs, the only ones any figure is computed from.
+        reference: the full method.
+        metrics: the figures compared (keys of :data:`METRICS`).
+        damaged: the damaged runs left out; each row names those of its two methods on its env
+            (:data:`chdrl.lab.report.damaged.COLUMN`).
+
+    Returns:
+        One row per (metric, env, other cooperative method).
+    """
     budgets, groups, rows = env_budgets(runs), group(runs), []
     for metric in metrics:
         for env, budget in budgets.items():
@@ -413,7 +496,9 @@ def ablations(runs: list[RunRecord], reference: str = "CSPC", metrics=tuple(METR
                         ablation_mean=float(ablated.mean()),
                     )
                 )
-    return rows
+    return dmg.marked_rows(
+        rows, damaged, lambda r: dmg.of(damaged, r["method"], r["env"]) + dmg.of(damaged, r["ablation"], r["env"])
+    )
 
 
 def _last(path) -> float | None:
@@ -451,8 +536,18 @@ def own_steps_alone(runs: list[RunRecord], run: RunRecord) -> tuple[int | None, 
     return steps, float(np.mean([r.max_average_return_at(steps) for r in alone])), len(alone)
 
 
-def cooperation(runs: list[RunRecord]) -> list[dict]:
-    """Each cooperative run's cooperation in figures (scalars a run did not write: None)."""
+def cooperation(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict]:
+    """Each cooperative run's cooperation in figures (scalars a run did not write: None).
+
+    Args:
+        runs: the sound runs, the only ones any figure is computed from.
+        damaged: the damaged runs of the table (:func:`chdrl.lab.report.damaged.of_cooperation`): a cooperative
+            one has its row, its transfers :data:`chdrl.lab.report.damaged.CELL` and no other figure; a sound
+            row names the damaged single-agent runs its "its agent alone" figure leaves out.
+
+    Returns:
+        One row per cooperative run, by method, env and seed.
+    """
     rows = []
     for run in sorted((r for r in runs if r.cooperative), key=lambda r: (r.method, r.env, r.seed)):
         fired: dict[str, int] = {}
@@ -481,8 +576,20 @@ def cooperation(runs: list[RunRecord]) -> list[dict]:
                 "alone_by_own_steps": alone,
                 "alone_runs": n_alone,
             }
+            | (
+                {dmg.COLUMN: dmg.paths(dmg.alone_left_out(damaged, run) if steps is not None else [])}
+                if damaged
+                else {}
+            )
         )
-    return rows
+    blank = dict.fromkeys(rows[0] if rows else ()) | {k: {} for k in ("fired", "leads", "best_scores", "local_shares")}
+    for d in dmg.of_pools(damaged):  # the sound rows' columns, in their order; no figure
+        rows.append(
+            blank
+            | {"method": d.run.method, "env": d.run.env, "seed": d.run.seed, "transfers": dmg.CELL}
+            | {dmg.COLUMN: str(d.run.path)}
+        )
+    return sorted(rows, key=lambda r: (r["method"], r["env"], r["seed"]))  # stable: the sound rows' order kept
 
 
 def cooperation_csv_rows(rows: list[dict]) -> list[dict]:
@@ -494,40 +601,77 @@ def cooperation_csv_rows(rows: list[dict]) -> list[dict]:
     return [{**r, **{k: flat(r[k]) for k in ("fired", "leads", "best_scores", "local_shares")}} for r in rows]
 
 
-def cooperation_markdown(rows: list[dict]) -> str:
+def cooperation_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
+    """The cooperation table: a damaged run's row says it is left out, a footnote names the damaged runs."""
     lines = [
         "| method | env | seed | transfers fired | scorings led | best scores | local fraction "
         "| mean share of local memory | global agent's own env steps | its agent alone by then |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
+        if r["transfers"] == dmg.CELL:
+            lines.append(f"| {r['method']} | {r['env']} | {r['seed']} | {dmg.CELL} |" + " - |" * 6)
+            continue
         fired = ", ".join(f"{k} {v}" for k, v in sorted(r["fired"].items())) or "none"
         leads = ", ".join(f"{a} {n}" for a, n in sorted(r["leads"].items(), key=lambda kv: -kv[1]))
         best = ", ".join(f"{a} {v:.1f}" for a, v in sorted(r["best_scores"].items()))
         frac = "-" if r["local_fraction"] is None else f"{r['local_fraction']:.3f}"
         shares = ", ".join(f"{a} {v:.2f}" for a, v in sorted(r["local_shares"].items()) if v is not None) or "-"
         own = "-" if r["global_own_steps"] is None else f"{r['global_agent']} {r['global_own_steps']}"
-        alone = "-" if r["alone_by_own_steps"] is None else f"{r['alone_by_own_steps']:.1f} (n={r['alone_runs']})"
+        left_out = len([p for p in (r.get(dmg.COLUMN) or "").split(";") if p])  # damaged runs of its agent alone
+        alone = (
+            "-" + dmg.note(left_out)
+            if r["alone_by_own_steps"] is None
+            else f"{r['alone_by_own_steps']:.1f} (n={r['alone_runs']}{dmg.mark(left_out)})"
+        )
         if r.get("reinjections"):
             fired += f"; re-injections {r['reinjections']}"
         lines.append(
             f"| {r['method']} | {r['env']} | {r['seed']} | {r['transfers']}: {fired} | {leads} | {best} "
             f"| {frac} | {shares} | {own} | {alone} |"
         )
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + dmg.footnote(damaged)
 
 
-def warmup_agreement(runs: list[RunRecord]) -> list[dict]:
+def warmup_agreement(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict]:
     """Each pair of cooperative runs of one env and seed whose warm-ups are the same code path (same agents,
     T_g and warm-up turns): do the global agent's warm-up training returns agree exactly, and its warm-up scores
-    (where both score it alike)? Runs made on different CPU kinds are listed as such: they need not agree."""
+    (where both score it alike)? Runs made on different CPU kinds are listed as such: they need not agree.
+
+    Args:
+        runs: the sound runs.
+        damaged: the damaged runs of the check (:func:`chdrl.lab.report.damaged.of_warmup`): a pair with one
+            has its row, not checked (its returns and scores :data:`chdrl.lab.report.damaged.CELL`, no verdict).
+
+    Returns:
+        One row per pair, by env, seed and method.
+    """
     rows = []
-    coop = sorted((r for r in runs if r.warmup_key() is not None), key=lambda r: (r.env, r.seed, r.method))
+    bad = {id(d.run) for d in damaged}
+    coop = sorted(
+        (r for r in [*runs, *(d.run for d in damaged)] if r.warmup_key() is not None),
+        key=lambda r: (r.env, r.seed, r.method),
+    )
     for i, a in enumerate(coop):
         for b in coop[i + 1 :]:
             if a.warmup_key() != b.warmup_key():
                 continue
             same_cpu = None if a.cpu is None or b.cpu is None else a.cpu == b.cpu  # None: not recorded
+            if id(a) in bad or id(b) in bad:  # its files are not read: no figure of a damaged run
+                rows.append(
+                    {
+                        "env": a.env,
+                        "seed": a.seed,
+                        "run_a": f"{a.method} ({a.path.name})",
+                        "run_b": f"{b.method} ({b.path.name})",
+                        "same_cpu": same_cpu,
+                        "train_returns": dmg.CELL,
+                        "scores": dmg.CELL,
+                        "agree": None,
+                        dmg.COLUMN: dmg.paths(d for d in damaged if d.run is a or d.run is b),
+                    }
+                )
+                continue
             train_a, train_b = a.warmup_rows("train_return"), b.warmup_rows("train_return")
             scores = (
                 "differ by design (one scores sampled actions)"
@@ -554,11 +698,13 @@ def warmup_agreement(runs: list[RunRecord]) -> list[dict]:
                     "scores": scores,
                     "agree": "DIFFER" not in (train, scores),
                 }
+                | ({dmg.COLUMN: ""} if damaged else {})
             )
     return rows
 
 
-def warmup_markdown(rows: list[dict]) -> str:
+def warmup_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
+    """The warm-up agreement check: a pair with a damaged run says it is not checked, a footnote names them."""
     lines = [
         "| env | seed | run | run | same CPU kind | warm-up training returns | warm-up scores | verdict |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -566,52 +712,65 @@ def warmup_markdown(rows: list[dict]) -> str:
     for r in rows:
         same = {None: "not recorded", True: "yes", False: "no"}[r["same_cpu"]]
         why = {None: " (a CPU kind not recorded: need not agree)", True: "", False: " (different CPU kinds: expected)"}
-        verdict = "agree" if r["agree"] else "DO NOT AGREE" + why[r["same_cpu"]]
+        verdict = (
+            f"not checked: {dmg.CELL}"
+            if r["agree"] is None
+            else "agree"
+            if r["agree"]
+            else "DO NOT AGREE" + why[r["same_cpu"]]
+        )
         lines.append(
             f"| {r['env']} | {r['seed']} | {r['run_a']} | {r['run_b']} | {same} "
             f"| {r['train_returns']} | {r['scores']} | {verdict} |"
         )
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + dmg.footnote(damaged)
 
 
 def to_csv(rows: list[dict]) -> str:
     if not rows:
         return ""
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer = csv.DictWriter(buf, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))  # rows[0]'s, then any
     writer.writeheader()
     writer.writerows(rows)
     return buf.getvalue()
 
 
-def table1_markdown(rows: list[dict]) -> str:
+def table1_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
+    """Table 1, a method per line and an env per column; a cell that leaves out a damaged run says so (a method
+    whose every run of an env is damaged: '-' and that), and a footnote names the damaged runs."""
     budgets = {r["env"]: r["budget"] for r in rows}
     envs = sorted(budgets)
-    methods = sorted({r["method"] for r in rows})
+    methods = sorted({r["method"] for r in rows} | {d.run.method for d in damaged if d.run.env in budgets})
     cell = {
         (r["method"], r["env"]): f"{r['mean']:.1f}"
         + (f" ± {r['std']:.1f}" if r["seeds"] >= MIN_SEEDS else "")
-        + f" (n={r['seeds']})"
+        + f" (n={r['seeds']}{dmg.mark(len(dmg.of(damaged, r['method'], r['env'])))})"
         for r in rows
     }  # no std of one seed
+    for d in damaged:
+        key = (d.run.method, d.run.env)
+        if key not in cell and d.run.env in budgets:
+            cell[key] = "-" + dmg.note(len(dmg.of(damaged, *key)))
     lines = [
         "| method | " + " | ".join(f"{e} at {steps_label(budgets[e])} steps" for e in envs) + " |",
         "| --- |" + " --- |" * len(envs),
     ]
     lines += [f"| {m} | " + " | ".join(cell.get((m, e), "-") for e in envs) + " |" for m in methods]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + dmg.footnote(damaged)
 
 
-def table2_markdown(rows: list[dict]) -> str:
+def table2_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
+    """Table 2 and, for the envs the paper has, the elite agents beside the paper's; a damaged run's row and
+    cell say it is left out, and a footnote names the damaged runs."""
+
+    def scores(r):  # a damaged run's row: none
+        return "-" if r["elite_agent"] == dmg.CELL else ", ".join(f"{a} {s}" for a, s in r["final_scores"].items())
+
     lines = ["| method | env | seed | elite agent | final scores |", "| --- | --- | --- | --- | --- |"]
-    lines += [
-        f"| {r['method']} | {r['env']} | {r['seed']} | {r['elite_agent']} | "
-        + ", ".join(f"{a} {s}" for a, s in r["final_scores"].items())
-        + " |"
-        for r in rows
-    ]
+    lines += [f"| {r['method']} | {r['env']} | {r['seed']} | {r['elite_agent']} | {scores(r)} |" for r in rows]
     beside = table2_beside_paper_markdown(rows)
-    return "\n".join(lines) + "\n" + ("\n" + beside if beside else "")
+    return "\n".join(lines) + "\n" + ("\n" + beside if beside else "") + dmg.footnote(damaged)
 
 
 PAPER_TABLE2 = {
@@ -626,11 +785,19 @@ PAPER_TABLE2 = {
 
 def table2_beside_paper(rows: list[dict]) -> list[dict]:
     """Per env of the paper's Table 2 and seed: the paper's elite agent and each cooperative method's here
-    (``None`` where a method has no run of that seed)."""
+    (``None`` where a method has no run of that seed, :data:`chdrl.lab.report.damaged.CELL` where its only run of
+    it is damaged)."""
     out = []
     methods = sorted({r["method"] for r in rows})
+
+    def bad(r):
+        return r["elite_agent"] == dmg.CELL
+
     for env in sorted({r["env"] for r in rows} & set(PAPER_TABLE2)):
-        elite = {(r["method"], r["seed"]): r["elite_agent"].upper() for r in rows if r["env"] == env}
+        elite = {(r["method"], r["seed"]): r["elite_agent"].upper() for r in rows if r["env"] == env and not bad(r)}
+        for r in rows:  # a damaged run's seed, where no sound run has it
+            if r["env"] == env and bad(r):
+                elite.setdefault((r["method"], r["seed"]), dmg.CELL)
         seeds = sorted({s for _, s in elite} | set(range(len(PAPER_TABLE2[env]))))
         for seed in seeds:
             paper = PAPER_TABLE2[env][seed] if seed < len(PAPER_TABLE2[env]) else None
@@ -639,7 +806,7 @@ def table2_beside_paper(rows: list[dict]) -> list[dict]:
 
 
 def _elite_counts(names: list[str | None]) -> str:
-    names = [n for n in names if n]
+    names = [n for n in names if n and n != dmg.CELL]  # a damaged run's seed: no elite
     counts = {n: names.count(n) for n in sorted(set(names))}
     return ", ".join(f"{n} {k}/{len(names)}" for n, k in counts.items()) or "-"
 
@@ -669,24 +836,33 @@ def table2_beside_paper_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def iqm_markdown(rows: list[dict]) -> str:
+def iqm_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
+    """The IQM table; a row that leaves out a damaged run says so by its seed count, a footnote names them."""
     lines = ["| method | env | budget (summed steps) | seeds | IQM | 95% CI |", "| --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         overall = r["budget"] == ""  # over all envs, on normalised scores
         budget, d = ("each env's", 3) if overall else (steps_label(r["budget"]), 1)
         ci = f"[{r['ci_low']:.{d}f}, {r['ci_high']:.{d}f}]" if r["seeds"] >= 2 else "no CI: one seed"
-        lines.append(f"| {r['method']} | {r['env']} | {budget} | {r['seeds']} | {r['iqm']:.{d}f} | {ci} |")
+        seeds = f"{r['seeds']}{dmg.note(len(dmg.of(damaged, r['method'], _env_of(r))))}"
+        lines.append(f"| {r['method']} | {r['env']} | {budget} | {seeds} | {r['iqm']:.{d}f} | {ci} |")
     notes = [
         f"{r['method']}'s row over envs leaves out {r['left_out']}: under half the seeds of its best-covered env."
         for r in rows
         if r.get("left_out")
     ]
-    return "\n".join(lines) + "\n" + "".join(f"\n{n}\n" for n in notes)
+    return "\n".join(lines) + "\n" + "".join(f"\n{n}\n" for n in notes) + dmg.footnote(damaged)
 
 
-def _difference_markdown(rows: list[dict], other: tuple[str, str, str], header: str) -> str:
-    """``other``: the row keys of the compared-against method's name, mean and seed count."""
+def _difference_markdown(
+    rows: list[dict], other: tuple[str, str, str], header: str, damaged: list[Damaged] = ()
+) -> str:
+    """``other``: the row keys of the compared-against method's name, mean and seed count; ``damaged``: the
+    table's damaged runs (each side's seed count says how many of its own it leaves out, a footnote names them)."""
     name, mean, seeds = other
+
+    def left_out(method, env):
+        return dmg.mark(len(dmg.of(damaged, method, env)))
+
     lines = [
         f"| figure | env | budget (summed steps) | method | {header} | difference [bootstrap 95% CI] "
         "[Welch t 95% CI] | P(improvement) (95% CI) | verdict |",
@@ -694,11 +870,11 @@ def _difference_markdown(rows: list[dict], other: tuple[str, str, str], header: 
     ]
     lines += [
         f"| {METRICS[r['metric']]} | {r['env']} | {steps_label(r['budget'])} | "
-        f"{r['method']} {r['mean']:.1f} (n={r['seeds']}) | "
-        f"{r[name]} {r[mean]:.1f} (n={r[seeds]}) | {_with_ci(r)} | {r['verdict']} |"
+        f"{r['method']} {r['mean']:.1f} (n={r['seeds']}{left_out(r['method'], r['env'])}) | "
+        f"{r[name]} {r[mean]:.1f} (n={r[seeds]}{left_out(r[name], r['env'])}) | {_with_ci(r)} | {r['verdict']} |"
         for r in rows
     ]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + dmg.footnote(damaged)
 
 
 def _with_ci(r: dict) -> str:
@@ -713,16 +889,19 @@ def _with_ci(r: dict) -> str:
     )
 
 
-def comparison_markdown(rows: list[dict]) -> str:
-    return _difference_markdown(rows, ("best_single", "single_mean", "single_seeds"), "best single agent")
+def comparison_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
+    """The comparison with the best single agent (``damaged``: its damaged runs, marked and named)."""
+    return _difference_markdown(rows, ("best_single", "single_mean", "single_seeds"), "best single agent", damaged)
 
 
-def ablations_markdown(rows: list[dict]) -> str:
-    return _difference_markdown(rows, ("ablation", "ablation_mean", "ablation_seeds"), "ablation")
+def ablations_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
+    """The comparison with each ablation or variant (``damaged``: its damaged runs, marked and named)."""
+    return _difference_markdown(rows, ("ablation", "ablation_mean", "ablation_seeds"), "ablation", damaged)
 
 
-def verdict_sentences(rows: list[dict]) -> str:
-    """One plain sentence per comparison row: is the cooperative method ahead of the best single agent?"""
+def verdict_sentences(rows: list[dict], damaged: list[Damaged] = ()) -> str:
+    """One plain sentence per comparison row: is the cooperative method ahead of the best single agent?
+    (``damaged``: the comparison's damaged runs; a sentence says how many of its two methods' it leaves out.)"""
     said = {
         "ahead": "is ahead of",
         "behind": "is behind",
@@ -739,7 +918,8 @@ def verdict_sentences(rows: list[dict]) -> str:
                 f"Welch t [{r['welch_low']:+.1f}, {r['welch_high']:+.1f}]; "
             )
         )
-        return f"({ci}n = {r['seeds']} and {r['single_seeds']} seeds)"
+        left_out = len(dmg.of(damaged, r["method"], r["env"]) + dmg.of(damaged, r["best_single"], r["env"]))
+        return f"({ci}n = {r['seeds']} and {r['single_seeds']} seeds{dmg.mark(left_out)})"
 
     return (
         "\n".join(
