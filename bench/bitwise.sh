@@ -40,9 +40,12 @@ done
 train hopper_cspc_2e4 recipes/cspc_hopper.yaml total_steps=20000 coop.warmup_steps=5000 coop.iteration_steps=5000 \
   agents.sac.random_steps=2000
 # the other instances at 1e4 summed steps (T_g = T = 2500, so that each has iterations and transfers): CSPC-ref
-# as the 3e5 study ran it, TPC, SAC-A2C-CMAES
+# as the 3e5 study ran it and with every key of the authors' code, TPC, SAC-A2C-CMAES
 SMALL=(total_steps=10000 coop.warmup_steps=2500 coop.iteration_steps=2500 coop.gap=0 eval.heldout_episodes=2)
 train hopper_cspc_reference_v1_1e4 recipes/reference_v1/cspc_reference_hopper.yaml "${SMALL[@]}" \
   coop.warmup_turn_steps=2500 agents.sac.random_steps=1000
+# CSPC-ref with every key of the authors' code (whole SAC episodes, PPO rollouts reset, ...)
+train hopper_cspc_reference_1e4 recipes/cspc_reference_hopper.yaml "${SMALL[@]}" coop.warmup_turn_steps=2500 \
+  agents.sac.random_steps=1000
 train hopper_tpc_1e4 recipes/chdrl_tpc_hopper.yaml "${SMALL[@]}"
 train hopper_sac_a2c_cmaes_1e4 recipes/chdrl_sac_a2c_cmaes_hopper.yaml "${SMALL[@]}" agents.sac.random_steps=1000

@@ -8,11 +8,23 @@ import json
 import sys
 
 a, b = (json.load(open(f"{d}/summary.json")) for d in sys.argv[1:3])
-# the transfer and re-injection events; the code records (kind: code) name the commit, which is what may differ
-ea, eb = (
-    [line for line in open(f"{d}/events.jsonl").read().splitlines() if json.loads(line).get("kind") != "code"]
-    for d in sys.argv[1:3]
-)
+
+
+def _events(d: str) -> list[dict]:
+    """The transfer and re-injection events; the code records (kind: code) name the commit, which is what may
+    differ. A transfer's measured score gap is ``score_gap`` (``gap`` in runs made before the field's rename)."""
+    out = []
+    for line in open(f"{d}/events.jsonl").read().splitlines():
+        event = json.loads(line)
+        if event.get("kind") == "code":
+            continue
+        if event.get("kind") == "transfer" and "gap" in event:
+            event["score_gap"] = event.pop("gap")
+        out.append(event)
+    return out
+
+
+ea, eb = (_events(d) for d in sys.argv[1:3])
 same = a["curves"] == b["curves"]
 print(
     "curves bitwise equal:",

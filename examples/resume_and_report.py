@@ -28,13 +28,13 @@ class Interrupted(Exception):
 
 
 def cut_after_first_checkpoint(run: chdrl.Run) -> None:
-    """A hook on the run's TorchRL Trainer, after chdrl's own: raise once a checkpoint is on disk."""
+    """A hook of one's own, after the loop's parts for each chunk: raise once a checkpoint is on disk."""
 
-    def hook(batch):
+    def hook(chunk):
         if list_checkpoints(run.run_log.dir, run.checkpoints.folder):
             raise Interrupted(f"cut at summed step {run.pool.summed_steps}")
 
-    run.trainer.register_op("post_steps_log", hook)
+    run.add_hook(hook)
 
 
 def main(steps: int = 3000, out: Path | None = None) -> dict:

@@ -72,7 +72,7 @@ def main() -> dict:
     _, scores = run(gap=1e12)  # measure the gap once (a gap f far past any score: nothing can fire)
     gap = abs(scores["a"] - scores["b"])
     fired, after = run(gap=gap / 2)
-    assert len(fired) == 1 and fired[0].gap > gap / 2, fired  # past f: the better one's weights moved
+    assert len(fired) == 1 and fired[0].score_gap > gap / 2, fired  # past f: the better one's weights moved
     assert after["a"] == after["b"]  # the receiver now acts as the source
     none, _ = run(gap=2 * gap)
     assert none == []  # below f: nothing moves

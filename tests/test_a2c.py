@@ -10,7 +10,7 @@ scorings, as the PPO and CEM learning tests assert a best score. Its settings ar
 
 import pytest
 import torch
-from conftest import resumed_twin, seeded_pool, tiny_recipe, with_adam_moments
+from helpers import resumed_twin, seeded_pool, tiny_recipe, with_adam_moments
 from tensordict import TensorDict
 
 from chdrl.agents import AgentContext

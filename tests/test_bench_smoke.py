@@ -60,7 +60,7 @@ def test_loop_profile_smoke():
 def test_heldout_from_checkpoint_scores_what_the_run_scored_at_its_end(tmp_path):
     """bench/heldout_from_checkpoint.py reads SAC's mean policy from a run's last checkpoint and scores it on the
     held-out start states: for a SAC run, whose held-out final policy is that policy, the run's own figure."""
-    from conftest import run_recipe, tiny_recipe
+    from helpers import run_recipe, tiny_recipe
 
     from chdrl.config import validate_recipe
     from chdrl.core.checkpoint import list_checkpoints

@@ -7,7 +7,7 @@ import sys
 import pytest
 import torch
 import yaml
-from conftest import tiny_recipe
+from helpers import tiny_recipe
 
 from chdrl.cli import main
 

@@ -10,8 +10,8 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
-from conftest import checkpoint_roundtrip as _roundtrip
-from conftest import tiny_recipe
+from helpers import checkpoint_roundtrip as _roundtrip
+from helpers import tiny_recipe
 from tensordict import TensorDict
 
 from chdrl.agents import AgentContext

@@ -58,7 +58,7 @@ def test_inductor_relu_backward_through_saved_masks():
 def test_flush_denormal_recipe_key_flushes_this_process():
     """``flush_denormal: true`` (the default) makes arithmetic on denormal floats give zero (FTZ/DAZ); false
     keeps them."""
-    from conftest import tiny_recipe
+    from helpers import tiny_recipe
 
     from chdrl.config import validate_recipe
     from chdrl.runtime.setup import setup_torch

@@ -3,8 +3,8 @@
 from pathlib import Path
 
 import pytest
-from conftest import run_recipe as _run
-from conftest import tiny_coop_recipe as _tiny
+from helpers import run_recipe as _run
+from helpers import tiny_coop_recipe as _tiny
 
 from chdrl.config import load_recipe
 from chdrl.core.errors import RecipeError
@@ -15,24 +15,27 @@ ABLATIONS = sorted((ROOT / "recipes" / "ablations").glob("*.yaml"))
 # For runs whose test is about scheduling, transfers or scoring, not SAC's update count: SAC's gradient steps
 # are about half of a tiny run's time (cProfile); `transfers_on` keeps one per step and asserts the count
 FEWER_UPDATES = "agents.sac.updates_per_step=0.25"
+# The shared run's schedule (Pendulum episodes and PPO rollouts are 200 steps, T = 200): SAC's warm-up 0-400,
+# iteration 1 400-1000 (CEM, PPO, SAC), iteration 2 cut at the budget after CEM's 200 steps
+SHORT = {"steps": 1200, "warmup": 400, "T": 200}
 
 
 @pytest.fixture(scope="module")
 def transfers_on(tmp_path_factory):
-    return _run(tmp_path_factory.mktemp("on"), _tiny(ROOT / "recipes/cspc_hopper.yaml", ["coop.gap=always"]))
+    return _run(tmp_path_factory.mktemp("on"), _tiny(ROOT / "recipes/cspc_hopper.yaml", ["coop.gap=always"], **SHORT))
 
 
 def test_summed_steps_meet_budget_exactly(transfers_on):
     summary, _, _ = transfers_on
-    assert summary["summed_steps"] == 3000
-    # warm-up: SAC alone 1000; iteration 1: CEM 600, PPO 600, SAC 600; iteration 2 cut at the budget: CEM 200
-    assert summary["agent_steps"] == {"sac": 1600, "ppo": 600, "cem": 800}
+    assert summary["summed_steps"] == 1200
+    # warm-up: SAC alone 400; iteration 1: CEM 200, PPO 200, SAC 200; iteration 2 cut at the budget: CEM 200
+    assert summary["agent_steps"] == {"sac": 600, "ppo": 200, "cem": 400}
 
 
 def test_global_updates_equal_env_steps_after_warmup(transfers_on):
     summary, _, _ = transfers_on
     # one SAC gradient step per env step of any agent, from update_after (200) on
-    assert summary["global_updates"] == 3000 - 200
+    assert summary["global_updates"] == 1200 - 200
 
 
 def test_transfers_happen_and_are_logged(transfers_on):
@@ -40,41 +43,47 @@ def test_transfers_happen_and_are_logged(transfers_on):
     # f = -inf: all three arrows at the warm-up's end (before the first iteration) and after iteration 1
     assert summary["transfers"] == len(events) == 6
     arrows = {("sac", "ppo", None), ("sac", "cem", 0), ("ppo", "cem", 1)}
-    for step, iteration in ((1000, 0), (2800, 1)):
+    for step, iteration in ((400, 0), (1000, 1)):
         at = [e for e in events if e["summed_step"] == step]
         assert {(e["src"], e["dst"], e["member"]) for e in at} == arrows and all(
             e["iteration"] == iteration for e in at
         )
     rows = (run / "scalars" / "coop" / "transfers.csv").read_text().split()
-    assert rows[-1] == "2800,6.0"
+    assert rows[-1] == "1000,6.0"
 
 
 def test_all_agents_are_scored_and_transfers_decided_at_the_warmups_end(transfers_on, tmp_path):
-    """coop.transfer_after_warmup (the reference): PPO and CEM are scored right after T_g = 1000 and may start the
+    """coop.transfer_after_warmup (the reference): PPO and CEM are scored right after T_g = 400 and may start the
     first iteration from SAC's policy; with false, only SAC is scored there and nothing moves before iteration 1."""
     _, _, run = transfers_on
     for agent in ("ppo", "cem"):
         steps = [int(line.split(",")[0]) for line in (run / f"scalars/{agent}/eval_score.csv").read_text().split()]
-        assert steps == [0, 1000, 2800, 3000], agent
+        assert steps == [0, 400, 1000, 1200], agent
     summary, events, off = _run(
         tmp_path,
         _tiny(
-            ROOT / "recipes/cspc_hopper.yaml", ["coop.gap=always", "coop.transfer_after_warmup=false", FEWER_UPDATES]
+            ROOT / "recipes/cspc_hopper.yaml",
+            ["coop.gap=always", "coop.transfer_after_warmup=false", FEWER_UPDATES],
+            **SHORT,
         ),
     )
-    assert {e["summed_step"] for e in events} == {2800} and len(events) == 3
+    assert {e["summed_step"] for e in events} == {1000} and len(events) == 3
     steps = [int(line.split(",")[0]) for line in (off / "scalars/ppo/eval_score.csv").read_text().split()]
-    assert steps == [0, 2800, 3000]
+    assert steps == [0, 1000, 1200]
 
 
 def test_local_memory_stays_empty_during_the_warmup(tmp_path):
     """memory.local_during_warmup: false (the reference): after T_g the local memory holds nothing, although
-    SAC's warm-up episodes beat the random agents' scores; true lets them in."""
+    SAC's warm-up episodes would qualify (true lets them in)."""
     lens = {}
     for flag in ("false", "true"):
         recipe = _tiny(
-            ROOT / "recipes/cspc_hopper.yaml", [f"memory.local_during_warmup={flag}", FEWER_UPDATES], steps=1000
-        )
+            ROOT / "recipes/cspc_hopper.yaml",
+            [f"memory.local_during_warmup={flag}", FEWER_UPDATES],
+            steps=400,
+            warmup=400,
+            T=200,
+        )  # the warm-up alone: two SAC episodes
         _, _, run = _run(tmp_path / flag, recipe)
         rows = (run / "scalars/memory/len_local.csv").read_text().split()
         lens[flag] = float(rows[-1].split(",")[1])
@@ -89,7 +98,13 @@ def test_every_agent_is_scored_on_the_same_start_states(tmp_path):
 
     starts = {}
     for flag in ("true", "false"):
-        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", [f"eval.same_start_states={flag}", FEWER_UPDATES], steps=1000)
+        recipe = _tiny(
+            ROOT / "recipes/cspc_hopper.yaml",
+            [f"eval.same_start_states={flag}", FEWER_UPDATES],
+            steps=600,
+            warmup=400,
+            T=200,
+        )  # every agent scored at 0, at the warm-up's end and at the budget's end (SAC also at 200)
         run = Run(recipe, RunLog(recipe, root=tmp_path / flag), progress=False)
         seen = {}
         for name, agent in run.pool.agents.items():
@@ -114,9 +129,9 @@ def test_every_agent_is_scored_on_the_same_start_states(tmp_path):
 def test_every_scalar_row_carries_the_summed_step(transfers_on):
     _, _, run = transfers_on
     steps = {int(line.split(",")[0]) for f in (run / "scalars").rglob("*.csv") for line in f.read_text().split()}
-    assert steps and max(steps) <= 3000 and min(steps) >= 0
+    assert steps and max(steps) <= 1200 and min(steps) >= 0
     sac_eval = [int(line.split(",")[0]) for line in (run / "scalars/sac/eval_score.csv").read_text().split()]
-    assert sac_eval == [0, 600, 1000, 2800, 3000]  # initial, warm-up chunks, iteration end, budget end
+    assert sac_eval == [0, 200, 400, 1000, 1200]  # initial, warm-up chunks, iteration end, budget end
 
 
 def test_cspc_ce_is_cspc_less_its_transfers(tmp_path):
@@ -128,7 +143,7 @@ def test_cspc_ce_is_cspc_less_its_transfers(tmp_path):
         ("cspc_ce", "recipes/ablations/cspc_ce.yaml", "always"),
         ("cspc", "recipes/cspc_own_walker2d.yaml", "1e12"),
     ]:  # cspc_ce.yaml extends it
-        recipe = _tiny(ROOT / path, [f"coop.gap={gap}", FEWER_UPDATES], steps=2400, warmup=600)
+        recipe = _tiny(ROOT / path, [f"coop.gap={gap}", FEWER_UPDATES], steps=1000, warmup=400, T=200)
         summary, events, run = _run(tmp_path / name, recipe)
         assert summary["transfers"] == 0 and events == []
         # no local agent accepted a transfer, so only SAC's own episodes could enter local memory
@@ -139,13 +154,16 @@ def test_cspc_ce_is_cspc_less_its_transfers(tmp_path):
 
 @pytest.mark.parametrize("path", ABLATIONS, ids=lambda p: p.stem)
 def test_ablation_recipes_run(tmp_path, path):
-    recipe = _tiny(path, steps=800, warmup=200, T=200)
+    sacs = [name for name, cfg in _tiny(path).agents.items() if cfg.type == "sac"]
+    # a quarter of the gradient steps for every SAC (each recipe's run is under test, not SAC's updates)
+    recipe = _tiny(path, [f"agents.{name}.updates_per_step=0.25" for name in sacs], steps=800, warmup=200, T=200)
     summary, events, _ = _run(tmp_path, recipe)
     assert summary["summed_steps"] == 800
     assert set(summary["final_scores"]) == set(recipe.agents)
     if recipe.method == "3SAC":
-        # each SAC updates for its own steps only: the global one has 200 + 200 own steps past update_after
-        assert summary["global_updates"] == summary["agent_steps"]["sac"] - 200
+        # each SAC updates for its own steps only: the global one has 200 + 200 own steps past update_after, a
+        # quarter of an update each (for every env step of any agent it would have 4 x 150)
+        assert summary["agent_steps"]["sac"] == 400 and summary["global_updates"] == (400 - 200) // 4
 
 
 @pytest.mark.parametrize(

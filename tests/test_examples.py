@@ -29,7 +29,7 @@ def test_memory_in_a_torchrl_sac_loop():
 def test_transfer_hook_in_a_torchrl_trainer():
     out = _example("transfer_hook_in_a_torchrl_trainer").main()
     (fired,) = out["fired"]  # past f = gap / 2: one transfer, the better one's weights into the other
-    assert fired.gap > out["gap"] / 2 and out["after"]["a"] == out["after"]["b"]
+    assert fired.score_gap > out["gap"] / 2 and out["after"]["a"] == out["after"]["b"]
     assert out["none"] == []  # below f = 2 gap: nothing moves
 
 

@@ -4,7 +4,8 @@ and a still one (the middle of the action box), which on Ant-v5 earns the health
 import json
 from pathlib import Path
 
-from chdrl.coop.heldout import PAPER_SAC, random_reference, still_reference
+from chdrl.coop.heldout import random_reference, still_reference
+from chdrl.lab.report.references import PAPER_SAC
 
 REFERENCES = Path(__file__).resolve().parents[1] / "chdrl/lab/report/references.json"
 

@@ -7,7 +7,7 @@ CEM InvertedPendulum-v5 6 -> 170 at 20014.
 """
 
 import pytest
-from conftest import tiny_recipe
+from helpers import tiny_recipe
 
 from chdrl.config import validate_recipe
 from chdrl.coop import train

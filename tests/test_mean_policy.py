@@ -1,7 +1,7 @@
 """mu_phi is structurally identical in every agent, and every agent acts as squash(mu_phi(s))."""
 
 import torch
-from conftest import tiny_recipe
+from helpers import tiny_recipe
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 

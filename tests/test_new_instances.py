@@ -4,7 +4,7 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import tiny_recipe
+from helpers import tiny_recipe
 
 from chdrl.config import load_recipe, validate_recipe
 from chdrl.coop import train

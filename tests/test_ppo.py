@@ -1,7 +1,7 @@
 """PPO's critic target: the discounted reward-to-go (the reference's SpinningUp buffer), or GAE's lambda-return."""
 
 import torch
-from conftest import tiny_recipe
+from helpers import tiny_recipe
 
 from chdrl.agents.ppo import PPOAgent
 from chdrl.config import validate_recipe

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import tiny_recipe
+from helpers import tiny_recipe
 
 from chdrl.config import load_recipe, validate_recipe
 from chdrl.core.errors import RecipeError

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import with_adam_moments
+from helpers import with_adam_moments
 from tensordict import TensorDict
 
 from chdrl.config import load_recipe
@@ -198,15 +198,11 @@ def test_the_global_agents_updates_come_as_a_block_after_each_own_episode_only_u
 
     pool = SimpleNamespace(global_agent=_Global(), summed_steps=0, is_global=lambda name: name == "sac")
     hook = GlobalReplayHook(pool, memory=[0] * 1000, block_own_episodes=own_turn == "episodes")
-    hook.trainer = SimpleNamespace(optim_steps_per_batch=None)
     owed = []
     episode = object()
     for ends, last in ((False, False), (False, False), (True, False), (False, False), (True, True)):
         exp = Experience(10, [episode] if ends else [])
-        chunk = Chunk("sac", "iteration", exp, last)
-        batch = SimpleNamespace(get_non_tensor=lambda key, c=chunk: c)
-        hook(batch)
-        owed.append(hook.remaining)
+        owed.append(hook.owed_for(Chunk("sac", "iteration", exp, last)))
     assert owed == ([0, 0, 30, 0, 20] if own_turn == "episodes" else [10] * 5)
     assert hook.state_dict()["held_own"] == 0
 
@@ -217,7 +213,7 @@ def test_the_global_agents_turn_runs_whole_episodes_only_under_the_reference(tmp
     episodes (400, 400, then 200 to T_g = 1000), every episode finished; steps - they last 300, 300, 300, 100
     and hand on their cut pieces. With update_after 0 (the reference updates from the first episode on) every
     step of SAC's owes its update under episodes."""
-    from conftest import tiny_coop_recipe
+    from helpers import tiny_coop_recipe
 
     from chdrl.coop.run import Run
     from chdrl.core.runlog import RunLog
@@ -306,7 +302,7 @@ def test_the_reported_max_starts_at_the_first_iteration_only_under_the_reference
 
 
 def test_a_run_writes_both_maxima_and_reports_the_one_its_recipe_names(tmp_path):
-    from conftest import run_recipe, tiny_coop_recipe
+    from helpers import run_recipe, tiny_coop_recipe
 
     from chdrl.core.curves import from_first_iteration
 

@@ -11,13 +11,13 @@ from types import SimpleNamespace
 
 import pytest
 import torch
-from conftest import checkpoint_roundtrip, run_recipe, tiny_coop_recipe
+from helpers import checkpoint_roundtrip, run_recipe, tiny_coop_recipe
 
 from chdrl.agents import Experience
 from chdrl.config import load_recipe
 from chdrl.coop.heldout import heldout_score
 from chdrl.coop.hooks import GlobalReplayHook
-from chdrl.coop.schedule import Chunk, CooperativeCollector
+from chdrl.coop.schedule import Chunk, Schedule
 from chdrl.coop.transfer import PolicyTransferHook
 from chdrl.core.errors import RecipeError
 
@@ -159,7 +159,7 @@ def test_reference_turn_targets():
     """The first agent's target: T, then min(turn_cap, steps made) once a turn made more than T (the reference's
     engines.py); the other turns of the iteration last what the first one made."""
     pool = SimpleNamespace(order=["cem", "ppo", "sac"], global_name="sac", summed_steps=0, iteration=0)
-    c = CooperativeCollector(pool, 0, 5000, 10**6, turns="reference", turn_cap=10_000)
+    c = Schedule(pool, 0, 5000, 10**6, turns="reference", turn_cap=10_000)
     assert c._next_turn() == ("cem", 5000, "iteration")
     c._turn_made("iteration", 5600)
     c.k = 1
@@ -170,7 +170,7 @@ def test_reference_turn_targets():
     assert c.target == 10_000 and c.lead_made == 12000
     c._turn_made("iteration", 4000)  # not more than T: the target stays
     assert c.target == 10_000
-    fixed = CooperativeCollector(pool, 0, 5000, 10**6)
+    fixed = Schedule(pool, 0, 5000, 10**6)
     fixed._turn_made("iteration", 12000)
     assert fixed._next_turn() == ("cem", 5000, "iteration")
 
@@ -188,14 +188,9 @@ def test_update_timing(block):
     reference's sac.update(cem_timesteps)); per_step: with each chunk. SAC's own turn: per step either way."""
     pool = SimpleNamespace(global_agent=_Global(), summed_steps=0, is_global=lambda name: name == "sac")
     hook = GlobalReplayHook(pool, memory=[0] * 1000, block_local_turns=block)
-    hook.trainer = SimpleNamespace(optim_steps_per_batch=None)  # as registered: the debt sets the Trainer's steps
     owed = []
     for agent, last in (("cem", False), ("cem", False), ("cem", True), ("sac", False), ("sac", True)):
-        chunk = Chunk(agent, "iteration", Experience(100), last)
-        batch = SimpleNamespace(get_non_tensor=lambda key, c=chunk: c)
-        hook(batch)
-        owed.append(hook.remaining)
-        assert hook.trainer.optim_steps_per_batch == hook.remaining
+        owed.append(hook.owed_for(Chunk(agent, "iteration", Experience(100), last)))
     assert owed == ([0, 0, 300, 100, 100] if block else [100, 100, 100, 100, 100])
 
 

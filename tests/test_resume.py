@@ -238,10 +238,9 @@ def test_a_resume_from_a_stop_continues_the_schedule_as_cut(tmp_path):
     """A stop mid-turn (here during PPO's turn, between its rollouts, with SAC's gradient steps for the rollout
     still owed) ends that turn at the next chunk and checkpoints there; the resumed run then equals the run whose
     turn was cut at that chunk and that went on without stopping: every scalar row and event, bit for bit."""
-    from conftest import tiny_coop_recipe
+    from helpers import tiny_coop_recipe
 
     from chdrl.coop.run import Run
-    from chdrl.coop.schedule import chunk_of
     from chdrl.core.runlog import RunLog
     from chdrl.core.safety import RunStopped, clear_turn_cut, request_turn_cut
 
@@ -257,18 +256,18 @@ def test_a_resume_from_a_stop_continues_the_schedule_as_cut(tmp_path):
     def cut_hook(run: Run, stop: bool):
         fired = []
 
-        def hook(batch):
+        def hook(chunk):
             if not fired and run.pool.summed_steps >= AT:
                 fired.append(run.pool.summed_steps)
                 if stop:
                     run.checkpoints.signals._handle(signal.SIGTERM, None)  # what the signal handler does
                 else:
                     request_turn_cut()
-            elif fired and len(fired) == 1 and chunk_of(batch).last_of_turn:
+            elif fired and len(fired) == 1 and chunk.last_of_turn:
                 fired.append(run.pool.summed_steps)
                 clear_turn_cut()  # (the cut run goes on)
 
-        run.trainer.register_op("post_steps_log", hook)
+        run.add_hook(hook)
         return fired
 
     log_a = RunLog(recipe, root=tmp_path / "a")

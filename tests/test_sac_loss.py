@@ -2,7 +2,7 @@
 
 import pytest
 import torch
-from conftest import tiny_recipe
+from helpers import tiny_recipe
 from tensordict import TensorDict
 
 from chdrl.agents.sac import SACAgent

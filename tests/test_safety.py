@@ -11,7 +11,7 @@ from pathlib import Path
 import gymnasium as gym
 import pytest
 import yaml
-from conftest import tiny_recipe
+from helpers import tiny_recipe
 
 from chdrl import cli
 from chdrl.config import load_recipe, validate_recipe

@@ -1,6 +1,7 @@
 """``chdrl study``: a tiny 2 recipes x 2 seeds study on Pendulum-v1, SIGKILLed mid-way and run again, ends
 like an uninterrupted one; finished runs are not re-run; bad study files are one line, exit 2."""
 
+import contextlib
 import json
 import os
 import shutil
@@ -66,6 +67,41 @@ def _study_cmd(path, *args):
     return [sys.executable, "-m", "chdrl.cli", "study", str(path), "--no-progress", *map(str, args)]
 
 
+class _Ended:
+    """A run's process as the study loop polls it, for a run made in this process (it has ended)."""
+
+    def __init__(self, code: int):
+        self.returncode, self.pid = code, os.getpid()
+
+    def poll(self) -> int:
+        return self.returncode
+
+    wait = poll
+
+
+@contextlib.contextmanager
+def _runs_here():
+    """The study's runs made in this process: each ``chdrl train`` command the study launches (its lock, its
+    log's launch line, its output into that log, its CHDRL_CORES share) runs through ``chdrl.cli.main`` here, not
+    in a new Python process (suite time: torch's import per run). The study loop is the same; the tests below that
+    start a study as a process (SIGKILL, Ctrl-C) keep its runs in their own processes, so a seed computes the same
+    in either."""
+    import types
+
+    from chdrl.lab import study as study_mod
+
+    def popen(cmd, stdout, stderr, stdin, env, preexec_fn):
+        assert cmd[1:4] == ["-m", "chdrl.cli", "train"] and stderr == subprocess.STDOUT, cmd
+        with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stdout):
+            mp.setenv("CHDRL_CORES", env["CHDRL_CORES"])
+            code = main(cmd[4:])
+        return _Ended(code)
+
+    with pytest.MonkeyPatch.context() as mp:  # the study module's Popen only (a run's own git calls keep theirs)
+        mp.setattr(study_mod, "subprocess", types.SimpleNamespace(**{**vars(subprocess), "Popen": popen}))
+        yield
+
+
 @pytest.fixture(scope="module", autouse=True)
 def fewer_resamples():
     """The study's machinery is under test here, not its statistics (tests/test_report.py's statistics tests,
@@ -112,9 +148,10 @@ def _eval_curves(out: Path) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def reference(recipes):
-    """The same study, uninterrupted (2 runs at once; the study loop in this process, each run in its own)."""
+    """The same study, uninterrupted (the study loop and its runs in this process: ``_runs_here``)."""
     path = _write_study(recipes.parent / "ref", "results")
-    result = run_study(path, jobs=2, progress=False)
+    with _runs_here():
+        result = run_study(path, jobs=2, progress=False)
     assert sorted(result.started) == sorted(RUNS) and not result.skipped and not result.resumed
     return result.out
 
@@ -131,22 +168,86 @@ def _finished(out: Path) -> list[str]:
     return [r for r in RUNS if (out / r / "summary.json").is_file()]
 
 
+def _midway(out: Path, ck: Path) -> list[str]:
+    """Once a run has finished: the runs with no summary whose latest checkpoint is short of the budget (they
+    resume part-way); else none."""
+    finished = _finished(out)
+    if not finished:
+        return []
+    steps = {r: [int(c.stem.split("_")[1]) for c in list_checkpoints(out / r, ck / r)] for r in RUNS}
+    return [r for r in RUNS if r not in finished and steps[r] and steps[r][-1] < TOTAL]
+
+
+def _stat(pid: int) -> tuple[str, int] | None:
+    """A process's state letter and parent pid (/proc/<pid>/stat), None once it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return fields[0], int(fields[1])
+
+
+def _tree(pid: int) -> list[int]:
+    """``pid`` and every process under it."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and (stat := _stat(int(entry.name))):
+            children.setdefault(stat[1], []).append(int(entry.name))
+    tree, todo = [], [pid]
+    while todo:
+        tree.append(todo.pop())
+        todo += children.get(tree[-1], [])
+    return tree
+
+
+def _freeze(pid: int) -> list[int]:
+    """SIGSTOP ``pid`` (first: it starts no run after) and every process under it, until no new one appears, each
+    waited for until /proc shows it stopped (or gone): none of them writes a file until thawed. Their pids."""
+    frozen: list[int] = []
+    while new := [p for p in _tree(pid) if p not in frozen]:
+        for p in new:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(p, signal.SIGSTOP)
+        frozen += new
+        deadline = time.time() + 60
+        while any((s := _stat(p)) and s[0] not in "tTZX" for p in new):
+            if time.time() > deadline:
+                _thaw(frozen)
+                raise AssertionError(f"a process under {pid} did not stop on SIGSTOP")
+            time.sleep(0.01)
+    return frozen
+
+
+def _thaw(pids: list[int]) -> None:
+    for p in pids:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(p, signal.SIGCONT)
+
+
 def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, tmp_path):
     path = _write_study(recipes.parent / "killed", "results")
     out, ck = path.parent / "results", tmp_path / "ck"
     proc = subprocess.Popen(
         _study_cmd(path, "--jobs", 2, "--checkpoint-dir", ck), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
-    deadline = time.time() + 300
-    while time.time() < deadline and proc.poll() is None:  # one run finished, another part-way with a checkpoint
-        partial = [r for r in RUNS if r not in _finished(out) and list_checkpoints(out / r, ck / r)]
-        if _finished(out) and partial:
-            break
+    # The kill lands mid-way under any load: once the files show one run finished and another part-way (a
+    # checkpoint short of the budget, no summary), the study and its runs are stopped (SIGSTOP) and the files
+    # read again; the SIGKILL goes to the study while they still show that, so it is what the kill leaves
+    deadline, partial, frozen = time.time() + 300, [], []
+    while time.time() < deadline and proc.poll() is None:
+        if _midway(out, ck):
+            frozen = _freeze(proc.pid)
+            partial = _midway(out, ck)
+            if partial:
+                break
+            _thaw(frozen)
         time.sleep(0.05)
     assert proc.poll() is None, "the study ended before it could be killed"
+    assert partial, "no run was part-way with a checkpoint once another had finished"
     children = [int(p.read_text().split()[1]) for p in (out / "logs").glob("*.lock") if len(p.read_text().split()) > 1]
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
+    _thaw(frozen)  # the runs died with the study (PR_SET_PDEATHSIG); anything else under it may end
     assert children
     deadline = time.time() + 20
     while time.time() < deadline and any(lock_holders(out / "logs" / f"{r}.lock") for r in RUNS):
@@ -173,8 +274,9 @@ def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, 
             assert state == "starts"
     assert {s for s, _ in status.values()} >= {"finished", "resumes"}
 
-    again = run_study(path, jobs=2, checkpoint_dir=ck, progress=False)  # the same study, run again
-    assert sorted(again.skipped) == sorted(finished) and again.resumed
+    with _runs_here():  # the same study, run again (its runs in this process)
+        again = run_study(path, jobs=2, checkpoint_dir=ck, progress=False)
+    assert sorted(again.skipped) == sorted(finished) and set(partial) <= set(again.resumed)
     assert sorted(again.skipped + again.resumed + again.started) == sorted(RUNS)
     assert _eval_curves(out) == _eval_curves(reference) and len(_eval_curves(out)) == 8  # 1 + 3 agents, 2 seeds
     for run in RUNS:
@@ -215,7 +317,8 @@ def test_ctrl_c_pauses_a_study_whose_runs_then_resume_exactly(recipes, reference
     assert proc.returncode == 130 and "at the end of their turns (they resume exactly)" in err, err
     log = (out / "logs" / "tiny_cspc_seed0.log").read_text()
     assert "SIGUSR1 received" in log and "stopped by SIGUSR1" in log, log
-    again = run_study(path, jobs=1, progress=False, only=["tiny_cspc_seed0"])
+    with _runs_here():
+        again = run_study(path, jobs=1, progress=False, only=["tiny_cspc_seed0"])
     assert again.resumed == ["tiny_cspc_seed0"]
     curves = {k: v for k, v in _eval_curves(out).items() if k.startswith("tiny_cspc_seed0/")}
     assert curves and curves == {k: v for k, v in _eval_curves(reference).items() if k in curves}
@@ -378,7 +481,8 @@ def test_run_without_its_checkpoint_starts_again_and_says_so(recipes, reference,
     (run / "summary.json").unlink()  # cut short: results up to the end, no summary, no checkpoint
     shutil.rmtree(run / "checkpoints")
     assert f"| tiny_sac_seed0 | starts | {TOTAL} (no checkpoint: starts again at 0) |" in study_status(path)
-    result = run_study(path, jobs=1, progress=False)
+    with _runs_here():
+        result = run_study(path, jobs=1, progress=False)
     assert result.started == ["tiny_sac_seed0"] and not result.resumed
     assert (
         f"run 'tiny_sac_seed0' reached summed step {TOTAL} but has no checkpoint in {run}, so it starts again at 0"
@@ -561,7 +665,8 @@ def test_only_runs_the_named_runs_in_order_and_reports_once_all_are_in(recipes, 
     holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(3600)", "chdrl", "study"])
     try:
         lock.write_text(f"{holder.pid}\n")  # another study runs tiny_sac_seed0
-        result = run_study(path, only=["tiny_cspc_seed1"], progress=False)
+        with _runs_here():
+            result = run_study(path, only=["tiny_cspc_seed1"], progress=False)
         with pytest.raises(StudyError, match="locked by live process"):
             run_study(path, only=["tiny_sac_seed0"], progress=False)
     finally:

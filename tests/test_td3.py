@@ -6,7 +6,7 @@ Random policy, seed 0: Pendulum-v1 eval return -1456 (the initial actor); this t
 
 import pytest
 import torch
-from conftest import resumed_twin, seeded_pool, tiny_recipe, with_adam_moments
+from helpers import resumed_twin, seeded_pool, tiny_recipe, with_adam_moments
 from tensordict import TensorDict
 
 from chdrl.agents import AgentContext

@@ -159,7 +159,7 @@ def test_the_hook_needs_no_pool_and_no_agent_stack(tmp_path):
     assert events == [] and not torch.equal(nets["lead"].weight, nets["follow"].weight)
     scores["lead"] = 150.0
     hook(None)
-    assert [(e.src, e.dst, e.gap) for e in events] == [("lead", "follow", 150.0)]
+    assert [(e.src, e.dst, e.score_gap) for e in events] == [("lead", "follow", 150.0)]
     assert torch.equal(nets["lead"].weight, nets["follow"].weight) and torch.equal(
         nets["lead"].bias, nets["follow"].bias
     )

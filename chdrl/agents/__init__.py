@@ -13,7 +13,6 @@ from chdrl.agents.base import (
     AgentKind,
     CollectorAgent,
     EnvAgent,
-    EpisodeAssembler,
     Experience,
     episode_return,
 )
@@ -68,7 +67,6 @@ __all__ = [
     "CollectorAgent",
     "AgentContext",
     "Experience",
-    "EpisodeAssembler",
     "episode_return",
     "SACAgent",
     "SACConfig",

@@ -34,6 +34,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from chdrl.core.envs import env_dims, make_env
+from chdrl.core.episodes import EpisodeStitcher
 from chdrl.core.errors import ChdrlError
 from chdrl.core.evaluation import play_episodes
 from chdrl.core.safety import turn_cut_requested
@@ -147,6 +148,12 @@ class Agent(ABC):
     @property
     def has_value(self) -> bool:
         """Whether this agent has a V(s) to give (:meth:`value_params`) or receive (:meth:`set_value`)."""
+        return False
+
+    @property
+    def takes_value(self) -> bool:
+        """Whether a transfer into this agent moves the source's V(s) too (its own critic is a V(s) that the
+        source's can replace: an on-policy agent's); False: it takes the policy only."""
         return False
 
     def value_params(self) -> TensorDict | None:
@@ -296,7 +303,7 @@ class CollectorAgent(EnvAgent):
     def __init__(self, name: str, config, ctx: AgentContext):
         super().__init__(name, config, ctx)
         self._iter = None
-        self._assembler = EpisodeAssembler()
+        self._episodes = EpisodeStitcher()  # M_e of Algorithm 2: the episode in progress
 
     def _batches(self, n_steps: int):
         """Collector batches until >= n_steps env steps (or a stop cuts the turn), each with the episodes it
@@ -304,25 +311,25 @@ class CollectorAgent(EnvAgent):
         if self._iter is None:
             self._iter = iter(self.collector)
         self.collector.reset()
-        self._assembler.clear()
+        self._episodes.clear()
         made = 0
-        while made < n_steps or (self.ctx.whole_episodes and self._assembler.pending):
+        while made < n_steps or (self.ctx.whole_episodes and self._episodes.running):
             batch = self._mark_time_limit(next(self._iter))
             made += batch.numel()
             self.env_steps += batch.numel()
-            episodes = self._assembler.push(batch)
+            episodes = self._episodes.push(batch)
             # whole_episodes: the turn goes on past n_steps to the end of the episode in progress
-            reached = made >= n_steps and not (self.ctx.whole_episodes and self._assembler.pending)
+            reached = made >= n_steps and not (self.ctx.whole_episodes and self._episodes.running)
             end = reached or turn_cut_requested()  # a stop cuts the turn here (chdrl.core.safety)
             if self.reset_each_batch:  # every batch starts fresh episodes; its cut piece is an episode of its own
-                cut = self._assembler.flush_truncated()
+                cut = self._episodes.flush_truncated()
                 if cut is not None:
                     episodes.append(cut)
                 if not end:  # (the next turn's start resets)
                     self.collector.reset()
                 yield batch, episodes, None, end
             else:
-                yield batch, episodes, (self._assembler.flush_truncated() if end else None), end
+                yield batch, episodes, (self._episodes.flush_truncated() if end else None), end
             if end:
                 return
 
@@ -343,51 +350,6 @@ class CollectorAgent(EnvAgent):
 
 def episode_return(episode: TensorDictBase) -> float:
     return float(episode["next", "reward"].sum())
-
-
-class EpisodeAssembler:
-    """The episode memory M_e of Algorithm 2: joins collector batches into finished episodes."""
-
-    def __init__(self):
-        self._pending: list[TensorDictBase] = []
-
-    def push(self, batch: TensorDictBase) -> list[TensorDictBase]:
-        # hot path (once per collector batch): no copy when no episode ends in this batch. Extra keys
-        # (the collector's traj_ids) ride along; the memory keeps only its TRANSITION_KEYS.
-        if batch.ndim != 1:
-            batch = batch.reshape(-1)
-        done = batch["next", "done"]
-        if not done.any():
-            self._pending.append(batch)
-            return []
-        ends = done.reshape(-1).nonzero().flatten().tolist()
-        episodes, start = [], 0
-        for end in ends:
-            self._pending.append(batch[start : end + 1])
-            episodes.append(torch.cat(self._pending) if len(self._pending) > 1 else self._pending[0])
-            self._pending, start = [], end + 1
-        if start < batch.shape[0]:
-            self._pending.append(batch[start:])
-        return episodes
-
-    @property
-    def pending(self) -> bool:
-        """An episode is in progress (steps joined, not yet finished)."""
-        return bool(self._pending)
-
-    def flush_truncated(self) -> TensorDictBase | None:
-        """The unfinished episode, its last step marked done (truncated, not terminated); or None."""
-        if not self._pending:
-            return None
-        episode = torch.cat(self._pending) if len(self._pending) > 1 else self._pending[0].clone()
-        self._pending = []
-        episode["next", "done"][-1] = True
-        if ("next", "truncated") in episode.keys(True):
-            episode["next", "truncated"][-1] = True
-        return episode
-
-    def clear(self) -> None:
-        self._pending = []
 
 
 def _gym_env(env):

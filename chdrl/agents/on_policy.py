@@ -51,6 +51,10 @@ class OnPolicyAgent(CollectorAgent):
         return self.critic
 
     @property
+    def takes_value(self) -> bool:  # its critic is a V(s): a transfer may replace it with the source's
+        return self.has_value
+
+    @property
     def sampling_policy(self):
         return self.actor
 

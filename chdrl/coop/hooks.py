@@ -1,17 +1,16 @@
-"""TorchRL trainer hooks of the cooperative loop, each one mechanism of the paper.
+"""The cooperative loop's hooks, each one mechanism of the paper, called by the loop with each chunk.
 
-Each hook takes what it needs from the batch the Trainer hands it: the schedule's chunk of experience
-(:func:`~chdrl.coop.schedule.chunk_of`). The Trainer stage says when a hook runs:
+:mod:`chdrl.coop.loop` calls them in this order for every :class:`~chdrl.coop.schedule.Chunk` of env steps:
 
-* ``batch_process``: :class:`MemoryRelayHook` - local-global memory writes (LGM, Algorithm 2 lines 9-13);
-  then :class:`DistinctiveUpdateHook` - local off-policy agents learn by their own rule (DU; C3SAC, 3SAC).
-* ``batch_process`` / ``process_optim_batch``: :class:`GlobalReplayHook` - the global agent's replay: it sets
-  the Trainer's number of optimisation steps for the batch to the updates owed, and serves one
-  Bernoulli-chosen batch of the memory to each (LGM, Algorithm 3 lines 3-8; Algorithm 1 line 6), each a
-  step of :class:`GlobalLearnerStepper` (Algorithm 3 line 9).
-* ``post_steps_log``: :class:`ScoreHook` - test scores after each iteration (Algorithm 1 line 10); it puts
-  an iteration's scores into the batch (:data:`ITERATION_SCORES`), where the policy transfer hook (CE,
-  :mod:`chdrl.coop.transfer`) reads them; then :class:`CheckpointHook`.
+* :class:`MemoryRelayHook` - local-global memory writes (LGM, Algorithm 2 lines 9-13);
+* :class:`DistinctiveUpdateHook` - local off-policy agents learn by their own rule (DU; C3SAC, 3SAC);
+* :class:`GlobalReplayHook` - the global agent's updates owed for the chunk (Algorithm 1 line 6), each on
+  one Bernoulli-chosen batch of the memory (LGM, Algorithm 3 lines 3-9);
+* :class:`ScoreHook` - test scores after each iteration (Algorithm 1 line 10), handed to the policy transfer
+  (CE, :mod:`chdrl.coop.transfer`);
+* :class:`CheckpointHook` - a checkpoint at the end of a turn.
+
+Each keeps its own state (``state_dict`` / ``load_state_dict``: part of the run's checkpoint).
 """
 
 from __future__ import annotations
@@ -20,23 +19,19 @@ import math
 from dataclasses import dataclass
 
 from tensordict import TensorDict, TensorDictBase
-from torchrl.trainers import OptimizationStepper
 
 from chdrl.agents import AgentKind, episode_return
 from chdrl.coop.pool import Pool
-from chdrl.coop.schedule import chunk_of
-from chdrl.coop.trainer_hook import ITERATION_SCORES, TrainerHook
+from chdrl.coop.schedule import Chunk
 from chdrl.core.curves import elite_of
 from chdrl.core.safety import NonFiniteError, RunStopped, turn_cut_requested
 
 
-class MemoryRelayHook(TrainerHook):
+class MemoryRelayHook:
     """Every finished episode goes to global memory, and to local memory when the gating rule holds.
 
     It also logs each turn's length (``<agent>/turn_steps`` at the turn's end), which ``coop.turns`` decides.
     """
-
-    stage = "batch_process"
 
     def __init__(self, pool: Pool, memory, run_log, local_during_warmup: bool = False, diagnostics=None):
         self.pool, self.memory, self.run_log = pool, memory, run_log
@@ -45,8 +40,8 @@ class MemoryRelayHook(TrainerHook):
         self.local_episodes = {name: 0 for name in pool.agents}
         self.turn_steps = 0  # env steps of the turn in progress
 
-    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
-        chunk, pool = chunk_of(batch), self.pool
+    def __call__(self, chunk: Chunk) -> None:
+        pool = self.pool
         self.turn_steps += chunk.experience.steps
         if chunk.last_of_turn:
             self.run_log.scalar(chunk.agent, "turn_steps", self.turn_steps, pool.summed_steps)
@@ -76,7 +71,6 @@ class MemoryRelayHook(TrainerHook):
             self.memory.add_episode(partial, from_global_agent=pool.is_global(chunk.agent), min_score=math.inf)
         for key, value in chunk.experience.info.items():
             self.run_log.scalar(chunk.agent, key, value, step)
-        return batch
 
     def state_dict(self):  # (checkpoints are taken at turn ends: no turn in progress)
         return {"episodes": dict(self.episodes), "local_episodes": dict(self.local_episodes)}
@@ -86,20 +80,18 @@ class MemoryRelayHook(TrainerHook):
         self.local_episodes.update(state_dict["local_episodes"])
 
 
-class GlobalReplayHook(TrainerHook):
-    """Owes the global agent one gradient step per env step of the batch, and serves one memory batch per step.
+class GlobalReplayHook:
+    """The global agent's updates: one gradient step per env step of a chunk, each on one memory batch.
 
     ``all_steps`` (Algorithm 1 line 6): the global agent updates for every agent's steps; ``own_steps``
-    (3SAC): only for its own. The debt is counted once the batch's episodes reached the memory (registered
-    after the memory relay, at the same stage) and becomes the Trainer's ``optim_steps_per_batch`` for this
-    batch, so the Trainer runs exactly that many steps. ``block_local_turns`` (``coop.update_timing:
-    after_local_turn``, the reference's ``sac.update(cem_timesteps)``): a local turn's updates are owed as one
-    block with its last chunk. ``block_own_episodes`` (``coop.own_turn: episodes``, the reference's sac.py): the
-    global agent's updates for its own steps are owed as one block with the chunk that ends each episode. A stop (chdrl.core.safety) owes the rest of the steps to the next batch (after
-    the resume): the steps left in this one are served :data:`SKIP`, which the stepper passes over.
+    (3SAC): only for its own. The debt is counted once the chunk's episodes reached the memory (the loop calls
+    it after the memory relay). ``block_local_turns`` (``coop.update_timing: after_local_turn``, the
+    reference's ``sac.update(cem_timesteps)``): a local turn's updates are owed as one block with its last
+    chunk. ``block_own_episodes`` (``coop.own_turn: episodes``, the reference's sac.py): the global agent's
+    updates for its own steps are owed as one block with the chunk that ends each episode. A stop
+    (chdrl.core.safety) leaves the rest of a chunk's updates ``owed``: they are made with the next chunk, after
+    the resume.
     """
-
-    stage = "batch_process"
 
     def __init__(
         self,
@@ -112,15 +104,14 @@ class GlobalReplayHook(TrainerHook):
         self.pool, self.memory, self.all_steps, self.block_local_turns = pool, memory, all_steps, block_local_turns
         self.block_own_episodes = block_own_episodes
         self.held_own = 0  # block_own_episodes: the global agent's steps of the episode in progress
-        self.trainer = None
-        self.remaining = 0
         self.updates = 0
         self.held = 0  # a local turn's env steps whose updates wait for its end (block_local_turns)
-        self.owed = 0  # gradient steps a stop cut short (chdrl.core.safety), made with the next batch (after a resume)
+        self.owed = 0  # gradient steps a stop cut short (chdrl.core.safety), made with the next chunk
 
-    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
-        chunk, agent = chunk_of(batch), self.pool.global_agent
-        self.remaining, self.owed = self.owed, 0
+    def owed_for(self, chunk: Chunk) -> int:
+        """The gradient steps owed now: this chunk's (by the rules above) and those a stop left over."""
+        owed, self.owed = self.owed, 0
+        agent = self.pool.global_agent
         if (
             self.memory is not None
             and agent.kind is AgentKind.OFF_POLICY
@@ -138,25 +129,19 @@ class GlobalReplayHook(TrainerHook):
                 if chunk.experience.episodes or chunk.last_of_turn:
                     steps, self.held_own = self.held_own, 0
             if steps:
-                self.remaining += agent.updates_due(steps, self.pool.summed_steps, len(self.memory))
-        if self.trainer is not None:  # registered: the Trainer's loop over this batch makes that many steps
-            self.trainer.optim_steps_per_batch = self.remaining
-        return batch
+                owed += agent.updates_due(steps, self.pool.summed_steps, len(self.memory))
+        return owed
 
-    def sample(self, batch: TensorDictBase) -> TensorDictBase:
-        if self.remaining <= 0:
-            return SKIP
-        if turn_cut_requested():  # a stop: the checkpoint comes first, the rest of these steps after the resume
-            self.owed, self.remaining = self.remaining, 0
-            return SKIP
-        self.remaining -= 1
-        self.updates += 1
-        return self.memory.sample()
-
-    def register(self, trainer, name: str | None = None):
-        super().register(trainer, name)
-        self.trainer = trainer
-        trainer.register_op("process_optim_batch", self.sample)
+    def __call__(self, chunk: Chunk) -> None:
+        """Make the updates owed for ``chunk``: each samples one batch of the memory (a Bernoulli choice of
+        storage) and takes the global agent's gradient step on it. A stop defers the rest (``owed``)."""
+        owed = self.owed_for(chunk)
+        for made in range(owed):
+            if turn_cut_requested():  # a stop: the checkpoint comes first, the rest of these steps after the resume
+                self.owed = owed - made
+                return
+            self.updates += 1
+            self.pool.global_agent.learn(self.memory.sample())
 
     def state_dict(self):
         return {"updates": self.updates, "held": self.held, "owed": self.owed, "held_own": self.held_own}
@@ -168,67 +153,32 @@ class GlobalReplayHook(TrainerHook):
         self.held_own = state_dict.get("held_own", 0)
 
 
-SKIP = TensorDict()  # a step a stop left over: the stepper makes no update for it
-
-
-_NO_METRICS = TensorDict()
-
-
-class GlobalLearnerStepper(OptimizationStepper):
-    """The global agent's own gradient step (its loss, optimizer and target update), once per memory batch."""
-
-    def __init__(self, agent):
-        self.agent = agent
-
-    def step(self, trainer, sub_batch: TensorDictBase) -> TensorDictBase:
-        # The agent keeps its last losses for logging; an empty result spares the Trainer a per-step
-        # detach and running average of every loss key on this hot path.
-        if sub_batch is not SKIP:
-            self.agent.learn(sub_batch)
-        return _NO_METRICS
-
-    def register(self, trainer, name: str = "optimization_stepper"):
-        trainer.register_module(name, self)
-
-    def state_dict(self):
-        return {}
-
-    def load_state_dict(self, state_dict):
-        pass
-
-
-class DistinctiveUpdateHook(TrainerHook):
+class DistinctiveUpdateHook:
     """Local off-policy agents take their own gradient steps for their own env steps (DU, Algorithm 3 lines 2-10).
 
     They replay the shared global memory uniformly (3SAC: "only shared global memory"): its global storage
     as a TorchRL buffer of its own (``memory.global_buffer``).
     """
 
-    stage = "batch_process"
-
     def __init__(self, pool: Pool, memory):
         self.pool, self.replay = pool, memory.global_buffer if memory is not None else None
 
-    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
-        chunk = chunk_of(batch)
+    def __call__(self, chunk: Chunk) -> None:
         agent = self.pool.agents[chunk.agent]
         if self.replay is not None and agent.kind is AgentKind.OFF_POLICY and not self.pool.is_global(chunk.agent):
             agent.train(chunk.experience.steps, self.replay, summed_steps=agent.env_steps)
-        return batch
 
 
-class ScoreHook(TrainerHook):
+class ScoreHook:
     """Scores every agent (K deterministic episodes, not counted) when an iteration ends (Algorithm 1 line 10).
 
     During the warm-up only the global agent is scored after each of its turns, except after the last one
     when ``after_warmup`` (the reference): then every agent is scored and the scores are handed on for the
     transfer hook to decide once before the first iteration. ``eval_seed`` (the reference: seed + 100)
     reseeds each agent's evaluation env before each scoring: all agents, at every scoring, meet the same K
-    start states; None: each agent's evaluation stream goes on from where it was. Scores to act on go into
-    the batch as its :data:`ITERATION_SCORES` entry.
+    start states; None: each agent's evaluation stream goes on from where it was. A call returns the scores
+    the policy transfer is to act on (every agent's, once per iteration), else None.
     """
-
-    stage = "post_steps_log"  # TorchRL's stage for evaluation metrics, after the batch's optimisation
 
     def __init__(
         self,
@@ -266,7 +216,7 @@ class ScoreHook(TrainerHook):
         scores = {name: agents[name].evaluate(*self._evaluate_args(name)) for name in names}
         for name in names:
             agent, score = agents[name], scores[name]
-            self.pool.scores[name] = score
+            self.pool.record_score(name, score)
             self.curves[name].append((step, score))
             self.run_log.scalar(name, "eval_score", score, step)
             if name in self.sampled:  # this score is of sampled actions (eval.sampled_agents)
@@ -290,8 +240,7 @@ class ScoreHook(TrainerHook):
         self.bar.set_postfix({n: f"{s:.0f}" for n, s in self.pool.scores.items()}, refresh=False)
         return scores
 
-    def __call__(self, batch: TensorDictBase) -> None:
-        chunk = chunk_of(batch)
+    def __call__(self, chunk: Chunk) -> dict[str, float] | None:
         self.bar.update(chunk.experience.steps)
         act_on = False
         if chunk.phase == "warmup" and chunk.last_of_turn:
@@ -303,8 +252,7 @@ class ScoreHook(TrainerHook):
         elif chunk.iteration_done or chunk.budget_done:
             self.score(list(self.pool.agents))
             act_on = chunk.iteration_done
-        if act_on:
-            batch.set_non_tensor(ITERATION_SCORES, dict(self.pool.scores))
+        return dict(self.pool.scores) if act_on else None
 
     def state_dict(self):
         return {
@@ -343,15 +291,13 @@ class BestPolicy:
         return cls(state["agent"], state["summed_step"], state["score"], TensorDict(state["params"], batch_size=[]))
 
 
-class CheckpointHook(TrainerHook):
+class CheckpointHook:
     """Every ``every`` summed steps, at the end of the turn that crosses it, and at the end of the run.
 
     Into ``folder``, or where the run directory says (``chdrl.core.checkpoint.checkpoint_dir``: its
-    ``checkpoints.txt``, else ``<run_dir>/checkpoints``), resolved once here. Registered last: the
-    checkpoint sees every row of this step logged and every transfer of this step made.
+    ``checkpoints.txt``, else ``<run_dir>/checkpoints``), resolved once here. Called last: the checkpoint
+    sees every row of this chunk logged and every transfer of this chunk made.
     """
-
-    stage = "post_steps_log"
 
     def __init__(self, pool: Pool, run_dir, every: int | None, keep: int, capture, folder=None):
         from chdrl.core.checkpoint import checkpoint_dir
@@ -361,10 +307,10 @@ class CheckpointHook(TrainerHook):
         self.next_at = every
         self.signals = None  # a chdrl.core.safety.StopSignals while the run trains
 
-    def __call__(self, batch: TensorDictBase) -> None:
+    def __call__(self, chunk: Chunk) -> None:
         from chdrl.core.checkpoint import save_checkpoint
 
-        chunk, steps = chunk_of(batch), self.pool.summed_steps
+        steps = self.pool.summed_steps
         if not chunk.last_of_turn:
             return
         due = self.every is not None and steps >= self.next_at

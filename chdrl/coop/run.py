@@ -1,16 +1,9 @@
-"""Algorithm 1 (the CHDRL loop) on TorchRL's ``Trainer``: one global learner, one or several explorers.
+"""One run from a recipe: the agents, the memory and the parts of Algorithm 1, wired; checkpoints and the summary.
 
-Read top to bottom, :class:`Run` is the algorithm:
-
-* the schedule (:class:`~chdrl.coop.schedule.CooperativeCollector`, lines 2-9) is the Trainer's collector: the
-  global agent explores the warm-up T_g alone, then each agent of ``coop.order`` explores its turn of T steps,
-  and each chunk of env steps it makes is one Trainer batch (its ``chunk`` entry says who made it and where it
-  stands in the schedule);
-* the Trainer's hooks, in the one list ``Run.hooks`` with their stages and algorithm lines, carry the paper's
-  mechanisms for each chunk: its finished episodes go to the memory (the memory rule, LGM), local off-policy
-  agents learn by their own rule (DU), the global agent takes the updates owed for the chunk from the memory
-  (one Bernoulli-chosen batch each), every agent is scored when an iteration ends, the policy transfer acts on
-  those scores (CE), and a checkpoint closes a turn.
+:class:`Run` builds what a recipe says and hands it to :class:`~chdrl.coop.loop.CooperativeLoop`, which is
+Algorithm 1 read top to bottom (:mod:`chdrl.coop.loop`): the schedule (:mod:`chdrl.coop.schedule`), the memory
+relay, the distinctive updates, the global agent's replay, the scoring and the checkpoints
+(:mod:`chdrl.coop.hooks`) and the policy transfer (:mod:`chdrl.coop.transfer`, a TorchRL trainer hook).
 
 A recipe with a single agent and no ``coop`` section is a pool of one: it explores ``eval.every`` steps per
 iteration and is scored after each, so the paper's SAC / PPO / CEM columns run through the same loop.
@@ -21,23 +14,15 @@ from __future__ import annotations
 import sys
 from dataclasses import asdict
 
-from torchrl.trainers import Trainer
-
 from chdrl.agents import AgentKind
 from chdrl.config import recipe_differences
 from chdrl.config.schema import CoopConfig
 from chdrl.coop.diagnostics import Diagnostics, probe_states
 from chdrl.coop.heldout import HELDOUT_SEED, heldout_score
-from chdrl.coop.hooks import (
-    CheckpointHook,
-    DistinctiveUpdateHook,
-    GlobalLearnerStepper,
-    GlobalReplayHook,
-    MemoryRelayHook,
-    ScoreHook,
-)
+from chdrl.coop.hooks import CheckpointHook, DistinctiveUpdateHook, GlobalReplayHook, MemoryRelayHook, ScoreHook
+from chdrl.coop.loop import CooperativeLoop
 from chdrl.coop.pool import Pool
-from chdrl.coop.schedule import CooperativeCollector
+from chdrl.coop.schedule import Schedule
 from chdrl.coop.transfer import PolicyTransferHook
 from chdrl.core.checkpoint import checkpoint_dir, list_checkpoints, rng_state, set_rng_state
 from chdrl.core.curves import capped, elite_of, final_k, from_first_iteration, pool_curve
@@ -134,7 +119,7 @@ def _recipe(recipe, overrides, env_factory):
 
 
 class Run:
-    """Everything of one run wired on a TorchRL Trainer; ``state_dict`` / ``load_state_dict`` for resume.
+    """Everything of one run, wired for Algorithm 1's loop; ``state_dict`` / ``load_state_dict`` for resume.
 
     From Python: :meth:`from_recipe` (a new run, with or without a run directory) or :meth:`resume` (a run
     directory's latest checkpoint), then :meth:`fit`, which returns a :class:`~chdrl.coop.result.RunResult`.
@@ -237,11 +222,17 @@ class Run:
         if recipe.coop is not None and recipe.coop.worker:  # the second core (chdrl/runtime/worker.py)
             contexts = {name: agent_context(recipe, i) for i, name in enumerate(recipe.agents)}
             self.worker, agents = start_worker(
-                agents, contexts, self.threads, recipe.flush_denormal, recipe.seed, backend=recipe.coop.backend
+                agents,
+                contexts,
+                self.threads,
+                recipe.flush_denormal,
+                recipe.seed,
+                backend=recipe.coop.backend,
+                timeout_s=recipe.coop.worker_timeout_s,
             )
         self.pool = pool = Pool(agents, coop.global_agent, list(coop.order or recipe.agents))
         self.memory = memory = _memory(recipe, pool, run_log.dir)
-        self.collector = collector = CooperativeCollector(
+        self.schedule = Schedule(
             pool,
             coop.warmup_steps,
             coop.iteration_steps,
@@ -249,24 +240,6 @@ class Run:
             turns=coop.turns,
             turn_cap=coop.turn_cap,
             warmup_turn_steps=coop.warmup_turn_steps,
-        )
-        glob = pool.global_agent
-        self.trainer = trainer = Trainer(
-            # the collector ends the run, at the end of the turn that meets the budget; the Trainer's own stop
-            # (collected frames >= total_frames, checked after every batch) would cut a turn of whole CEM
-            # generations that crosses the budget mid-generation, so it is set out of reach
-            collector=collector,
-            total_frames=sys.maxsize,
-            frame_skip=1,
-            optim_steps_per_batch=None,
-            loss_module=None,  # the global agent steps itself (GlobalLearnerStepper)
-            optimization_stepper=GlobalLearnerStepper(glob) if glob.kind is AgentKind.OFF_POLICY else None,
-            optimizer=None,
-            logger=None,
-            clip_grad_norm=False,
-            progress_bar=False,
-            save_trainer_file=None,
-            auto_log_optim_steps=False,
         )
         self.bar = progress_bar(recipe.total_steps, progress, f"{recipe.name} seed {recipe.seed}")
         self.diagnostics = None
@@ -305,33 +278,40 @@ class Run:
                 reinject=coop.reinject,
                 reset_optimizers=coop.reset_optimizers,
             )
-            collector.turn_start.append(self.transfer.on_turn_start)  # coop.reinject: before each turn
         ck = recipe.checkpoint
         self.checkpoints = CheckpointHook(pool, run_log.dir, ck.every, ck.keep, self.state_dict)
-        # Algorithm 1 on the Trainer: the one list of its hooks, in the order they run. For each chunk the schedule
-        # yields (lines 2-9: the warm-up's turns, then each agent's turn of each iteration), the Trainer runs its
-        # stages in this order, and the hooks of a stage in the order listed. (stage, name = checkpoint key, hook)
-        self.hooks = [
-            # Algorithm 2 lines 9-13: each finished episode to M_g, and to M_l when the gating rule holds
-            ("batch_process", "relay", self.relay),
-            # Algorithm 3 lines 2-10: local off-policy agents (C3SAC, 3SAC) take their own updates
-            ("batch_process", "distinctive", DistinctiveUpdateHook(pool, memory)),
-            # Algorithm 1 line 6: the global agent's updates owed for the chunk become the Trainer's optimisation
-            # steps; each takes one Bernoulli-chosen memory batch (process_optim_batch, Algorithm 3 lines 3-8) and
-            # is a step of GlobalLearnerStepper (Algorithm 3 line 9)
-            ("batch_process", "replay", self.replay),
-            # Algorithm 1 line 10: every agent scored when an iteration ends (S_s, S_p, S_c)
-            ("post_steps_log", "scores", self.scores),
-            # Algorithm 1 lines 11-19: the hierarchical policy transfer, on those scores, past the gap f
-            ("post_steps_log", "transfer", self.transfer),
-            # a checkpoint at the end of a turn, once everything of the step is logged and transferred
-            ("post_steps_log", "checkpoints", self.checkpoints),
-        ]
-        for stage, name, hook in self.hooks:
-            if hook is not None:
-                assert hook.stage == stage, (name, hook.stage)
-                hook.register(trainer, name)
+        self.loop = CooperativeLoop(
+            self.schedule,
+            self.relay,
+            DistinctiveUpdateHook(pool, memory),
+            self.replay,
+            self.scores,
+            self.transfer,
+            self.checkpoints,
+        )
         self.started = False
+
+    @property
+    def hooks(self) -> list[tuple[str, object]]:
+        """The loop's parts in the order they run for each chunk, as ``(name, part)``: the name its state is
+        checkpointed under, and the object (None where the recipe switches it off)."""
+        loop = self.loop
+        return [
+            ("relay", loop.relay),
+            ("distinctive", loop.distinctive),
+            ("replay", loop.replay),
+            ("scores", loop.scores),
+            ("transfer", loop.transfer),
+            ("checkpoints", loop.checkpoints),
+        ]
+
+    def add_hook(self, hook) -> None:
+        """Call ``hook(chunk)`` with every chunk of env steps, after the loop's own parts (a
+        :class:`~chdrl.coop.schedule.Chunk`: who made it, its experience, where it stands in the schedule; the
+        run's state is on the run: ``run.pool.summed_steps``, ``run.pool.scores``)."""
+        if not callable(hook):
+            raise TypeError(f"add_hook: a callable chunk -> None, got {type(hook).__name__}")
+        self.loop.extra.append(hook)
 
     def _log_event(self, event) -> None:
         self.run_log.event(**asdict(event))
@@ -342,7 +322,7 @@ class Run:
 
     def _hooks(self) -> dict:
         """The hooks with a state to checkpoint, by name (from :attr:`hooks`), and the diagnostics."""
-        hooks = {name: hook for _, name, hook in self.hooks if hook is not None and name != "distinctive"}
+        hooks = {name: hook for name, hook in self.hooks if hook is not None and name != "distinctive"}
         if self.diagnostics is not None:
             hooks["diagnostics"] = self.diagnostics
         return hooks
@@ -354,7 +334,7 @@ class Run:
             "summed_steps": pool.summed_steps,
             "iteration": pool.iteration,
             "scores": dict(pool.scores),
-            "schedule": self.collector.state_dict(),
+            "schedule": self.schedule.state_dict(),
             "agents": {n: a.state_dict() for n, a in pool.agents.items()},
             "memory": self.memory.state_dict() if self.memory is not None else None,
             "hooks": {n: h.state_dict() for n, h in self._hooks().items()},
@@ -375,7 +355,7 @@ class Run:
             state["iteration"],
             dict(state["scores"]),
         )
-        self.collector.load_state_dict(state["schedule"])
+        self.schedule.load_state_dict(state["schedule"])
         for name, agent in pool.agents.items():
             agent.load_state_dict(state["agents"][name])
         if self.memory is not None:
@@ -384,7 +364,6 @@ class Run:
             if name in state["hooks"]:  # (diagnostics switched on for a run saved without them: they start here)
                 hook.load_state_dict(state["hooks"][name])
         set_rng_state(state["rng"])
-        self.trainer.collected_frames = pool.summed_steps
         self.run_log.resume_at(pool.summed_steps, state["elapsed_s"])
         self.bar.update(pool.summed_steps)
         self.started = True
@@ -405,8 +384,7 @@ class Run:
                 )
                 if not self.started:
                     self.scores.score(list(self.pool.agents))  # initial test scores S_s, S_p, S_c
-                if self.pool.summed_steps < self.recipe.total_steps:
-                    self.trainer.train()
+                self.loop.run()
                 self.finals = self._finals()  # before the agents (and a worker holding some) close
         except NonFiniteError as exc:
             if exc.summed_step is None:

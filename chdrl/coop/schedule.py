@@ -1,20 +1,16 @@
-"""Cooperative exploration schedule (Algorithm 1 lines 2-9) as a TorchRL-collector-shaped iterable.
+"""Cooperative exploration schedule (Algorithm 1 lines 2-9): who explores next, for how many steps.
 
-The :class:`~torchrl.trainers.Trainer` iterates it like a collector. It yields each chunk of env steps
-made by whichever agent explores now: first the global agent alone for T_g steps (line 2, in turns of
-at most T steps), then every iteration each agent in ``order`` for T steps (lines 3-9). Each batch it
-yields is that chunk: a TensorDict of ``batch_size=[steps]`` (the Trainer counts its frames) whose
-``"chunk"`` entry (:func:`chunk_of`) is the :class:`Chunk`: who made it, its finished episodes, and
-where it stands in the schedule (last of a turn, of the warm-up, of an iteration, of the budget).
-The hooks take what they need from the batch they are handed. The position (``warmup_done``, ``k``,
-``pool.iteration``) already names the next turn while the hooks of a turn's last chunk run, so a
-checkpoint taken there resumes exactly.
+The loop (:mod:`chdrl.coop.loop`) asks :meth:`Schedule.next_turn` for the next turn: first the global agent
+alone for T_g steps (line 2, in turns of at most T steps), then every iteration each agent in ``order`` for T
+steps (lines 3-9). :meth:`Schedule.turn` runs it and yields each chunk of env steps the agent makes as a
+:class:`Chunk`: who made it, its finished episodes, and where it stands in the schedule (last of a turn, of the
+warm-up, of an iteration, of the budget). The position (``warmup_done``, ``k``, ``pool.iteration``) already
+names the next turn while the loop works on a turn's last chunk, so a checkpoint taken there resumes exactly.
 
 ``turns: reference`` gives the turn lengths of the authors' code (its ``engines.py``): the iteration's
 first agent (the population agent) aims at a target that starts at T, runs whole generations, and once
 a turn made more than T the next target is ``min(turn_cap, steps made)``; the iteration's other turns
 last as many steps as that first turn made. The warm-up's turns last ``warmup_turn_steps`` (default T).
-Callbacks in ``turn_start`` run before each turn with the agent's name (the re-injection, CE).
 
 The summed step budget is met exactly by agents that step one frame at a time (SAC); an agent that
 explores in whole units (a PPO rollout, a CEM episode; with ``turns: reference``, a CEM generation)
@@ -27,8 +23,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
-
-from tensordict import TensorDict, TensorDictBase
 
 from chdrl.agents import Experience
 from chdrl.coop.pool import Pool
@@ -45,16 +39,18 @@ class Chunk:
     budget_done: bool = False  # the run's summed step budget is reached, at the end of this turn
 
 
-CHUNK_KEY = "chunk"
+class Schedule:
+    """Algorithm 1's turns: the warm-up's, then each agent of ``pool.order`` in turn, until the summed budget.
 
-
-def chunk_of(batch: TensorDictBase) -> Chunk:
-    """The :class:`Chunk` a batch of the cooperative schedule carries."""
-    return batch.get_non_tensor(CHUNK_KEY)
-
-
-class CooperativeCollector:
-    init_random_frames = 0  # each agent handles its own random phase; the Trainer must not skip updates
+    Args:
+        pool: the run's pool (its order, global agent, summed steps and iteration).
+        warmup_steps: T_g, the global agent's warm-up alone.
+        iteration_steps: T, each agent's turn of an iteration.
+        total_steps: the run's summed step budget.
+        turns: ``"fixed"`` (every turn T) or ``"reference"`` (the authors' turn lengths).
+        turn_cap: ``turns: reference``'s cap on the first agent's target.
+        warmup_turn_steps: the warm-up's turns (default T).
+    """
 
     def __init__(
         self,
@@ -78,7 +74,15 @@ class CooperativeCollector:
         self.k = 0  # index in pool.order of the next agent to explore
         self.target = iteration_steps  # turns: reference - the first agent's aim for its next turn
         self.lead_made = iteration_steps  # turns: reference - the steps this iteration's first turn made
-        self.turn_start: list = []  # callables (agent name) run before each turn
+
+    def budget_met(self) -> bool:
+        """The summed step budget is reached (checked between turns: a turn runs to its end)."""
+        return self.pool.summed_steps >= self.total_steps
+
+    def next_turn(self) -> tuple[str, int, str]:
+        """``(agent, steps, phase)`` of the next turn, its steps cut to the budget left."""
+        name, n_steps, phase = self._next_turn()
+        return name, min(n_steps, self.total_steps - self.pool.summed_steps), phase
 
     def _next_turn(self) -> tuple[str, int, str]:
         if not self.warmup_done:  # line 2: TRAIN(G_s, T_g)
@@ -107,37 +111,31 @@ class CooperativeCollector:
         self.k += 1
         if self.k == len(self.pool.order):
             self.k = 0
-            self.pool.iteration += 1
+            self.pool.end_iteration()
             return True
         return False
 
-    def __iter__(self) -> Iterator[TensorDict]:
+    def turn(self, name: str, n_steps: int, phase: str) -> Iterator[Chunk]:
+        """Agent ``name`` explores its turn of ``n_steps`` (Algorithm 2's TRAIN(a, T)); each chunk of env steps it
+        makes, counted into the summed steps, with its place in the schedule."""
         pool = self.pool
-        while pool.summed_steps < self.total_steps:
-            name, n_steps, phase = self._next_turn()
-            n_steps = min(n_steps, self.total_steps - pool.summed_steps)
-            for callback in self.turn_start:
-                callback(name)
-            made = 0
-            for exp in pool.agents[name].explore(n_steps):
-                made += exp.steps
-                pool.summed_steps += exp.steps
-                last = exp.last if exp.last is not None else made >= n_steps
-                if last:
-                    self._turn_made(phase, made)
-                iteration_done = self._advance(phase) if last else False
-                chunk = Chunk(
-                    name,
-                    phase,
-                    exp,
-                    last_of_turn=last,
-                    warmup_done=self.warmup_done,
-                    iteration_done=iteration_done,
-                    budget_done=last and pool.summed_steps >= self.total_steps,
-                )
-                batch = TensorDict(batch_size=[exp.steps])  # the Trainer counts frames by numel()
-                batch.set_non_tensor(CHUNK_KEY, chunk)
-                yield batch
+        made = 0
+        for exp in pool.agents[name].explore(n_steps):
+            made += exp.steps
+            pool.count_steps(exp.steps)
+            last = exp.last if exp.last is not None else made >= n_steps
+            if last:
+                self._turn_made(phase, made)
+            iteration_done = self._advance(phase) if last else False
+            yield Chunk(
+                name,
+                phase,
+                exp,
+                last_of_turn=last,
+                warmup_done=self.warmup_done,
+                iteration_done=iteration_done,
+                budget_done=last and pool.summed_steps >= self.total_steps,
+            )
 
     def state_dict(self) -> dict:
         return {"warmup_done": self.warmup_done, "k": self.k, "target": self.target, "lead_made": self.lead_made}
@@ -146,6 +144,3 @@ class CooperativeCollector:
         self.warmup_done, self.k = state["warmup_done"], state["k"]
         self.target = state.get("target", self.iteration_steps)  # (fixed-turn checkpoints hold neither)
         self.lead_made = state.get("lead_made", self.iteration_steps)
-
-    def shutdown(self) -> None:  # the Trainer calls it at the end of train()
-        pass

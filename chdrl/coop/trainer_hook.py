@@ -1,16 +1,16 @@
-"""The base of chdrl's TorchRL trainer hooks (the loop's and the policy transfer's).
+"""The base of chdrl's TorchRL trainer hooks: the policy transfer is one (:mod:`chdrl.coop.transfer`).
 
 A hook names the Trainer stage it runs at; registering it adds it there and as a Trainer module, so
-its ``state_dict`` is part of the run's checkpoint. Lives above :mod:`chdrl.coop` and
-:mod:`chdrl.coop.transfer`, which both build on it.
+its ``state_dict`` is part of the Trainer's. chdrl's own loop (:mod:`chdrl.coop.loop`) calls the transfer
+directly, on the scores of each iteration; a user's ``Trainer`` runs it as a registered hook.
 """
 
 from __future__ import annotations
 
 from torchrl.trainers import TrainerHookBase
 
-# What hooks hand on to later hooks goes through the batch: the scores hook (Algorithm 1 line 10) puts an
-# iteration's {agent: score} under this key, and the policy transfer hook (lines 11-19) acts on them.
+# In a user's Trainer, the scores reach the policy transfer hook (Algorithm 1 lines 11-19) through the batch: a
+# scoring op registered before it (line 10) puts an iteration's {agent: score} under this key.
 ITERATION_SCORES = "iteration_scores"
 
 

@@ -9,7 +9,7 @@ agent is marked as having accepted a transfer, which opens the local memory to i
 Re-injection (``coop.reinject``, the reference's behaviour): the authors' code never resets its
 "transferred" flags, so after a transfer into a population member every later turn of the population
 agent starts by writing the source's newest transferred policy into that member again
-(:meth:`PolicyTransferHook.on_turn_start`, run by the schedule before each turn); each such write is an
+(:meth:`PolicyTransferHook.on_turn_start`, which the loop calls before each turn); each such write is an
 event of kind ``reinjection``. Off, a member is written once, at the transfer. PPO's optimizer moments
 are reset after it receives new weights (a reference-code flaw, fixed). All decisions of an iteration
 are taken on the same scores and the policies as they were scored (sources are snapshotted before any
@@ -33,8 +33,8 @@ from chdrl.coop.trainer_hook import ITERATION_SCORES, TrainerHook
 class Transferable(Protocol):
     """What the policy transfer needs of an agent: its mean policy mu_phi, out and in, and its optimizers reset.
 
-    Optional: ``has_value`` / ``value_params()`` (a source's V(s)), ``set_value(params)`` and ``kind ==
-    "on_policy"`` (a destination that takes it), ``accepted_transfer`` (set on a receiver from the global agent:
+    Optional: ``has_value`` / ``value_params()`` (a source's V(s)), ``takes_value`` and ``set_value(params)`` (a
+    destination whose critic is a V(s) and so takes the source's), ``accepted_transfer`` (set on a receiver from the global agent:
     the memory rule reads it), ``reinject_member(params, member)`` (population destinations, ``reinject``).
     chdrl's agents (:class:`chdrl.agents.Agent`) are transferable; :class:`TorchRLPolicy` adapts a plain TorchRL
     actor and its optimizer.
@@ -153,26 +153,6 @@ def _check_fits(src: str, src_params: TensorDictBase, dst: str, dst_params: Tens
         )
 
 
-class _Agents:
-    """What the hook reads of a pool, for agents given without one."""
-
-    def __init__(self, agents: Mapping[str, Transferable], global_agent: str | None, summed_steps, iteration):
-        self.agents, self.global_name = dict(agents), global_agent
-        self._summed_steps, self._iteration = summed_steps, iteration
-        self.scores: dict[str, float] = {}
-
-    @property
-    def summed_steps(self) -> int:
-        return int(self._summed_steps()) if self._summed_steps is not None else 0
-
-    @property
-    def iteration(self) -> int:
-        return int(self._iteration()) if self._iteration is not None else 0
-
-    def is_global(self, name: str) -> bool:
-        return name == self.global_name
-
-
 @dataclass
 class TransferEvent:
     """One transfer, as ``events.jsonl`` holds it (``kind: transfer``).
@@ -185,7 +165,7 @@ class TransferEvent:
         member: the population slot written, or None.
         src_score: S_src, the source's score then.
         dst_score: S_dst, the receiver's score then.
-        gap: the measured S_src - S_dst, which exceeded f (the hook's ``gap``).
+        score_gap: the measured S_src - S_dst, which exceeded f (f is the hook's ``gap``, the recipe's coop.gap).
         value_copied: whether V(s) moved too.
         kind: ``"transfer"``.
     """
@@ -197,7 +177,7 @@ class TransferEvent:
     member: int | None
     src_score: float
     dst_score: float
-    gap: float  # the measured S_src - S_dst that exceeded f (f: the hook's ``gap``, the recipe's coop.gap)
+    score_gap: float  # the measured S_src - S_dst that exceeded f (f: the hook's ``gap``, the recipe's coop.gap)
     value_copied: bool
     kind: str = "transfer"
 
@@ -231,8 +211,8 @@ class PolicyTransferHook(TrainerHook):
 
     ``on_event(event)`` is called with every :class:`TransferEvent` and :class:`ReinjectionEvent`;
     ``on_decision(src, dst, score_gap, fired, summed_step)`` with every arrow at every decision (fired or not),
-    ``score_gap`` being the measured ``S_src - S_dst`` (which a :class:`TransferEvent` holds as ``gap``; ``f`` is
-    the constructor's ``gap``). Input is checked up front, each problem one ``TypeError`` / ``ValueError`` line:
+    ``score_gap`` being the measured ``S_src - S_dst`` (a :class:`TransferEvent`'s ``score_gap``; ``f`` is the
+    constructor's ``gap``). Input is checked up front, each problem one ``TypeError`` / ``ValueError`` line:
     ``gap`` finite and >= 0 (or ``"always"``), every edge of a documented form (:data:`EDGE_FORMS`) and no self
     edge, every agent :class:`Transferable`, each edge's mean policies of one structure, and at each decision a
     finite score for every agent an edge names.
@@ -271,7 +251,12 @@ class PolicyTransferHook(TrainerHook):
             raise TypeError(
                 f"agents: a chdrl Pool or a mapping of names to Transferable agents, got {type(agents).__name__}"
             )
-        pool = agents if isinstance(agents, Pool) else _Agents(agents, global_agent, summed_steps, iteration)
+        # agents given without a pool: a pool of them, whose scores the hook keeps (__call__); the events read the
+        # summed steps and iteration from the callables given (else 0)
+        self._own_pool = not isinstance(agents, Pool)
+        pool = Pool(dict(agents), global_agent, list(agents)) if self._own_pool else agents
+        self._summed_steps = (lambda: pool.summed_steps) if summed_steps is None else summed_steps
+        self._iteration = (lambda: pool.iteration) if iteration is None else iteration
         if isinstance(edges, (str, bytes, Mapping)) or not isinstance(edges, Iterable):
             raise TypeError(f"edges: a list of arrows, each {EDGE_FORMS}; got {edges!r}")
         self.pool, self.edges, self.gap = pool, [_edge(e) for e in edges], check_gap(gap)
@@ -335,9 +320,10 @@ class PolicyTransferHook(TrainerHook):
     def step(self, scores: dict[str, float] | None = None) -> list[TransferEvent]:
         scores = self._checked(self.pool.scores if scores is None else scores)
         chosen = self.decide(scores)
+        step, iteration = int(self._summed_steps()), int(self._iteration())
         if self.on_decision is not None:
             for e in self.edges:
-                self.on_decision(e.src, e.dst, scores[e.src] - scores[e.dst], e in chosen, self.pool.summed_steps)
+                self.on_decision(e.src, e.dst, scores[e.src] - scores[e.dst], e in chosen, step)
         agents = self.pool.agents
         sources = {e.src for e in chosen}
         policies = {s: agents[s].get_mean_policy() for s in sources}
@@ -347,13 +333,8 @@ class PolicyTransferHook(TrainerHook):
         for edge in chosen:
             dst = agents[edge.dst]
             dst.set_mean_policy(policies[edge.src], member=edge.member)
-            # V(s) goes along to an on-policy agent with a critic to take it (an agent without one gets the policy)
-            copy_value = (
-                edge.value
-                and edge.src in values
-                and getattr(dst, "kind", None) == "on_policy"
-                and getattr(dst, "has_value", False)
-            )
+            # V(s) goes along to an agent whose critic is a V(s) (an on-policy agent's; others get the policy only)
+            copy_value = edge.value and edge.src in values and getattr(dst, "takes_value", False)
             if copy_value:
                 dst.set_value(values[edge.src])
             if self.reset_optimizers:
@@ -361,10 +342,10 @@ class PolicyTransferHook(TrainerHook):
             if self.pool.is_global(edge.src):
                 dst.accepted_transfer = True
             if edge.member is not None:
-                self.stored[(edge.dst, edge.member)] = (edge.src, self.pool.summed_steps, policies[edge.src])
+                self.stored[(edge.dst, edge.member)] = (edge.src, step, policies[edge.src])
             event = TransferEvent(
-                self.pool.summed_steps,
-                self.pool.iteration,
+                step,
+                iteration,
                 edge.src,
                 edge.dst,
                 edge.member,
@@ -387,7 +368,7 @@ class PolicyTransferHook(TrainerHook):
         new = []
         for (dst, member), (src, at, params) in sorted(self.stored.items()):
             if dst == name and self.pool.agents[dst].reinject_member(params, member):
-                event = ReinjectionEvent(self.pool.summed_steps, self.pool.iteration, src, dst, member, at)
+                event = ReinjectionEvent(int(self._summed_steps()), int(self._iteration()), src, dst, member, at)
                 new.append(event)
                 self.reinjections.append(event)
                 if self.on_event is not None:
@@ -397,7 +378,7 @@ class PolicyTransferHook(TrainerHook):
     def __call__(self, batch: TensorDictBase) -> None:
         scores = self.scores(batch) if self.scores is not None else batch.get_non_tensor(ITERATION_SCORES, None)
         if scores is not None:
-            if isinstance(self.pool, _Agents):
+            if self._own_pool:
                 self.pool.scores = dict(scores)
             self.step(scores)
 
@@ -411,7 +392,10 @@ class PolicyTransferHook(TrainerHook):
         }
 
     def load_state_dict(self, state_dict):
-        self.events = [TransferEvent(**e) for e in state_dict["events"]]
+        # (a checkpoint written before score_gap's rename holds it as gap)
+        self.events = [
+            TransferEvent(**{("score_gap" if k == "gap" else k): v for k, v in e.items()}) for e in state_dict["events"]
+        ]
         self.reinjections = [ReinjectionEvent(**e) for e in state_dict.get("reinjections", [])]
         self.stored = {
             (dst, member): (src, at, TensorDict(params, batch_size=[]))

@@ -2,7 +2,7 @@
 
 The stack is kept short because the env is on every agent's hot path: by default only a float32
 cast, done on the gymnasium side (cheaper than TorchRL's ``DoubleToFloat``). Episode returns and
-lengths come from the finished episodes themselves (:class:`chdrl.agents.EpisodeAssembler`), so
+lengths come from the finished episodes themselves (:class:`chdrl.core.episodes.EpisodeStitcher`), so
 TorchRL's ``RewardSum`` (``episode_reward``) and ``StepCounter`` (``step_count``) are opt-in
 (``episode_stats=True``). Hopper-v5 here, one run of ``python bench/bench_env.py``: raw gymnasium
 4964 steps/s, TorchRL ``GymEnv`` 1811, the sota-implementations stack 1282, ``make_env`` 2366,

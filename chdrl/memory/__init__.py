@@ -1,14 +1,13 @@
 """Replay memories for CHDRL (Local-Global Memory Relay, one TorchRL replay buffer)."""
 
+from chdrl.core.episodes import EpisodeStitcher, split_episodes
 from chdrl.memory.local_global import (
     TO_LOCAL,
     TRANSITION_KEYS,
-    EpisodeStitcher,
     LocalGlobalMemory,
     MemoryArgs,
     TransitionBuffer,
     bytes_per_transition,
-    split_episodes,
 )
 from chdrl.memory.sampler import BernoulliSampler
 from chdrl.memory.storage import LocalGlobalStorage, MemmapFilesStorage

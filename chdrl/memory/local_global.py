@@ -26,6 +26,7 @@ from tensordict import TensorDictBase
 from torchrl.data import LazyTensorStorage, RoundRobinWriter, TensorDictReplayBuffer, TensorStorage
 
 from chdrl.core.compat import NoIndexInData, plain_sample, silence_batch_size_warning, storage_tensors
+from chdrl.core.episodes import EpisodeStitcher, episode_ends, split_episodes
 from chdrl.memory.config import MemoryConfig
 from chdrl.memory.sampler import BernoulliSampler, check_batch_fits
 from chdrl.memory.storage import LocalGlobalStorage, MemmapFilesStorage
@@ -99,24 +100,8 @@ def _select(td: TensorDictBase, name: str, keys: tuple | None, *, one_dim: bool)
     return out
 
 
-def _flag(td: TensorDictBase, key) -> torch.Tensor | None:
-    """A done-like flag of ``td`` as a bool vector over its first dim (TorchRL's ``[T]`` or ``[T, 1]``)."""
-    value = td.get(key, None)
-    return None if value is None else value.reshape(td.shape[0], -1).any(-1).bool()
-
-
-def _episode_ends(td: TensorDictBase) -> torch.Tensor:
-    """Where an episode ends in a ``[T]`` batch: ``("next", "done")`` or ``("next", "truncated")``."""
-    ends = torch.zeros(td.shape[0], dtype=torch.bool, device=td.device)
-    for key in (("next", "done"), ("next", "truncated")):
-        flag = _flag(td, key)
-        if flag is not None:
-            ends |= flag
-    return ends
-
-
 def _check_one_episode(td: TensorDictBase) -> None:
-    ends = _episode_ends(td)[:-1].nonzero().flatten()
+    ends = episode_ends(td)[:-1].nonzero().flatten()
     traj = td.get(("collector", "traj_ids"), None)
     several_trajectories = traj is not None and bool((traj.reshape(-1) != traj.reshape(-1)[0]).any())
     if ends.numel() or several_trajectories:
@@ -125,85 +110,6 @@ def _check_one_episode(td: TensorDictBase) -> None:
             f"add_episode takes one episode, but {where}; split a batch of several with "
             f"chdrl.memory.split_episodes (or add it with add_collector_batch)"
         )
-
-
-def split_episodes(batch: TensorDictBase) -> tuple[list[TensorDictBase], list[TensorDictBase]]:
-    """Split a collector batch ``[T]`` (or ``[N, T]``: N envs) into ``(finished, unfinished)`` episodes.
-
-    Args:
-        batch: a collector batch, a TensorDict of batch_size ``[T]`` or ``[N, T]``.
-
-    Returns:
-        ``(finished, unfinished)``: lists of ``[t]`` TensorDicts, one per episode piece.
-
-    An episode ends where ``("next", "done")`` or ``("next", "truncated")`` is set (shapes ``[..., T]`` or
-    ``[..., T, 1]``); with ``("collector", "traj_ids")`` a change of trajectory id also starts a new one. The
-    pieces after the last end of each env's row are ``unfinished`` (an episode the next batch continues).
-    """
-    if not isinstance(batch, TensorDictBase) or batch.batch_dims not in (1, 2):
-        raise ValueError("split_episodes takes a TensorDict of batch_size [T] or [N, T]")
-    rows = [batch] if batch.batch_dims == 1 else list(batch.unbind(0))
-    finished, unfinished = [], []
-    for row in rows:
-        ends = _episode_ends(row)
-        traj = row.get(("collector", "traj_ids"), None)
-        if traj is not None:
-            traj = traj.reshape(row.shape[0], -1)[:, 0]
-            ends[:-1] |= traj[1:] != traj[:-1]  # the last step of a trajectory the collector left
-        start = 0
-        for end in ends.nonzero().flatten().tolist():
-            (finished if _episode_ends(row[end : end + 1]).item() else unfinished).append(row[start : end + 1])
-            start = end + 1
-        if start < row.shape[0]:
-            unfinished.append(row[start:])
-    return finished, unfinished
-
-
-class EpisodeStitcher:
-    """Whole episodes from a collector's batches: the unfinished tail of each env's row is kept and completed by
-    the next batch, so a gate on the episode's return (the memory rule) sees whole episodes.
-
-    ``push(batch)`` takes a collector batch ``[T]`` or ``[N, T]`` (N envs, each row continued by the same row of
-    the next batch) and returns the episodes it finished, a kept tail in front of its row's first episode. A piece
-    the collector left without an end (its ``traj_ids`` change) is no episode to continue: it is in
-    ``abandoned`` until :meth:`flush`. ``flush()`` returns, and forgets, the tails still running and the
-    abandoned pieces (e.g. at the end of a turn: global memory only, they have no return).
-    :meth:`LocalGlobalMemory.add_collector_batch` takes one as ``stitcher=``. It takes no argument: a stitcher
-    starts empty; keep one per collector.
-    """
-
-    def __init__(self):
-        self.pending: dict[int, TensorDictBase] = {}
-        self.abandoned: list[TensorDictBase] = []
-
-    def push(self, batch: TensorDictBase) -> list[TensorDictBase]:
-        if not isinstance(batch, TensorDictBase) or batch.batch_dims not in (1, 2):
-            raise ValueError("EpisodeStitcher.push takes a collector batch: a TensorDict of batch_size [T] or [N, T]")
-        rows = [batch] if batch.batch_dims == 1 else list(batch.unbind(0))
-        finished = []
-        for i, row in enumerate(rows):
-            tail = self.pending.pop(i, None)
-            if tail is not None:
-                try:
-                    row = torch.cat([tail, row.select(*tail.keys(True, True))])
-                except (KeyError, RuntimeError) as exc:
-                    raise ValueError(
-                        f"EpisodeStitcher.push: this batch's row {i} does not continue the last one's "
-                        f"(its keys or shapes differ: {exc})"
-                    ) from None
-            done, unfinished = split_episodes(row)
-            finished += done
-            if unfinished and unfinished[-1].shape[0] and not bool(_episode_ends(unfinished[-1][-1:]).item()):
-                ends_the_row = sum(p.shape[0] for p in done + unfinished) == row.shape[0]
-                if ends_the_row:
-                    self.pending[i] = unfinished.pop()
-            self.abandoned += unfinished
-        return finished
-
-    def flush(self) -> list[TensorDictBase]:
-        out = self.abandoned + [self.pending[i] for i in sorted(self.pending)]
-        self.pending, self.abandoned = {}, []
-        return out
 
 
 def _storage_nbytes(storage) -> int:
@@ -281,11 +187,12 @@ class LocalGlobalMemory(TransitionBuffer):
 
     With ``storage="memmap"`` both members are files under ``path/global`` and ``path/local``
     (:class:`~chdrl.memory.storage.MemmapFilesStorage`): ``state_dict`` references them (kilobytes) and
-    ``load_state_dict`` re-opens this memory's ``path``. Consistency limit: the files are live, so after a crash,
-    slots written after the checkpoint hold newer transitions than the checkpoint had. The restore is exact
-    when those writes only filled slots past the checkpoint's length (a memory not yet full, not wrapped since);
-    otherwise load_state_dict says so with a ``RuntimeWarning`` (a full memory always: its oldest slots are the
-    ones overwritten). Only the newest state of the files can be restored exactly.
+    ``load_state_dict`` re-opens this memory's ``path``. Each ``state_dict`` is a mark: the files are live, and
+    before a row in use at the last mark is first overwritten, its content goes to that mark's undo journal, so
+    ``load_state_dict`` takes the files back to the state's mark exactly (the rows written after it reverted,
+    each file checked against the checksum recorded with the mark), or refuses with a one-line
+    :class:`~chdrl.memory.storage.MemoryFilesError` naming the file (damaged, truncated, or its journal pruned:
+    kept for the run's kept checkpoints). docs/api-memory.md gives the design and its cost.
 
     Args:
         global_capacity: FIFO capacity of the global memory (all episodes of all agents).
@@ -621,7 +528,8 @@ class LocalGlobalMemory(TransitionBuffer):
         self.last_from_local = bool(counters["last_from_local"])
 
     def state_dict(self) -> dict[str, Any]:
-        """Storage contents (memmap: a reference to the files), write cursors, all RNG states and counters.
+        """Storage contents (memmap: a reference to the files, and a mark to restore them to), write cursors, all RNG
+        states and counters.
 
         Like ``nn.Module.state_dict``, in-RAM storage tensors are shared with the live memory (not copied).
         """

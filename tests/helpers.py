@@ -1,0 +1,116 @@
+"""Helpers the test files share (``from helpers import ...``; pytest puts tests/ on ``sys.path`` when it loads
+tests/conftest.py, which keeps the fixtures and hooks): tiny recipes, a run of one, checkpoint round trips,
+seeded pools."""
+
+import io
+import json
+
+import torch
+
+from chdrl.config import load_recipe
+from chdrl.coop import train
+from chdrl.core.runlog import RunLog
+
+
+def tiny_recipe(agent: dict, *, env="Pendulum-v1", steps=2000, hidden=(32, 32), every=None, episodes=2, **top):
+    base = {
+        "name": f"test_{agent['type']}",
+        "env": env,
+        "seed": 0,
+        "total_steps": steps,
+        "network": {"hidden": list(hidden)},
+        "eval": {"episodes": episodes, "every": every or steps, "heldout_episodes": 1},
+        "memory": {"global_capacity": 50_000},
+        "agents": {agent["type"]: agent},
+    }
+    base.update(top)
+    return base
+
+
+def tiny_coop_recipe(recipe_path, extra=(), steps=3000, warmup=1000, T=600):
+    """Pendulum episodes are 200 steps: PPO rollouts of 200 and CEM episodes divide T exactly."""
+    base = load_recipe(recipe_path)
+    over = [
+        "env=Pendulum-v1",
+        f"total_steps={steps}",
+        f"coop.warmup_steps={warmup}",
+        f"coop.iteration_steps={T}",
+        "network.hidden=[16,16]",
+        "eval.episodes=1",
+        "memory.global_capacity=20000",
+        "memory.min_local=200",
+        "coop.worker=false",
+        "eval.heldout_episodes=1",
+    ]  # one process here (tests/test_worker.py covers the worker)
+    for name, cfg in base.agents.items():
+        if cfg.type == "sac":
+            over += [
+                f"agents.{name}.random_steps=200",
+                f"agents.{name}.update_after=200",
+                f"agents.{name}.batch_size=32",
+                f"agents.{name}.compile=false",
+            ]  # eager: no compile time
+        elif cfg.type == "ppo":
+            over += [f"agents.{name}.rollout_steps=200", f"agents.{name}.epochs=2", f"agents.{name}.value_epochs=2"]
+    return load_recipe(recipe_path, over + list(extra))
+
+
+def run_recipe(tmp_path, recipe):
+    log = RunLog(recipe, root=tmp_path)
+    summary = train(recipe, log, progress=False)
+    log.close()
+    events = [e for e in map(json.loads, (log.dir / "events.jsonl").read_text().splitlines()) if e["kind"] != "code"]
+    return summary, events, log.dir
+
+
+def seeded_pool(recipe, global_agent: str, order: list[str]):
+    """For a fixture (``yield from``): the recipe's agents built after ``torch.manual_seed(0)``, as a Pool with
+    the recipe, closed after the test."""
+    from chdrl.coop.pool import Pool
+    from chdrl.runtime.setup import build_agents
+
+    torch.manual_seed(0)
+    agents = build_agents(recipe)
+    try:
+        yield Pool(agents, global_agent, order), recipe
+    finally:
+        for agent in agents.values():
+            agent.close()
+
+
+def checkpoint_roundtrip(state):
+    """A checkpoint's way (chdrl.core.checkpoint: encoded, saved, loaded with weights_only, decoded), so no tensor is
+    shared with the live agent."""
+    from chdrl.core.checkpoint import decode, encode
+
+    buffer = io.BytesIO()
+    torch.save(encode(state), buffer)
+    buffer.seek(0)
+    return decode(torch.load(buffer, weights_only=True))
+
+
+def resumed_twin(make, advance, next_step):
+    """What "resumes exactly" means for an agent: ``a`` is made and advanced; its state goes through a checkpoint's
+    round trip into ``b``, made from other initial weights (torch seed 1, not 0). Each then takes ``next_step``
+    from the same global torch stream. Returns ``(a, b, next_step(a), next_step(b))``."""
+    torch.manual_seed(0)
+    a = make()
+    advance(a)
+    state = checkpoint_roundtrip(a.state_dict())
+    torch.manual_seed(1)
+    b = make()
+    b.load_state_dict(state)
+    rng = torch.get_rng_state()
+
+    def from_rng(agent):
+        torch.set_rng_state(rng)
+        return next_step(agent)
+
+    return a, b, from_rng(a), from_rng(b)
+
+
+def with_adam_moments(agent) -> None:
+    """One rollout and its update: the on-policy ``agent``'s Adam optimizers now hold moments (a transfer resets them)."""
+    for _ in agent.explore(64):
+        pass
+    assert agent.pi_optimizer.state and agent.vf_optimizer.state
