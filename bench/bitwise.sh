@@ -23,14 +23,15 @@ if [[ "${1:-}" == "--compare" ]]; then
   done
   exit $status
 fi
-SRC="$(cd "$1" && pwd)"; OUT="$2"
-mkdir -p "$OUT"
+SRC="$(cd "$1" && pwd)"; mkdir -p "$2"; OUT="$(cd "$2" && pwd)"
 train() {  # NAME RECIPE [OVERRIDES...]
   local name="$1" recipe="$2"; shift 2
   echo "$(date +%T) $name" >&2
   rm -rf "$OUT/$name"
-  PYTHONPATH="$SRC" CHDRL_CORES=1 "$PY" -m chdrl.cli train "$HERE/$recipe" "$@" --run-dir "$OUT" --run-name "$name" \
-    --no-progress > "$OUT/$name.log" 2>&1
+  # from SRC: `python -m` puts the working directory first on sys.path, ahead of PYTHONPATH, so a run started
+  # elsewhere (in another checkout) would import that checkout's chdrl
+  (cd "$SRC" && PYTHONPATH="$SRC" CHDRL_CORES=1 "$PY" -m chdrl.cli train "$HERE/$recipe" "$@" --run-dir "$OUT" \
+    --run-name "$name" --no-progress > "$OUT/$name.log" 2>&1) || { echo "$name failed ($OUT/$name.log):" >&2; tail -3 "$OUT/$name.log" >&2; }
 }
 train pendulum_cspc recipes/pendulum/cspc.yaml
 train pendulum_cspc_worker recipes/pendulum/cspc.yaml coop.worker=true

@@ -74,6 +74,13 @@ def cpu_kinds(runs: list[RunRecord]) -> str:
     return "; ".join(out)
 
 
+def _short(code: str | None) -> str:
+    """A commit as a short hash; a code version named in words (a run's ``code_parts.json``) whole."""
+    if code is None:
+        return "unknown"
+    return code[:12] if all(ch in "0123456789abcdef" for ch in code) else code
+
+
 def make_report(
     paths, out: str | Path, command: str | None = None, include_unfinished: bool = False, allow_damaged: bool = False
 ) -> dict[str, Path]:
@@ -117,7 +124,7 @@ def make_report(
     for r in mixed:
         print(
             f"chdrl report: leaving out '{r.path}': its parts ran on {len(r.commits)} commits "
-            f"({', '.join((c or 'unknown')[:12] for c in r.commits)}); make it again on one",
+            f"({', '.join(_short(c) for c in r.commits)}); make it again on one",
             file=sys.stderr,
         )
     if not runs:
@@ -191,7 +198,7 @@ def make_report(
         index += ["\nLeft out, unfinished (no summary.json): " + ", ".join(f"`{r.path}`" for r in unfinished)]
     if mixed:
         index += [
-            "\nLeft out, made on more than one commit (events.jsonl's `kind: code` records): "
+            "\nLeft out, made on more than one commit (events.jsonl's `kind: code` records, or the run's `code_parts.json`): "
             + ", ".join(f"`{r.path}`" for r in mixed)
         ]
     if damaged:

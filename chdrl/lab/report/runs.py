@@ -1,5 +1,11 @@
 """Reading run directories: the recipe's method and env, each agent's eval curve, the transfer events,
-the summary (a run without ``summary.json`` is unfinished), and each run's figures up to a summed-step budget."""
+the summary (a run without ``summary.json`` is unfinished), and each run's figures up to a summed-step budget.
+
+The code a run's parts ran on comes from its ``kind: code`` events (``events.jsonl``: one at the start, one at
+every resume). A run that predates them may hold ``code_parts.json`` (:data:`CODE_PARTS`), written after it by
+hand from its logs: ``{"parts": [{"from_step", "to_step", "commit", "dirty", "code", "known_from"}, ...]}``,
+each part read as a ``kind: code`` event at its ``from_step``. ``commit`` is null where nothing records it; the
+part is then known by ``code`` (what is known of it: parts with the same ``code`` are not known to differ)."""
 
 from __future__ import annotations
 
@@ -31,6 +37,7 @@ class RunRecord:
     total_steps: int | None = None  # the recipe's budget
     global_agent: str | None = None  # a cooperative recipe's ``coop.global_agent``
     recipe: dict = field(default_factory=dict)  # the run's resolved recipe.yaml
+    code_parts: list[dict] = field(default_factory=list)  # code_parts.json's parts, as ``kind: code`` events
 
     @property
     def finished(self) -> bool:
@@ -90,8 +97,13 @@ class RunRecord:
 
     @property
     def commits(self) -> list[str | None]:
-        """The distinct commits the run's parts ran on (``kind: code`` events); empty: not recorded."""
-        return commits_of(self.events)
+        """The distinct commits the run's parts ran on (``kind: code`` events, and ``code_parts.json``'s parts:
+        a part with no recorded commit is named by its ``code``); empty: not recorded."""
+        parts = sorted(
+            self.code_parts + [e for e in self.events if e.get("kind") == "code"],
+            key=lambda e: e.get("summed_step") or 0,
+        )
+        return commits_of(parts)
 
     @property
     def mixed_code(self) -> bool:
@@ -269,6 +281,42 @@ def method_label(recipe: dict, path: Path) -> str:
     return method
 
 
+CODE_PARTS = "code_parts.json"  # the code of a run's parts, for a run that predates its ``kind: code`` events
+
+
+def read_code_parts(path: Path) -> list[dict]:
+    """A run's ``code_parts.json`` as ``kind: code`` events (none: no such file); a file that does not hold a list
+    of parts, each with its steps and a ``commit`` or ``code``, is a ReportError."""
+    file = path / CODE_PARTS
+    if not file.is_file():
+        return []
+    try:
+        raw = json.loads(file.read_text())
+    except json.JSONDecodeError as exc:
+        raise ReportError(f"'{file}' is not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    parts = raw.get("parts") if isinstance(raw, dict) else None
+    if not isinstance(parts, list) or not parts:
+        raise ReportError(f"'{file}': expected {{\"parts\": [...]}}, one entry per part of the run")
+    events = []
+    for i, part in enumerate(parts):
+        steps_ok = isinstance(part, dict) and all(isinstance(part.get(k), int) for k in ("from_step", "to_step"))
+        if not steps_ok or not (part.get("commit") or part.get("code")):
+            raise ReportError(
+                f"'{file}' part {i + 1}: expected integer from_step and to_step and a commit or a code, got {part!r}"
+            )
+        events.append(
+            {
+                "kind": "code",
+                "summed_step": part["from_step"],
+                "to_step": part["to_step"],
+                "commit": part.get("commit") or part["code"],
+                "dirty": part.get("dirty"),
+                "source": CODE_PARTS,
+            }
+        )
+    return events
+
+
 def load_run(path: str | Path) -> RunRecord:
     path = Path(path)
     recipe_file = path / "recipe.yaml"
@@ -318,6 +366,7 @@ def load_run(path: str | Path) -> RunRecord:
         total_steps=recipe.get("total_steps"),
         global_agent=(recipe.get("coop") or {}).get("global_agent"),
         recipe=recipe,
+        code_parts=read_code_parts(path),
     )
 
 

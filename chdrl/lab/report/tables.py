@@ -43,6 +43,7 @@ import numpy as np
 
 import chdrl.lab.report.damaged as dmg
 import chdrl.lab.report.stats as stats
+from chdrl.core.curves import capped
 from chdrl.lab.report.damaged import Damaged
 from chdrl.lab.report.runs import RunRecord, read_curve
 
@@ -242,7 +243,8 @@ def table2(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict]:
             "env": r.env,
             "seed": r.seed,
             "elite_agent": r.elite_agent,
-            "final_scores": {a: round(c[-1][1], 1) for a, c in r.curves.items()},
+            # each agent's last score within the budget (the elite is chosen on the same capped curves)
+            "final_scores": {a: round(c[-1][1], 1) for a, c in capped(r.curves, r.total_steps).items() if c},
         }
         for members in group(runs).values()
         for r in members
@@ -554,9 +556,11 @@ def cooperation(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict
         for e in run.transfers:
             pair = f"{e['src']}->{e['dst']}"
             fired[pair] = fired.get(pair, 0) + 1
-        leads = dict.fromkeys(run.curves, 0)  # who holds the pool's best score at each scoring
-        for _, latest in run.scorings():
-            leads[max(latest, key=latest.get)] += 1
+        leads = dict.fromkeys(run.curves, 0)  # who holds the pool's best score at each scoring within the budget
+        for step, latest in run.scorings():
+            if step <= run.total_steps:
+                leads[max(latest, key=latest.get)] += 1
+        within = capped(run.curves, run.total_steps)
         memory = run.path / "scalars" / "memory"
         steps, alone, n_alone = own_steps_alone(runs, run)
         rows.append(
@@ -568,7 +572,7 @@ def cooperation(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict
                 "reinjections": len(run.reinjections),
                 "fired": fired,
                 "leads": leads,
-                "best_scores": {a: max(v for _, v in c) for a, c in run.curves.items()},
+                "best_scores": {a: max(v for _, v in c) for a, c in within.items() if c},
                 "local_fraction": _last(memory / "local_fraction.csv"),
                 "local_shares": {a: _mean(memory / f"local_share_{a}.csv") for a in run.curves},
                 "global_agent": run.global_agent,
