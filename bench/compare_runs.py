@@ -43,4 +43,21 @@ print(
 )
 for name in a["curves"]:
     print(name, [s for _, s in a["curves"][name]][:12])
+
+
+def _commits(d: str) -> set:
+    """The commits the run's parts were made on (events.jsonl's code records), with a dirty tree marked."""
+    out = set()
+    for line in open(f"{d}/events.jsonl").read().splitlines():
+        event = json.loads(line)
+        if event.get("kind") == "code":
+            out.add(f"{event.get('commit')}{'+dirty' if event.get('dirty') else ''}")
+    return out
+
+
+# equal curves prove nothing when both sides ran the same code: say which code each side ran
+ca, cb = _commits(sys.argv[1]), _commits(sys.argv[2])
+print("code:", ", ".join(sorted(ca)) or "not recorded", "->", ", ".join(sorted(cb)) or "not recorded")
+if ca and ca == cb:
+    print("warning: both runs were made on the same code: equal curves are no proof of a change", file=sys.stderr)
 sys.exit(0 if same and ea == eb else 1)

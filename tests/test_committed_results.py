@@ -1,0 +1,356 @@
+"""The committed reports hold no figure that uses a scoring past its run's budget, and a run made on more than one
+code version is marked so and kept out of every cell.
+
+How the budget check works, and why this way. A fresh render of every committed report (``chdrl report``) takes
+minutes (the bootstraps and the plots), so the check does not render. It recomputes instead, from the committed
+run files, every figure the report's tables print as a mean over seeds, with nothing of the report but its
+readers (``load_run``) and the curve helpers of ``chdrl.core.curves``: each run's curves cut at the budget
+(``capped``: the scorings at or before the run's ``total_steps``, and the env's common budget), its pool curve,
+the max, final, final-k and common-grid figures and the held-out scores a run may count. Then it holds every
+committed report's ``table1.csv``, ``figures.csv``, ``comparison.csv``, ``ablations.csv``, ``iqm.csv`` (the IQM
+of each env), ``table2.csv`` (the elite agents; their final scores in a test of their own) and Table 1 of
+``table1.md`` equal to those. A report rendered before the cap, or by code that lets a past-budget scoring into a
+figure, differs there, and the check names the file, the row and both values. The intervals are left out: they
+are bootstraps of these same per-seed figures (a wrong figure shows in its mean), and recomputing them would
+cost the render's time. The check is not vacuous: it also counts the figures that would change were the
+past-budget scorings let in, and fails if there were none. It reads the committed run folders in seconds.
+
+The runs a report holds are those its README lists (the report names each run it counts, by its path from the
+repository root). A report whose runs are not in the repository (their run folders were never committed) cannot be
+checked; those are listed in :data:`RUNS_NOT_COMMITTED`, and any other report with a missing run fails.
+"""
+
+import csv
+import json
+import math
+import re
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from scipy.stats import trim_mean
+
+from chdrl.core.curves import capped, elite_of, final_k, from_first_iteration, pool_curve
+from chdrl.lab.report import make_report
+from chdrl.lab.report.runs import ReportError, find_runs, load_run, read_code_parts
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+# reports whose run folders are not in the repository (runs/ is git-ignored): they cannot be recomputed here
+RUNS_NOT_COMMITTED = {"results/pendulum-3seeds"}
+RUN_LINE = re.compile(r"^- `([^`]+)` \(")
+METRICS = ("max", "final", "final_k", "common", "heldout_best", "heldout_final")
+
+
+def committed_reports() -> list[Path]:
+    """Every folder under results/ that holds a rendered report (a ``table1.csv`` beside a README)."""
+    return sorted(p.parent for p in RESULTS.glob("**/table1.csv") if (p.parent / "README.md").is_file())
+
+
+def listed_runs(report: Path) -> list[str]:
+    """The run paths a report's README lists as counted (the lines of its run list, before any 'Left out')."""
+    text = (report / "README.md").read_text()
+    head = text.split("\n## ", 1)[0].split("\nLeft out", 1)[0]
+    return [m.group(1) for line in head.splitlines() if (m := RUN_LINE.match(line))]
+
+
+@cache
+def run(path: str):
+    return load_run(ROOT / path)
+
+
+def run_budget(r) -> int:
+    """The budget a finished run met: its summed steps, at most its recipe's ``total_steps``."""
+    reached = int(r.summary["summed_steps"])
+    return min(reached, r.total_steps) if r.total_steps else reached
+
+
+def pool_to(r, budget: int | None) -> list[tuple[int, float]]:
+    """The run's pool curve from its curves cut at ``budget`` (None: not cut, to count what the cap changes)."""
+    return pool_curve(capped(r.curves, budget))
+
+
+def heldout(r, which: str, cap: bool) -> float:
+    """A held-out score the run may count: the best policy's only where it was taken by the budget, the final
+    policy's only where the run's last scoring was (or its recorded ``final_step`` is) within it."""
+    h = (r.summary or {}).get("heldout") or {}
+    value = h.get(which)
+    if value is None:
+        return math.nan
+    if cap and r.total_steps:
+        if which == "best" and (h.get("best_step") or 0) > r.total_steps:
+            return math.nan
+        if which == "final" and past_budget(r) and h.get("final_step") is None:
+            return math.nan
+    return float(value)
+
+
+def per_seed(runs, budget: int, cap: bool) -> dict[str, list[float]]:
+    """Each figure of each run (in ``runs``' order), from its curves cut at ``budget`` (``cap`` False: whole)."""
+    pools = {id(r): pool_to(r, min(budget, run_budget(r)) if cap else None) for r in runs}
+    sparsest = min(runs, key=lambda r: (len(pools[id(r)]), r.method, r.seed))
+    grid = [s for s, _ in pools[id(sparsest)]]
+    out = {m: [] for m in METRICS}
+    for r in runs:
+        pool = pools[id(r)]
+        best = pool
+        if (r.recipe.get("eval") or {}).get("max_from") == "first_iteration":
+            best = from_first_iteration(pool, (r.recipe.get("coop") or {}).get("warmup_steps", 0))
+        out["max"].append(max(v for _, v in best))
+        out["final"].append(pool[-1][1])
+        out["final_k"].append(final_k(pool))
+        latest = [next((v for s, v in reversed(pool) if s <= g), None) for g in grid]  # the curve as steps
+        out["common"].append(max(v for v in latest if v is not None))
+        out["heldout_best"].append(heldout(r, "best", cap))
+        out["heldout_final"].append(heldout(r, "final", cap))
+    return out
+
+
+def expected(report: Path, cap: bool = True) -> dict[tuple[str, str], dict]:
+    """Per (method, env) of a report's runs: the per-seed figures, as the report must print them."""
+    runs = [run(p) for p in listed_runs(report)]
+    budgets: dict[str, int] = {}
+    for r in runs:
+        budgets[r.env] = min(budgets.get(r.env, run_budget(r)), run_budget(r))
+    out = {}
+    for env, budget in budgets.items():
+        of_env = sorted((r for r in runs if r.env == env), key=lambda r: (r.method, r.seed))
+        figures = per_seed(of_env, budget, cap)
+        for method in sorted({r.method for r in of_env}):
+            idx = [i for i, r in enumerate(of_env) if r.method == method]
+            out[(method, env)] = {
+                "budget": budget,
+                "runs": [of_env[i] for i in idx],
+                **{m: np.array([figures[m][i] for i in idx], dtype=float) for m in METRICS},
+            }
+    return out
+
+
+def rows(path: Path) -> list[dict]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def close(a: float, b: float) -> bool:
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9)
+
+
+def recorded(values: np.ndarray) -> np.ndarray:
+    return values[~np.isnan(values)]
+
+
+def std(values: np.ndarray) -> float | None:
+    return float(values.std(ddof=1)) if len(values) > 1 else None
+
+
+def check(report: Path, want: dict) -> list[str]:
+    """Every way the report's committed tables differ from ``want`` (empty: none)."""
+    bad = []
+    name = report.relative_to(ROOT)
+
+    def differ(file, key, got, should):
+        bad.append(f"{name}/{file} {key}: {got} where the capped curves give {should}")
+
+    for r in rows(report / "table1.csv"):
+        w = want[(r["method"], r["env"])]["max"]
+        if not close(float(r["mean"]), w.mean()):
+            differ("table1.csv", (r["method"], r["env"], "mean"), r["mean"], w.mean())
+        if len(w) > 1 and not close(float(r["std"]), w.std(ddof=1)):
+            differ("table1.csv", (r["method"], r["env"], "std"), r["std"], w.std(ddof=1))
+    md = (report / "table1.md").read_text()
+    for (method, env), w in want.items():
+        line = next((x for x in md.splitlines() if x.startswith(f"| {method} |")), "")
+        if f"{w['max'].mean():.1f}" not in line:
+            differ("table1.md", (method, env), line, f"{w['max'].mean():.1f}")
+    if (report / "figures.csv").is_file():
+        for r in rows(report / "figures.csv"):
+            for metric in METRICS:
+                w = recorded(want[(r["method"], r["env"])][metric])
+                if not r[metric]:
+                    if len(w):
+                        differ("figures.csv", (r["method"], r["env"], metric), "not recorded", w.mean())
+                    continue
+                if not len(w) or not close(float(r[metric]), w.mean()):
+                    differ("figures.csv", (r["method"], r["env"], metric), r[metric], w.mean() if len(w) else "none")
+                elif int(r[f"{metric}_n"]) != len(w):
+                    differ("figures.csv", (r["method"], r["env"], f"{metric}_n"), r[f"{metric}_n"], len(w))
+                elif std(w) is not None and not close(float(r[f"{metric}_std"]), std(w)):
+                    differ("figures.csv", (r["method"], r["env"], f"{metric}_std"), r[f"{metric}_std"], std(w))
+    for file, other, other_mean, other_seeds in (
+        ("comparison.csv", "best_single", "single_mean", "single_seeds"),
+        ("ablations.csv", "ablation", "ablation_mean", "ablation_seeds"),
+    ):
+        if not (report / file).is_file() or not (report / file).read_text().strip():
+            continue
+        for r in rows(report / file):
+            x = recorded(want[(r["method"], r["env"])][r["metric"]])
+            y = recorded(want[(r[other], r["env"])][r["metric"]])
+            key = (r["metric"], r["method"], r[other], r["env"])
+            if not close(float(r["mean"]), x.mean()) or int(r["seeds"]) != len(x):
+                differ(file, key + ("mean",), (r["mean"], r["seeds"]), (x.mean(), len(x)))
+            if not close(float(r[other_mean]), y.mean()) or int(r[other_seeds]) != len(y):
+                differ(file, key + (other_mean,), (r[other_mean], r[other_seeds]), (y.mean(), len(y)))
+            if not math.isclose(float(r["diff"]), x.mean() - y.mean(), rel_tol=1e-9, abs_tol=1e-6):
+                differ(file, key + ("diff",), r["diff"], x.mean() - y.mean())
+    for r in rows(report / "iqm.csv"):
+        if not r["budget"]:  # the rows over envs are on normalised scores
+            continue
+        w = want[(r["method"], r["env"])]["max"]
+        if not close(float(r["iqm"]), float(trim_mean(w, 0.25))):
+            differ("iqm.csv", (r["method"], r["env"]), r["iqm"], float(trim_mean(w, 0.25)))
+    for r in rows(report / "table2.csv") if (report / "table2.csv").read_text().strip() else []:
+        (member,) = [m for m in want[(r["method"], r["env"])]["runs"] if m.seed == int(r["seed"])]
+        cut = capped(member.curves, member.total_steps)
+        elite = elite_of(cut, list(member.recipe.get("agents") or cut))  # a tie: the earlier scoring, the recipe
+        if r["elite_agent"] != elite:
+            differ("table2.csv", (r["method"], r["env"], r["seed"], "elite"), r["elite_agent"], elite)
+    return bad
+
+
+def check_table2(report: Path, want: dict) -> list[str]:
+    """Every way the final scores of the report's committed Table 2 differ from each run's curves cut at its budget
+    (empty: none)."""
+    bad = []
+    name = report.relative_to(ROOT)
+
+    def differ(file, key, got, should):
+        bad.append(f"{name}/{file} {key}: {got} where the capped curves give {should}")
+
+    if (report / "table2.csv").is_file() and (report / "table2.csv").read_text().strip():
+        for r in rows(report / "table2.csv"):
+            (member,) = [m for m in want[(r["method"], r["env"])]["runs"] if m.seed == int(r["seed"])]
+            cut = capped(member.curves, member.total_steps)
+            finals = ";".join(f"{a}={round(c[-1][1], 1)}" for a, c in cut.items())
+            if r["final_scores"] != finals:
+                differ("table2.csv", (r["method"], r["env"], r["seed"], "final scores"), r["final_scores"], finals)
+    return bad
+
+
+CHECKED = [p for p in committed_reports() if str(p.relative_to(ROOT)) not in RUNS_NOT_COMMITTED]
+
+
+def test_every_committed_report_is_checked_or_named_as_having_no_committed_runs():
+    """A report is either recomputed below (all its runs are in the repository) or listed in RUNS_NOT_COMMITTED;
+    the study's own reports are among the checked ones."""
+    names = {str(p.relative_to(ROOT)) for p in committed_reports()}
+    assert RUNS_NOT_COMMITTED <= names, f"gone, drop them from RUNS_NOT_COMMITTED: {RUNS_NOT_COMMITTED - names}"
+    for report in CHECKED:
+        listed = listed_runs(report)
+        assert listed, f"{report}: its README lists no run"
+        missing = [p for p in listed if not (ROOT / p / "summary.json").is_file()]
+        assert not missing, f"{report}: runs not in the repository: {missing}"
+    assert {"results/study-mujoco/report", "results/study-mujoco/hopper/report"} <= {
+        str(p.relative_to(ROOT)) for p in CHECKED
+    }
+
+
+@pytest.mark.parametrize("report", CHECKED, ids=lambda p: str(p.relative_to(RESULTS)))
+def test_no_figure_of_a_committed_report_uses_a_scoring_past_its_runs_budget(report):
+    bad = check(report, expected(report))
+    assert not bad, "\n".join(bad)
+
+
+def test_no_final_score_of_a_committed_table2_is_past_its_runs_budget():
+    bad = [line for report in CHECKED for line in check_table2(report, expected(report))]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_budget_check_would_see_an_uncapped_report():
+    """Were the scorings past the budget counted, some committed figures would change (so a report rendered that
+    way fails the check above): the committed cooperative runs that end past 3e5 are scored there."""
+    changed = []
+    for report in CHECKED:
+        capped_figures, whole = expected(report), expected(report, cap=False)
+        for key, w in capped_figures.items():
+            for metric in ("max", "final", "final_k"):
+                if not np.allclose(w[metric], whole[key][metric], equal_nan=True):
+                    changed.append((report.name, key, metric))
+    assert changed
+    past = [r for r in map(run, {p for report in CHECKED for p in listed_runs(report)}) if past_budget(r)]
+    assert past  # runs with a scoring past their budget
+
+
+def past_budget(r) -> bool:
+    return any(s > r.total_steps for c in r.curves.values() for s, _ in c)
+
+
+# --- a run made on more than one code version, known from its logs (code_parts.json) -------------------------
+
+
+def _tiny_run(root: Path, name: str, seed: int, parts: list[dict] | None) -> Path:
+    path = root / name
+    (path / "scalars" / "sac").mkdir(parents=True)
+    (path / "recipe.yaml").write_text(
+        yaml.safe_dump({"name": name, "method": "SAC", "env": "Hopper-v5", "seed": seed, "total_steps": 200})
+    )
+    curve = [(0, 1.0), (100, 10.0 + seed), (200, 20.0 + seed)]
+    (path / "scalars/sac/eval_score.csv").write_text("".join(f"{s},{v}\n" for s, v in curve))
+    summary = {
+        "method": "SAC",
+        "env": "Hopper-v5",
+        "seed": seed,
+        "summed_steps": 200,
+        "final_score": curve[-1][1],
+        "best_score": curve[-1][1],
+        "elite_agent": "sac",
+        "curves": {"sac": [list(r) for r in curve]},
+    }
+    (path / "summary.json").write_text(json.dumps(summary))
+    if parts is not None:
+        (path / "code_parts.json").write_text(json.dumps({"parts": parts}))
+    return path
+
+
+def _part(start: int, end: int, code: str | None = None, commit: str | None = None) -> dict:
+    return {"from_step": start, "to_step": end, "commit": commit, "dirty": None, "code": code, "known_from": "a log"}
+
+
+def test_code_parts_json_is_read_as_the_runs_code_events(tmp_path):
+    """Each part counts as a ``kind: code`` event: a part with no recorded commit is known by its ``code``, parts
+    with the same ``code`` are one version, a recorded commit is the commit; no file: nothing recorded."""
+    two = _tiny_run(
+        tmp_path, "two", 0, [_part(0, 100, "old code"), _part(100, 150, "old code"), _part(150, 200, "new")]
+    )
+    one = _tiny_run(tmp_path, "one", 1, [_part(0, 100, "old code"), _part(100, 200, "old code")])
+    commit = _tiny_run(tmp_path, "commit", 2, [_part(0, 100, commit="c0ffee12"), _part(100, 200, "the fix")])
+    bare = _tiny_run(tmp_path, "bare", 3, None)
+    assert load_run(two).commits == ["old code", "new"] and load_run(two).mixed_code
+    assert load_run(one).commits == ["old code"] and not load_run(one).mixed_code
+    assert load_run(commit).commits == ["c0ffee12", "the fix"] and load_run(commit).mixed_code
+    assert load_run(bare).commits == [] and not load_run(bare).mixed_code
+    for broken in ("{", json.dumps({"parts": []}), json.dumps({"parts": [{"from_step": 0, "code": "x"}]})):
+        (bare / "code_parts.json").write_text(broken)
+        with pytest.raises(ReportError, match="code_parts.json"):
+            read_code_parts(bare)
+
+
+def test_a_run_of_two_code_versions_in_code_parts_json_is_left_out_of_every_cell(tmp_path, capsys):
+    root = tmp_path / "runs"
+    for seed in (0, 1, 2):
+        _tiny_run(root, f"sac_{seed}", seed, None)
+    _tiny_run(root, "sac_3", 3, [_part(0, 100, "without the fix"), _part(100, 200, "with the fix")])
+    written = make_report([root], tmp_path / "report")
+    readme = written["README.md"].read_text()
+    assert "sac_3" in capsys.readouterr().err and "sac_3" in readme.split("more than one commit")[1]
+    assert "sac_3" not in readme.split("Left out")[0]
+    (row,) = rows(written["table1.csv"])
+    assert row["seeds"] == "3" and close(float(row["mean"]), np.mean([20.0, 21.0, 22.0]))
+
+
+def test_the_committed_walker2d_run_resumed_on_the_budget_fix_is_left_out():
+    """cspc_reference_walker2d_seed3 ran its last part on the code with the end-of-turn budget fix and its first
+    parts on the code before it (its log; code_parts.json): the committed reports that would hold it leave it out."""
+    path = "results/study-mujoco/walker2d/cspc_reference_walker2d_seed3"
+    mixed = run(path)
+    assert mixed.mixed_code and mixed.commits == ["without b1b8687", "with b1b8687"]
+    parts = json.loads((ROOT / path / "code_parts.json").read_text())["parts"]
+    assert parts[0]["from_step"] == 0 and parts[-1]["to_step"] == mixed.summary["summed_steps"]
+    assert all(a["to_step"] == b["from_step"] for a, b in zip(parts, parts[1:]))  # the parts cover the run
+    for report in (RESULTS / f"study-mujoco/{r}/report" for r in ("walker2d", "ablations/walker2d", ".")):
+        readme = (report / "README.md").read_text()
+        assert path not in listed_runs(report), report
+        assert path in readme.split("more than one commit")[1], report
+    others = [r for r in find_runs([ROOT / "results/study-mujoco/walker2d"]) if r.path.name != mixed.path.name]
+    assert not any(r.mixed_code for r in others)
