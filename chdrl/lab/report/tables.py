@@ -660,15 +660,17 @@ def warmup_agreement(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list
         for b in coop[i + 1 :]:
             if a.warmup_key() != b.warmup_key():
                 continue
-            same_cpu = None if a.cpu is None or b.cpu is None else a.cpu == b.cpu  # None: not recorded
+            pair = {
+                "env": a.env,
+                "seed": a.seed,
+                "run_a": f"{a.method} ({a.path.name})",
+                "run_b": f"{b.method} ({b.path.name})",
+                "same_cpu": None if a.cpu is None or b.cpu is None else a.cpu == b.cpu,  # None: not recorded
+            }
             if id(a) in bad or id(b) in bad:  # its files are not read: no figure of a damaged run
                 rows.append(
-                    {
-                        "env": a.env,
-                        "seed": a.seed,
-                        "run_a": f"{a.method} ({a.path.name})",
-                        "run_b": f"{b.method} ({b.path.name})",
-                        "same_cpu": same_cpu,
+                    pair
+                    | {
                         "train_returns": dmg.CELL,
                         "scores": dmg.CELL,
                         "agree": None,
@@ -692,12 +694,8 @@ def warmup_agreement(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list
                 else "DIFFER"
             )
             rows.append(
-                {
-                    "env": a.env,
-                    "seed": a.seed,
-                    "run_a": f"{a.method} ({a.path.name})",
-                    "run_b": f"{b.method} ({b.path.name})",
-                    "same_cpu": same_cpu,
+                pair
+                | {
                     "train_returns": train,
                     "scores": scores,
                     "agree": "DIFFER" not in (train, scores),
