@@ -93,7 +93,7 @@ def _recipe(tmp_path: Path, member: int | None = 0, worker: bool = False):
         "method": "CSPC",
         "env": "Pendulum-v1",
         "seed": 0,
-        "total_steps": 2200,
+        "total_steps": 1600,
         "network": {"hidden": [16, 16]},
         "eval": {"episodes": 1, "heldout_episodes": 1},
         "memory": {"global_capacity": 10000, "local_capacity": 2000, "min_local": 200},
@@ -101,14 +101,21 @@ def _recipe(tmp_path: Path, member: int | None = 0, worker: bool = False):
         "coop": {
             "global_agent": "sac",
             "order": ["rs", "ppo", "sac"],
-            "warmup_steps": 1000,
+            "warmup_steps": 400,
             "iteration_steps": 400,
             "gap": "always",
             "worker": worker,
             "transfers": [transfer, {"src": "sac", "dst": "ppo"}],
         },
         "agents": {
-            "sac": {"type": "sac", "batch_size": 32, "random_steps": 200, "update_after": 200, "compile": False},
+            "sac": {
+                "type": "sac",
+                "batch_size": 32,
+                "random_steps": 200,
+                "update_after": 200,
+                "compile": False,
+                "updates_per_step": 0.25,  # the new agent is under test, not SAC's gradient steps
+            },
             "ppo": {"type": "ppo", "rollout_steps": 200, "epochs": 2, "value_epochs": 2},
             "rs": {"type": "random_search", "pop_size": 2},
         },
@@ -132,12 +139,12 @@ def test_a_population_agent_defined_in_a_test_file_runs_in_a_cspc_hierarchy(tmp_
     summary = train(recipe, log, progress=False)
     log.close()
     events = [e for e in map(json.loads, (log.dir / "events.jsonl").read_text().splitlines()) if e["kind"] != "code"]
-    # warm-up 1000 (SAC); iteration 1: rs 400 (two 200-step episodes), ppo 400, sac 400 (2200)
-    assert summary["agent_steps"] == {"sac": 1400, "ppo": 400, "rs": 400}
+    # warm-up 400 (SAC); iteration 1: rs 400 (two 200-step episodes), ppo 400, sac 400 (1600)
+    assert summary["agent_steps"] == {"sac": 800, "ppo": 400, "rs": 400}
     assert summary["episodes"]["rs"] == 2  # its episodes went through the memory relay
     # f = -inf: SAC's mean policy moved into member 0 at the warm-up's end and after iteration 1
     assert [(e["summed_step"], e["dst"], e["member"]) for e in events if e["dst"] == "rs"] == [
-        (1000, "rs", 0),
-        (2200, "rs", 0),
+        (400, "rs", 0),
+        (1600, "rs", 0),
     ]
     assert set(summary["final_scores"]) == {"sac", "ppo", "rs"}

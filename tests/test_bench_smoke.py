@@ -1,19 +1,33 @@
 """Each benchmark runs on a tiny budget (a smoke test: benchmarks time nothing in CI)."""
 
+import contextlib
 import importlib.util
-import subprocess
+import io
+import runpy
 import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
 
 
 def _run(script, *args):
-    out = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return out.stdout
+    """``python bench/<script> <args>``'s stdout, the script run as ``__main__`` with that argv in this process
+    (suite time: no interpreter start and torch import per script; a script that measures in child processes
+    still starts them). It must end without an error exit; this process's torch thread count is put back."""
+    threads, argv, out = torch.get_num_threads(), sys.argv, io.StringIO()
+    sys.argv = [str(BENCH / script), *args]
+    try:
+        with contextlib.redirect_stdout(out):
+            runpy.run_path(str(BENCH / script), run_name="__main__")
+    except SystemExit as exc:
+        assert exc.code in (None, 0), f"{script} exited {exc.code}; its output:\n{out.getvalue()[-2000:]}"
+    finally:
+        sys.argv = argv
+        torch.set_num_threads(threads)
+    return out.getvalue()
 
 
 def test_memory_benchmark_smoke():
@@ -24,7 +38,9 @@ def test_memory_benchmark_smoke():
     importlib.util.find_spec("stable_baselines3") is None, reason="the SB3 comparison needs the 'bench' extra"
 )
 def test_sac_benchmark_smoke():
-    out = _run("bench_sac.py", "--quick", "--config", "shipped-paper:recipe=recipes/sac_hopper.yaml,compile=false")
+    # --quick's warm-up, 20 timed steps instead of its 100 (each of SB3's is ~0.2 s on a loaded 2-core machine)
+    tiny = ["--warmup", "300", "--steps", "20", "--rounds", "1"]
+    out = _run("bench_sac.py", *tiny, "--config", "shipped-paper:recipe=recipes/sac_hopper.yaml,compile=false")
     assert "median shipped-paper" in out and "ratio chdrl/sb3" in out
 
 

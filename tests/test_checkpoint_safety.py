@@ -1,7 +1,6 @@
 """Checkpoints load without running code from the file (weights_only), and old ones say how to convert."""
 
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -34,19 +33,16 @@ def _crafted_run(tmp_path) -> tuple[Path, Path]:
     return run, marker
 
 
-def test_a_crafted_checkpoint_runs_nothing_and_is_one_line(tmp_path):
+def test_a_crafted_checkpoint_runs_nothing_and_is_one_line(tmp_path, capsys):
+    from chdrl.cli import main
+
     run, marker = _crafted_run(tmp_path)
     with pytest.raises(CheckpointError, match="needs code to load"):
         load_checkpoint(run / "checkpoints" / "checkpoint_000000001000.pt")
-    proc = subprocess.run(
-        [sys.executable, "-m", "chdrl.cli", "train", "--resume", str(run), "--no-progress"],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-    )
-    assert proc.returncode == 2
-    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    # `chdrl train --resume` through its entry point in this process (suite time; the study test below has the
+    # crafted checkpoint met by a run process of its own)
+    assert main(["train", "--resume", str(run), "--no-progress"]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(lines) == 1 and "checkpoint_000000001000.pt" in lines[0] and "needs code to load" in lines[0]
     assert not marker.exists()
 
@@ -71,19 +67,20 @@ def test_state_round_trips_through_the_plain_form(tmp_path):
     assert decode(encode(state["tup"])) == state["tup"]
 
 
-def test_a_format_1_checkpoint_is_refused_then_converted_on_request(tmp_path):
+@pytest.mark.filterwarnings("ignore:'chdrl.core.checkpoint' found in sys.modules:RuntimeWarning")  # runpy's note
+def test_a_format_1_checkpoint_is_refused_then_converted_on_request(tmp_path, monkeypatch, capsys):
+    import runpy
+
     path = tmp_path / "checkpoint_000000000005.pt"
     torch.save({"format": 1, "td": TensorDict({"a": torch.ones(2)}, [2]), "rng": np.random.get_state()}, path)
     with pytest.raises(CheckpointError, match=r"python -m chdrl.core.checkpoint convert"):
         load_checkpoint(path)
-    proc = subprocess.run(
-        [sys.executable, "-m", "chdrl.core.checkpoint", "convert", str(path)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-    )
-    assert proc.returncode == 0, proc.stderr
+    # `python -m chdrl.core.checkpoint convert FILE` as that command runs it, in this process (no torch import)
+    monkeypatch.setattr(sys, "argv", ["checkpoint.py", "convert", str(path)])
+    with pytest.raises(SystemExit) as info:
+        runpy.run_module("chdrl.core.checkpoint", run_name="__main__", alter_sys=True)
+    assert info.value.code == 0, capsys.readouterr().err
+    assert f"converted {path}" in capsys.readouterr().out
     assert torch.equal(load_checkpoint(path)["td"]["a"], torch.ones(2))
 
 
@@ -122,11 +119,12 @@ def test_a_replay_memory_resumes_through_a_checkpoint_file(tmp_path):
         assert torch.equal(a["observation"], b["observation"]) and torch.equal(a["action"], b["action"])
 
 
-def test_a_study_does_not_run_a_crafted_checkpoint_it_finds(tmp_path):
+def test_a_study_does_not_run_a_crafted_checkpoint_it_finds(tmp_path, capsys):
     """``chdrl study`` resumes every run folder with a checkpoint: a crafted one in a shared study folder fails
     that run in one line and runs nothing."""
     import yaml
 
+    from chdrl.cli import main
     from chdrl.lab.study import load_study, plan
 
     study = tmp_path / "study.yaml"
@@ -141,14 +139,10 @@ def test_a_study_does_not_run_a_crafted_checkpoint_it_finds(tmp_path):
     (run.dir / "checkpoints").mkdir()
     marker = tmp_path / "MARKER"
     torch.save({"format": 2, "x": _Payload(marker)}, run.dir / "checkpoints" / "checkpoint_000000000200.pt")
-    proc = subprocess.run(
-        [sys.executable, "-m", "chdrl.cli", "study", str(study), "--no-progress"],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-    )
-    assert proc.returncode == 2 and "1 of 1 runs failed" in proc.stderr and "exit 2" in proc.stderr, proc.stderr
+    # the study in this process; its run, a process of its own, meets the crafted checkpoint
+    assert main(["study", str(study), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "1 of 1 runs failed" in err and "exit 2" in err, err
     assert "needs code to load" in (tmp_path / "out" / "logs" / f"{run.name}.log").read_text()
     assert not marker.exists()
 

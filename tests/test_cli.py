@@ -18,7 +18,7 @@ def _chdrl(*args):
     )
 
 
-def test_train_writes_run_directory(tmp_path):
+def test_train_writes_run_directory(tmp_path, capsys):
     recipe = tmp_path / "r.yaml"
     recipe.write_text(
         yaml.safe_dump(
@@ -27,9 +27,12 @@ def test_train_writes_run_directory(tmp_path):
             )
         )
     )
-    out = _chdrl("train", recipe, "seed=3", "--run-dir", tmp_path / "runs", "--no-progress")
-    assert out.returncode == 0, out.stderr
+    # the command's entry point in this process (test_bad_input_is_one_line_exit_2 runs the real command line)
+    code = main(["train", str(recipe), "seed=3", "--run-dir", str(tmp_path / "runs"), "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0 and "done: 600 summed steps" in out, out
     (run,) = (tmp_path / "runs").iterdir()
+    assert f"-> {run}" in out
     assert run.name.startswith("test_sac_seed3_")
     resolved = yaml.safe_load((run / "recipe.yaml").read_text())
     assert resolved["seed"] == 3 and resolved["agents"]["sac"]["batch_size"] == 32
@@ -70,11 +73,12 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys):
         assert err.strip().count("\n") == 0 and "Traceback" not in err, err
 
 
-def test_seeds_in_parallel_processes(tmp_path):
+def test_seeds_in_parallel_processes(tmp_path, capsys):
     recipe = tmp_path / "r.yaml"
     recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "cem", "sigma_init": 0.1}, steps=400, every=200)))
-    out = _chdrl("train", recipe, "--seeds", 0, 1, "--jobs", 2, "--run-dir", tmp_path / "runs", "--no-progress")
-    assert out.returncode == 0, out.stderr + out.stdout
+    # `chdrl train --seeds` in this process; each seed's run is a process of its own (the study launcher's)
+    argv = ["train", str(recipe), "--seeds", "0", "1", "--jobs", "2", "--run-dir", str(tmp_path / "runs")]
+    assert main([*argv, "--no-progress"]) == 0, capsys.readouterr()
     runs = sorted(p for p in (tmp_path / "runs").iterdir() if (p / "recipe.yaml").is_file())
     assert [r.name for r in runs] == ["test_cem_seed0", "test_cem_seed1"]  # the study launcher's names and logs
     assert sorted(p.name for p in (tmp_path / "runs" / "logs").glob("*.log")) == [
@@ -86,19 +90,20 @@ def test_seeds_in_parallel_processes(tmp_path):
     assert curves[0] != curves[1]  # different seeds really differ
 
 
-def test_optional_logger_missing_package_is_one_line(tmp_path):
+def test_optional_logger_missing_package_is_one_line(tmp_path, capsys):
     import importlib.util
 
     recipe = tmp_path / "r.yaml"
     raw = tiny_recipe({"type": "cem"}, steps=200, every=200)
     raw["loggers"] = ["tensorboard"]
     recipe.write_text(yaml.safe_dump(raw))
-    out = _chdrl("train", recipe, "--run-dir", tmp_path / "runs", "--no-progress")
+    code = main(["train", str(recipe), "--run-dir", str(tmp_path / "runs"), "--no-progress"])
+    err = capsys.readouterr().err
     if importlib.util.find_spec("tensorboard") is None:
-        assert out.returncode == 2 and "pip install 'chdrl[tensorboard]'" in out.stderr
+        assert code == 2 and "pip install 'chdrl[tensorboard]'" in err and err.strip().count("\n") == 0, err
         assert not (tmp_path / "runs").exists()  # nothing half-made
     else:
-        assert out.returncode == 0, out.stderr
+        assert code == 0, err
         assert list((tmp_path / "runs").rglob("events.out.tfevents*"))
 
 

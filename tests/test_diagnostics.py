@@ -14,7 +14,13 @@ from chdrl.coop.diagnostics import probe_states
 def runs(tmp_path_factory):
     out = {}
     for flag in ("true", "false"):
-        recipe = _tiny(ROOT / "recipes/cspc_hopper.yaml", ["coop.gap=0", f"diagnostics={flag}", FEWER_UPDATES])
+        recipe = _tiny(
+            ROOT / "recipes/cspc_hopper.yaml",
+            ["coop.gap=0", f"diagnostics={flag}", FEWER_UPDATES],
+            steps=1200,
+            warmup=400,
+            T=200,
+        )  # warm-up 0-400, iteration 1 400-1000, iteration 2 cut at the budget
         out[flag] = _run(tmp_path_factory.mktemp(flag), recipe)
     return out
 
@@ -42,7 +48,7 @@ def test_a_cspc_run_writes_every_diagnostic(runs):
     # every arrow at every decision (the warm-up's end and iteration 1), fired or not; f = 0 here
     for src, dst in (("sac", "ppo"), ("sac", "cem"), ("ppo", "cem")):
         gaps, fired = _rows(run, f"coop/gap_{src}_{dst}"), _rows(run, f"coop/fired_{src}_{dst}")
-        assert [s for s, _ in gaps] == [1000, 2800] == [s for s, _ in fired]
+        assert [s for s, _ in gaps] == [400, 1000] == [s for s, _ in fired]
         for (step, gap), (_, f) in zip(gaps, fired):
             assert f == float(gap > 0)
             assert f == float(any(e["summed_step"] == step and e["src"] == src and e["dst"] == dst for e in events))

@@ -56,7 +56,9 @@ def test_agent_from_outside():
         chdrl.validate_recipe(bad)
 
 
-def test_resume_and_report(tmp_path):
+def test_resume_and_report(tmp_path, monkeypatch):
+    # the report's bootstrap at 200 resamples, not the shipped 2000 (tests/test_report.py tests the statistics)
+    monkeypatch.setattr("chdrl.lab.report.stats.RESAMPLES", 200)
     out = _example("resume_and_report").main(steps=1500, out=tmp_path)
     whole, resumed, written = out["whole"], out["resumed"], out["written"]
     assert resumed.summed_steps == whole.summed_steps and resumed.curves == whole.curves  # resumed exactly

@@ -37,6 +37,15 @@ def _cli(*args, timeout=300):
     )
 
 
+def _here(capsys, *args) -> tuple[int, str]:
+    """``chdrl <args>`` through its entry point in this process (suite time: no interpreter start and torch import
+    per probe; test_help_and_version_answer_without_torch_and_list_every_exit_code runs the real command line):
+    the exit code and what it wrote to stderr."""
+    capsys.readouterr()
+    code = main([*map(str, args)])
+    return code, capsys.readouterr().err
+
+
 def _scalars(run: Path) -> dict[str, str]:
     return {
         str(p.relative_to(run)): p.read_text()
@@ -49,8 +58,8 @@ def _scalars(run: Path) -> dict[str, str]:
 def finished_run(tmp_path_factory):
     """One short finished run with two checkpoints, shared by the resume probes (each works on a copy)."""
     root = tmp_path_factory.mktemp("finished")
-    out = _cli("train", PENDULUM, *SHORT, "--run-dir", root, "--run-name", "run", "--no-progress", timeout=600)
-    assert out.returncode == 0, out.stderr
+    args = ["train", str(PENDULUM), *SHORT, "--run-dir", str(root), "--run-name", "run", "--no-progress"]
+    assert main(args) == 0  # in this process
     return root / "run"
 
 
@@ -78,8 +87,9 @@ def test_help_and_version_answer_without_torch_and_list_every_exit_code():
         assert re.search(rf"^\| {code} \|", page, re.M), f"docs/cli.md's exit-code table lacks {code}"
 
 
-def test_an_impossible_memory_is_refused_before_the_run_directory_exists(tmp_path):
-    out = _cli(
+def test_an_impossible_memory_is_refused_before_the_run_directory_exists(tmp_path, capsys):
+    code, err = _here(
+        capsys,
         "train",
         PENDULUM,
         "memory.global_capacity=1000000000000",
@@ -89,9 +99,9 @@ def test_an_impossible_memory_is_refused_before_the_run_directory_exists(tmp_pat
         "big",
         "--no-progress",
     )
-    assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert "memory.global_capacity" in out.stderr and "memmap" in out.stderr
-    assert out.stderr.strip().count("\n") == 0 and not (tmp_path / "big").exists()
+    assert code == 2 and "Traceback" not in err
+    assert "memory.global_capacity" in err and "memmap" in err
+    assert err.strip().count("\n") == 0 and not (tmp_path / "big").exists()
 
 
 def test_a_start_up_failure_leaves_no_run_directory_and_the_same_command_starts(tmp_path, monkeypatch, capsys):
@@ -122,7 +132,7 @@ def test_a_start_up_failure_leaves_no_run_directory_and_the_same_command_starts(
     assert not (tmp_path / "r" / "run.lock").exists()  # released at the end
 
 
-def test_resume_drops_damaged_lines_and_passes_over_a_corrupt_newest_checkpoint(tmp_path, finished_run):
+def test_resume_drops_damaged_lines_and_passes_over_a_corrupt_newest_checkpoint(tmp_path, finished_run, capsys):
     run = _copy(finished_run, tmp_path / "run")
     newest, older = list_checkpoints(run)[-1], list_checkpoints(run)[-2]
     newest.write_bytes(newest.read_bytes()[:300])  # truncated while written by hand or a failing disk
@@ -130,25 +140,25 @@ def test_resume_drops_damaged_lines_and_passes_over_a_corrupt_newest_checkpoint(
         fh.write("garbage,,\n")
     with open(run / "events.jsonl", "a") as fh:
         fh.write('{"summed_step": 12')  # half a line: the process died mid-write
-    out = _cli("train", "--resume", run, "--no-progress", timeout=600)
-    assert out.returncode == 0, out.stderr
-    warnings = [line for line in out.stderr.splitlines() if "warning" in line]
-    assert any(newest.name in line and f"older {older.name}" in line for line in warnings), out.stderr
-    assert any("dropped 2 damaged line(s)" in line for line in warnings), out.stderr
+    code, err = _here(capsys, "train", "--resume", run, "--no-progress")
+    assert code == 0, err
+    warnings = [line for line in err.splitlines() if "warning" in line]
+    assert any(newest.name in line and f"older {older.name}" in line for line in warnings), err
+    assert any("dropped 2 damaged line(s)" in line for line in warnings), err
     assert _scalars(run) == _scalars(finished_run)  # resumed from 800 exactly: the same rows to the end
 
 
-def test_a_second_writer_is_refused_naming_the_holder(tmp_path, finished_run):
+def test_a_second_writer_is_refused_naming_the_holder(tmp_path, finished_run, capsys):
     run = _copy(finished_run, tmp_path / "run")
     holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)", "chdrl"])  # a live chdrl pid
     try:
         (run / "run.lock").write_text(f"{holder.pid}\n")
-        out = _cli("train", "--resume", run, "--no-progress")
-        assert out.returncode == 2 and f"being written by chdrl process {holder.pid}" in out.stderr
-        assert out.stderr.strip().count("\n") == 0
+        code, err = _here(capsys, "train", "--resume", run, "--no-progress")
+        assert code == 2 and f"being written by chdrl process {holder.pid}" in err
+        assert err.strip().count("\n") == 0
     finally:
         holder.kill()
         holder.wait()
-    out = _cli("train", "--resume", run, "--no-progress", timeout=600)  # a stale lock (its process gone) is taken
-    assert out.returncode == 0, out.stderr
+    code, err = _here(capsys, "train", "--resume", run, "--no-progress")  # a stale lock (its process gone) is taken
+    assert code == 0, err
     assert not (run / "run.lock").exists()

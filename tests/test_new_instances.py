@@ -53,12 +53,12 @@ def test_instances_keep_cspcs_hierarchy_and_settings():
 
 
 def _tiny(path, worker: bool, extra=()):
-    """Pendulum (200-step episodes): T_g 600, T 400; A2C rollouts of 100, PPO's of 200 and CEM / CMA-ES episodes
+    """Pendulum (200-step episodes): T_g 400, T 400; A2C rollouts of 100, PPO's of 200 and CEM / CMA-ES episodes
     divide T exactly."""
     over = [
         "env=Pendulum-v1",
-        "total_steps=1800",
-        "coop.warmup_steps=600",
+        "total_steps=1600",
+        "coop.warmup_steps=400",
         "coop.iteration_steps=400",
         "coop.gap=always",
         "network.hidden=[16,16]",
@@ -109,12 +109,12 @@ def test_instance_runs_with_all_three_transfer_edges(tmp_path, path, worker, loc
     glob = recipe.coop.global_agent
     summary, events = _run(tmp_path, recipe)
     on, pop = local
-    # warm-up 600 (global alone); iteration 1: population 400 (two episodes), on-policy 400, global 400
-    assert summary["summed_steps"] == 1800
-    assert summary["agent_steps"] == {glob: 1000, on: 400, pop: 400}
-    assert summary["global_updates"] == 1800 - 200
+    # warm-up 400 (global alone); iteration 1: population 400 (two episodes), on-policy 400, global 400
+    assert summary["summed_steps"] == 1600
+    assert summary["agent_steps"] == {glob: 800, on: 400, pop: 400}
+    assert summary["global_updates"] == 1600 - 200
     arrows = {(glob, on, None), (glob, pop, 0), (on, pop, 1)}
-    for step, iteration in ((600, 0), (1800, 1)):
+    for step, iteration in ((400, 0), (1600, 1)):
         at = [e for e in events if e["summed_step"] == step]
         assert {(e["src"], e["dst"], e["member"]) for e in at} == arrows
         assert all(e["iteration"] == iteration for e in at)

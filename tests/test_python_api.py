@@ -41,7 +41,8 @@ def sac_recipe(env="Pendulum-v1", steps=1200):
 
 def test_a_run_without_run_dir_writes_nothing_and_computes_what_a_run_with_one_does(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    overrides = ["coop.gap=always"]  # every arrow fires at every scoring: events to compare at a tiny budget
+    # every arrow fires at every scoring: events to compare at a tiny budget; small networks, one episode a scoring
+    overrides = ["coop.gap=always", "network.hidden=[16,16]", "eval.episodes=1", "eval.heldout_episodes=1"]
     bare = chdrl.Run.from_recipe(cspc_recipe(1500), overrides).fit()
     assert os.listdir(tmp_path) == []  # no file at all, not even the recipe's default runs/ folder
     assert bare.run_dir is None and isinstance(bare, chdrl.RunResult)
@@ -71,9 +72,9 @@ def test_an_env_factory_is_used_for_every_env_the_run_makes(tmp_path, monkeypatc
         made.append(1)
         return GymEnv("Pendulum-v1")
 
-    result = chdrl.Run.from_recipe(sac_recipe(env="MyPendulum"), env_factory=factory).fit()
+    result = chdrl.Run.from_recipe(sac_recipe(env="MyPendulum", steps=600), env_factory=factory).fit()
     # training env, evaluation env, the diagnostics' probe env, the held-out env (final and best)
-    assert len(made) >= 4 and result.summed_steps >= 1200 and set(result.curves) == {"sac"}
+    assert len(made) >= 4 and result.summed_steps >= 600 and set(result.curves) == {"sac"}
     assert os.listdir(tmp_path) == []
     with pytest.raises(chdrl.core.errors.RecipeError, match="unknown gymnasium env id 'NoSuchEnv'"):
         chdrl.Run.from_recipe(sac_recipe(env="NoSuchEnv"))

@@ -306,13 +306,15 @@ def test_a_run_writes_both_maxima_and_reports_the_one_its_recipe_names(tmp_path)
 
     from chdrl.core.curves import from_first_iteration
 
-    recipe = tiny_coop_recipe(CSPC, ["eval.max_from=first_iteration", "agents.sac.updates_per_step=0.25"])
+    recipe = tiny_coop_recipe(
+        CSPC, ["eval.max_from=first_iteration", "agents.sac.updates_per_step=0.25"], steps=1200, warmup=400, T=200
+    )  # scorings at 0, 200, 400 (the warm-up's), 1000 and 1200
     summary, _, _ = run_recipe(tmp_path, recipe)
     curve = [tuple(c) for c in summary["curve"]]
     assert summary["max_all_scorings"] == max(v for _, v in curve)
-    assert summary["max_from_first_iteration"] == max(v for _, v in from_first_iteration(curve, 1000))
+    assert summary["max_from_first_iteration"] == max(v for _, v in from_first_iteration(curve, 400))
     assert summary["best_score"] == summary["max_from_first_iteration"]
-    assert [s for s, _ in from_first_iteration(curve, 1000)] == [s for s, _ in curve if s > 1000]
+    assert [s for s, _ in from_first_iteration(curve, 400)] == [s for s, _ in curve if s > 400] == [1000, 1200]
 
 
 @pytest.mark.parametrize("action_map", ["clip", "squash"])

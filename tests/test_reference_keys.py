@@ -116,7 +116,9 @@ def test_sampled_scoring_changes_scores_not_training(tmp_path):
     do not touch training's streams), their scores do not, and each sampled score is marked."""
     runs = {}
     for name, agents in (("det", "[]"), ("sampled", "[sac,ppo]")):
-        recipe = tiny_coop_recipe(CSPC, [f"eval.sampled_agents={agents}", FEWER_UPDATES], steps=1000)
+        recipe = tiny_coop_recipe(
+            CSPC, [f"eval.sampled_agents={agents}", FEWER_UPDATES], steps=400, warmup=400, T=200
+        )  # the warm-up alone: SAC's two episodes, scored at 0, 200 and 400; PPO and CEM at 0 and 400
         runs[name] = run_recipe(tmp_path / name, recipe)[2]
     read = {
         k: {f: (d / f"scalars/sac/{f}.csv").read_text() for f in ("train_return", "eval_score")}
@@ -136,9 +138,10 @@ def test_turn_lengths(tmp_path, turns):
     recipe = tiny_coop_recipe(
         CSPC,
         [f"coop.turns={turns}", "agents.cem.pop_size=4", "agents.cem.parents=2", FEWER_UPDATES],
-        steps=1000 + 3 * 800,
+        steps=400 + 3 * 800,
+        warmup=400,
         T=300,
-    )
+    )  # the warm-up, then an iteration of three 800-step turns (reference)
     summary, _, run = run_recipe(tmp_path, recipe)
 
     def turns_of(agent):

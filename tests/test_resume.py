@@ -46,6 +46,14 @@ def _cmd(*args):
     return [sys.executable, "-m", "chdrl.cli", "train", *map(str, args), "--no-progress"]
 
 
+def _resume_here(run: Path, capsys) -> None:
+    """``chdrl train --resume`` in this process (suite time: no interpreter start and torch import; the run it
+    resumes was stopped in a process of its own, and a seed computes the same in either)."""
+    capsys.readouterr()
+    code = main(["train", "--resume", str(run), "--no-progress"])
+    assert code == 0, capsys.readouterr().err
+
+
 def _scalars(run: Path) -> dict[str, str]:
     return {
         str(p.relative_to(run)): p.read_text()
@@ -95,7 +103,7 @@ def uninterrupted(recipe_file, tmp_path_factory):
     return run
 
 
-def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uninterrupted):
+def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uninterrupted, capsys):
     """One process here; with PPO and CEM in the worker process (their state and its RNG in the checkpoint) the
     dead-worker test below resumes exactly too."""
     worker = False
@@ -118,8 +126,7 @@ def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uni
     killed_at = int(list_checkpoints(run_b)[-1].stem.split("_")[1])
     assert 0 < killed_at < 1400
 
-    resumed = subprocess.run(_cmd("--resume", run_b), capture_output=True, text=True, timeout=600)
-    assert resumed.returncode == 0, resumed.stderr
+    _resume_here(run_b, capsys)
     sa, sb = (json.loads((r / "summary.json").read_text()) for r in (run_a, run_b))
     assert sa["summed_steps"] == sb["summed_steps"] == 1400
     assert sa["curves"] == sb["curves"]  # identical eval scores on CPU
@@ -141,7 +148,9 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-def test_a_dead_worker_ends_the_run_in_seconds_and_resume_continues_exactly(tmp_path, recipe_file, uninterrupted):
+def test_a_dead_worker_ends_the_run_in_seconds_and_resume_continues_exactly(
+    tmp_path, recipe_file, uninterrupted, capsys
+):
     """SIGKILL the agent worker (PPO and CEM): the main process, which would have waited on it forever, stops
     within seconds with one line naming the agents and the latest checkpoint (exit 4), and --resume then ends
     exactly like the run that was never stopped."""
@@ -175,8 +184,7 @@ def test_a_dead_worker_ends_the_run_in_seconds_and_resume_continues_exactly(tmp_
     assert "the agent worker holding ppo, cem died" in last or "the agent worker holding cem, ppo died" in last, last
     (run,) = tmp_path.iterdir()
     assert "SIGKILL" in last and str(list_checkpoints(run)[-1]) in last and "--resume" in last
-    resumed = subprocess.run(_cmd("--resume", run), capture_output=True, text=True, timeout=600)
-    assert resumed.returncode == 0, resumed.stderr
+    _resume_here(run, capsys)  # its worker process started anew by the resumed run
     assert _scalars(run) == _scalars(uninterrupted(True))
 
 
@@ -187,7 +195,7 @@ def _rows(run: Path, upto: int) -> dict[str, list[str]]:
     }
 
 
-def test_a_signal_says_what_follows_then_checkpoints_and_exits(tmp_path, recipe_file, uninterrupted):
+def test_a_signal_says_what_follows_then_checkpoints_and_exits(tmp_path, recipe_file, uninterrupted, capsys):
     """The signal goes to the whole process group (a terminal's Ctrl-C reaches the worker too): the worker
     ignores it; the main process says at once what happens next, cuts the turn at its next chunk, writes a
     checkpoint, says where, and exits 128 + signal. The resumed run has the uninterrupted run's rows up to
@@ -228,8 +236,7 @@ def test_a_signal_says_what_follows_then_checkpoints_and_exits(tmp_path, recipe_
     (ckpt,) = list_checkpoints(run)
     assert str(ckpt) in last and not (run / "summary.json").exists()
     cut = int(ckpt.stem.split("_")[1])
-    out = subprocess.run(_cmd("--resume", run), capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr
+    _resume_here(run, capsys)
     # the same run before the cut (at the cut: the cut turn's end, a scoring the uninterrupted run made later)
     assert _rows(run, cut - 1) == _rows(uninterrupted(True), cut - 1)
 
@@ -247,11 +254,11 @@ def test_a_resume_from_a_stop_continues_the_schedule_as_cut(tmp_path):
     recipe = tiny_coop_recipe(
         ROOT / "recipes/cspc_hopper.yaml",
         ["agents.sac.updates_per_step=0.25", "checkpoint.every=null"],
-        steps=2800,
-        warmup=600,
+        steps=2000,
+        warmup=400,
         T=600,
-    )
-    AT = 1400  # after PPO's first rollout of its turn (1200-1800): the next rollout, ending at 1600, ends the turn
+    )  # warm-up 0-400, CEM 400-1000, PPO 1000-1600 (cut at 1400), SAC 1400-2000
+    AT = 1200  # after PPO's first rollout of its turn (1000-1600): the next rollout, ending at 1400, ends the turn
 
     def cut_hook(run: Run, stop: bool):
         fired = []
@@ -275,9 +282,9 @@ def test_a_resume_from_a_stop_continues_the_schedule_as_cut(tmp_path):
     fired = cut_hook(run_a, stop=False)
     run_a.train()
     log_a.close()
-    assert fired == [AT, 1600]
+    assert fired == [AT, 1400]
     ppo_turns = (log_a.dir / "scalars/ppo/turn_steps.csv").read_text().split()
-    assert ppo_turns[0] == "1600,400.0"  # the cut turn: 400 of its 600 steps
+    assert ppo_turns[0] == "1400,400.0"  # the cut turn: 400 of its 600 steps
 
     log_b = RunLog(recipe, root=tmp_path / "b")
     run_b = Run(recipe, log_b, progress=False)
@@ -285,7 +292,7 @@ def test_a_resume_from_a_stop_continues_the_schedule_as_cut(tmp_path):
     with pytest.raises(RunStopped) as stopped:
         run_b.train(handle_signals=True)  # chdrl train's checkpoint-on-signal
     log_b.close()
-    assert stopped.value.summed_step == 1600
+    assert stopped.value.summed_step == 1400
     state = load_checkpoint(latest_checkpoint(log_b.dir))
     assert state["hooks"]["replay"]["owed"] > 0  # the rollout's gradient steps: made after the resume
     log_b = RunLog(recipe, existing=log_b.dir)
@@ -320,10 +327,12 @@ def test_truncated_checkpoint_is_a_one_line_error(tmp_path):
 
 
 def test_resume_bad_input_exit_2(tmp_path, recipe_file, capsys):
-    out = subprocess.run(_cmd("--resume", tmp_path / "nope"), capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2 and "not found" in out.stderr and "Traceback" not in out.stderr
+    # the command's entry point in this process (tests/test_cli.py runs the real command line's exit 2)
+    assert main(["train", "--resume", str(tmp_path / "nope"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "not found" in err and "Traceback" not in err and err.strip().count("\n") == 0, err
     (tmp_path / "empty").mkdir()
-    assert main(["train", "--resume", str(tmp_path / "empty"), "--no-progress"]) == 2  # the same entry point
+    assert main(["train", "--resume", str(tmp_path / "empty"), "--no-progress"]) == 2
     assert "not a chdrl run directory" in capsys.readouterr().err
     (tmp_path / "empty" / "recipe.yaml").write_text(recipe_file.read_text())
     assert main(["train", "--resume", str(tmp_path / "empty"), "--no-progress"]) == 2

@@ -91,28 +91,16 @@ def test_a_poisoned_reward_stops_the_run_with_exit_3_and_its_checkpoint_resumes(
     assert [int(r.split(",")[0]) for r in _rows(run)] == [0, 300, 600, 900, 1200]
 
 
-def test_a_learning_rate_far_too_large_is_one_line_not_a_torch_traceback(tmp_path):
-    out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "chdrl.cli",
-            "train",
-            str(ROOT / "recipes/pendulum/sac.yaml"),
-            "agents.sac.lr=1e30",
-            "total_steps=1500",
-            "--run-dir",
-            str(tmp_path),
-            "--no-progress",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert out.returncode == 3, out.stderr
-    last = out.stderr.strip().splitlines()[-1]
+def test_a_learning_rate_far_too_large_is_one_line_not_a_torch_traceback(tmp_path, tiny_sac, capsys):
+    # the command's entry point in this process, on the shipped recipe made tiny (it diverges at its first updates)
+    argv = ["train", str(ROOT / "recipes/pendulum/sac.yaml"), *tiny_sac, "agents.sac.lr=1e30", "--run-dir"]
+    code = cli.main([*argv, str(tmp_path), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 3, err
+    last = err.strip().splitlines()[-1]
     assert last.startswith("chdrl: stopped: agent 'sac': non-finite") and "summed step" in last
-    assert "Traceback" not in out.stderr
+    assert "Traceback" not in err
+    assert not (_only_run(tmp_path) / "summary.json").exists()
 
 
 def test_failing_compile_falls_back_to_eager_with_one_warning(tmp_path, monkeypatch, capsys):

@@ -76,7 +76,8 @@ class _Ended:
     def poll(self) -> int:
         return self.returncode
 
-    wait = poll
+    def wait(self, timeout: float | None = None) -> int:
+        return self.returncode
 
 
 @contextlib.contextmanager
@@ -94,7 +95,7 @@ def _runs_here():
         assert cmd[1:4] == ["-m", "chdrl.cli", "train"] and stderr == subprocess.STDOUT, cmd
         with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stdout):
             mp.setenv("CHDRL_CORES", env["CHDRL_CORES"])
-            code = main(cmd[4:])
+            code = main(cmd[3:])
         return _Ended(code)
 
     with pytest.MonkeyPatch.context() as mp:  # the study module's Popen only (a run's own git calls keep theirs)
@@ -394,11 +395,12 @@ def test_bad_study_file_is_one_line(recipes, tmp_path, change, words):
     assert words in str(info.value) and "\n" not in str(info.value)
 
 
-def test_bad_study_file_cli_exit_2(recipes, tmp_path):
+def test_bad_study_file_cli_exit_2(recipes, tmp_path, capsys):
     path = _write_study(tmp_path / "s", "results", recipes=["missing.yaml"])
-    out = subprocess.run(_study_cmd(path), capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2 and "not found" in out.stderr and "Traceback" not in out.stderr
-    assert out.stderr.strip().count("\n") == 0
+    # the command's entry point in this process (test_ray_bad_input_is_one_line runs the real command line)
+    assert main(["study", str(path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "not found" in err and "Traceback" not in err and err.strip().count("\n") == 0, err
 
 
 def test_run_locked_by_a_live_process_is_refused(recipes):
