@@ -44,19 +44,19 @@ def test_reinjection_writes_the_stored_policy_into_every_later_generation(small_
     hook = PolicyTransferHook(p, recipe.coop.transfers, recipe.coop.gap, reinject=reinject)
     hook.step({"sac": 500.0, "ppo": 450.0, "cem": 100.0})  # sac -> cem only (ppo -> cem: 350 > 100 too)
     transferred = _vec(sac.mean_policy)
-    assert hook.on_turn_start("cem") == []  # the member holds it already: nothing written again
+    assert hook.before_turn("cem") == []  # the member holds it already: nothing written again
     with torch.no_grad():
         for param in sac.mean_policy.parameters():  # SAC learns on
             param.add_(0.1)
     _new_generation(cem)
     drawn = cem.population[0].clone()
     assert not torch.equal(drawn, transferred)
-    events = hook.on_turn_start("cem")
+    events = hook.before_turn("cem")
     if reinject:
         assert [(e.src, e.dst, e.member) for e in events] == [("sac", "cem", 0), ("ppo", "cem", 1)]
         torch.testing.assert_close(cem.population[0], transferred, rtol=0, atol=0)
         assert cem.fitness[0] is None and cem.fitness[1] is None  # played again this generation
-        assert hook.on_turn_start("ppo") == []  # only the receiver's turns
+        assert hook.before_turn("ppo") == []  # only the receiver's turns
     else:
         assert events == [] and torch.equal(cem.population[0], drawn)
     state = checkpoint_roundtrip(hook.state_dict())  # the stored policies resume with the run
@@ -76,7 +76,7 @@ def test_reinjections_are_events_and_scalars(tmp_path):
     try:
         run.transfer.step({"sac": 500.0, "ppo": 200.0, "cem": 0.0})
         _new_generation(run.pool.agents["cem"])
-        run.transfer.on_turn_start("cem")
+        run.transfer.before_turn("cem")
     finally:
         run.close()
         log.close()

@@ -57,7 +57,7 @@ class CooperativeLoop:
             # line 2: the global agent alone for T_g (the warm-up); lines 3-4: each agent of the order, T steps
             name, steps, phase = self.schedule.next_turn()
             if self.transfer is not None:
-                self.transfer.on_turn_start(name)  # CE, coop.reinject: a member's received policy written again
+                self.transfer.before_turn(name)  # CE, coop.reinject: a member's received policy written again
             for chunk in self.schedule.turn(name, steps, phase):  # line 4: TRAIN(a, M_l, M_g, T), chunk by chunk
                 self.step(chunk)
 

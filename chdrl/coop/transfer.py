@@ -9,7 +9,7 @@ agent is marked as having accepted a transfer, which opens the local memory to i
 Re-injection (``coop.reinject``, the reference's behaviour): the authors' code never resets its
 "transferred" flags, so after a transfer into a population member every later turn of the population
 agent starts by writing the source's newest transferred policy into that member again
-(:meth:`PolicyTransferHook.on_turn_start`, which the loop calls before each turn); each such write is an
+(:meth:`PolicyTransferHook.before_turn`, which the loop calls before each turn); each such write is an
 event of kind ``reinjection``. Off, a member is written once, at the transfer. PPO's optimizer moments
 are reset after it receives new weights (a reference-code flaw, fixed). All decisions of an iteration
 are taken on the same scores and the policies as they were scored (sources are snapshotted before any
@@ -360,7 +360,7 @@ class PolicyTransferHook(TrainerHook):
                 self.on_event(event)
         return new
 
-    def on_turn_start(self, name: str) -> list[ReinjectionEvent]:
+    def before_turn(self, name: str) -> list[ReinjectionEvent]:
         """``coop.reinject``: before a turn of ``name``, write each member it received into the newest stored
         policy of that member's source again (where a new generation drew the member anew since)."""
         if not self.reinject:
