@@ -558,7 +558,7 @@ def cooperation(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list[dict
             fired[pair] = fired.get(pair, 0) + 1
         leads = dict.fromkeys(run.curves, 0)  # who holds the pool's best score at each scoring within the budget
         for step, latest in run.scorings():
-            if step <= run.total_steps:
+            if run.total_steps is None or step <= run.total_steps:
                 leads[max(latest, key=latest.get)] += 1
         within = capped(run.curves, run.total_steps)
         memory = run.path / "scalars" / "memory"
