@@ -3,6 +3,7 @@ into a fresh venv (no network: its dependencies are this venv's site-packages) r
 tiny training from its own files, not from this checkout."""
 
 import json
+import os
 import subprocess
 import sys
 import sysconfig
@@ -38,6 +39,8 @@ def test_the_wheel_builds_passes_twine_and_trains_from_a_fresh_venv(tmp_path, ti
     assert not any(n.startswith(("tests/", "bench/", "results/")) for n in names)
 
     venv = tmp_path / "venv"
+    # the installed wheel alone: no PYTHONPATH of the caller's (a checkout on it would shadow the wheel)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
     site = Path(
         subprocess.run(
@@ -67,6 +70,7 @@ def test_the_wheel_builds_passes_twine_and_trains_from_a_fresh_venv(tmp_path, ti
         capture_output=True,
         text=True,
         timeout=300,
+        env=env,
     )
     where = subprocess.run(
         [str(venv / "bin/python"), "-c", "import chdrl; print(chdrl.__file__)"],
@@ -74,9 +78,12 @@ def test_the_wheel_builds_passes_twine_and_trains_from_a_fresh_venv(tmp_path, ti
         capture_output=True,
         text=True,
         check=True,
+        env=env,
     ).stdout.strip()
     assert where.startswith(str(site)), where
-    version = subprocess.run([str(venv / "bin/chdrl"), "--version"], capture_output=True, text=True, timeout=60)
+    version = subprocess.run(
+        [str(venv / "bin/chdrl"), "--version"], capture_output=True, text=True, timeout=60, env=env
+    )
     assert version.returncode == 0 and version.stdout.strip() == "chdrl 0.1.0"
     run = subprocess.run(
         [
@@ -92,6 +99,7 @@ def test_the_wheel_builds_passes_twine_and_trains_from_a_fresh_venv(tmp_path, ti
         capture_output=True,
         text=True,
         timeout=300,
+        env=env,
     )
     assert run.returncode == 0, run.stderr[-2000:]
     (summary,) = (tmp_path / "runs").glob("*/summary.json")
