@@ -399,6 +399,29 @@ def test_agents_plot_marks_each_transfer(runs, tmp_path, monkeypatch):
     assert lines == [120]  # events.jsonl's one transfer, at its summed step
 
 
+def test_plots_stop_at_each_runs_budget(tmp_path, monkeypatch):
+    """A scoring or a transfer past a run's budget (its last turn ran over) is plotted nowhere: not in the agents'
+    curves, the transfer marks, nor the methods' mean curve."""
+    import matplotlib.axes
+
+    from chdrl.lab.report.plots import mean_std_curve, plot_agents
+    from chdrl.lab.report.runs import load_run
+
+    curves = {"sac": [(0, 1.0), (100, 5.0), (200, 6.0), (240, 90.0)], "ppo": [(0, 2.0), (100, 3.0), (240, 80.0)]}
+    events = [{"kind": "transfer", "summed_step": s, "src": "sac", "dst": "ppo"} for s in (150, 230)]
+    run = load_run(_write_run(tmp_path / "runs", "cspc_0", "CSPC", 0, curves, events, total_steps=200))
+    xs, marks = [], []
+    real_plot, real_vline = matplotlib.axes.Axes.plot, matplotlib.axes.Axes.axvline
+    monkeypatch.setattr(
+        matplotlib.axes.Axes, "plot", lambda ax, x, *a, **kw: xs.extend(x) or real_plot(ax, x, *a, **kw)
+    )
+    monkeypatch.setattr(matplotlib.axes.Axes, "axvline", lambda ax, x, **kw: marks.append(x) or real_vline(ax, x, **kw))
+    plot_agents(run, tmp_path)
+    assert max(xs) == 200 and marks == [150]
+    grid, mean, _ = mean_std_curve([run])
+    assert grid[-1] == 200 and mean.max() == 6.0  # the pool curve to 200: sac's 6.0 its best
+
+
 def _write_scalars(run, rows: dict):
     for key, values in rows.items():
         (run / "scalars" / key).parent.mkdir(exist_ok=True)

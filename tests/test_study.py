@@ -502,6 +502,24 @@ def test_status_flag_starts_nothing(recipes, capsys):
     assert not (path.parent / "results").exists()  # no folder, log or lock made
 
 
+def test_status_counts_a_finished_runs_scores_only_to_its_budget(recipes, reference, capsys):
+    """A finished run whose curve holds a scoring past its budget (as a run made before the cap may) shows, in
+    --status, its latest, final and best score as the report counts them: that scoring is left out of each."""
+    path = _write_study(recipes.parent / "capped", "results", seeds=[0])
+    run = path.parent / "results" / "tiny_sac_seed0"
+    shutil.copytree(reference / "tiny_sac_seed0", run)
+    curve = run / "scalars" / "sac" / "eval_score.csv"
+    rows = [(int(s), float(v)) for s, v in (line.split(",") for line in curve.read_text().split())]
+    assert rows[-1][0] <= TOTAL
+    curve.write_text(curve.read_text() + f"{TOTAL + 500},99999.0\n")  # a scoring past the budget, the best
+    summary = json.loads((run / "summary.json").read_text())
+    (run / "summary.json").write_text(json.dumps({**summary, "final_score": 99999.0, "best_score": 99999.0}))
+    assert main(["study", str(path), "--status"]) in (0, None)
+    (line,) = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| tiny_sac_seed0 |")]
+    final, best = rows[-1][1], max(v for _, v in rows)
+    assert f"| sac {final:.1f} | {final:.1f} / {best:.1f} |" in line and "99999" not in line, line
+
+
 def test_status_names_a_run_whose_last_process_failed(recipes, capsys):
     """A run whose last process ended in a traceback is flagged with its log; one whose failed process was
     followed by another (a resume) is not."""

@@ -333,9 +333,28 @@ def last_process_failed(log: Path) -> bool:
     return "Traceback (most recent call last)" in text[text.rfind(LAUNCH_MARK) + 1 :]
 
 
+def _finished_figures(run_dir: Path) -> tuple[dict[str, float], str, str]:
+    """A finished run's latest score of each agent, and its final / best score as the report counts them, all
+    capped at its budget (a scoring past ``total_steps``, which a run made before the cap may hold, counts in
+    none), and its wall time."""
+    from chdrl.core.curves import capped
+    from chdrl.lab.report.runs import ReportError, load_run
+
+    summary = json.loads((run_dir / "summary.json").read_text())  # valid JSON: plan() read it as finished
+    wall = f"{summary['wall_time_s']:.0f}" if "wall_time_s" in summary else "-"
+    try:
+        record = load_run(run_dir)
+        budget = record.budget
+        latest = {a: c[-1][1] for a, c in capped(record.curves, budget).items() if c}
+        return latest, f"{record.final_return_at(budget):.1f} / {record.max_average_return_at(budget):.1f}", wall
+    except (ReportError, ValueError, IndexError):  # no scoring within the budget, or files the report refuses
+        return {}, "-", wall
+
+
 def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> str:
     """``chdrl study STUDY --status``: each run's state (finished, running, resumes at its checkpoint, starts) with
-    its latest summed step and scores, read from the folders only: nothing is started, locked or changed."""
+    its latest summed step and scores, read from the folders only: nothing is started, locked or changed. A
+    finished run's scores count only its scorings within the budget, as the report's figures do."""
     study = path if isinstance(path, Study) else load_study(path)
     checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
     runs = plan(study, checkpoint_dir, check_locks=False)
@@ -362,13 +381,10 @@ def study_status(path: str | Path, checkpoint_dir: str | Path | None = None) -> 
                 f"; {pace[0]:.{0 if pace[0] >= 10 else 1}f} steps/s, ~{pace[1] / 60:.0f} min left" if pace else ""
             )
             where += f" (pids {' '.join(map(str, holders))}{shown_pace})"
-        shown = ", ".join(f"{a} {v:.1f}" for a, v in sorted(scores.items())) or "-"
         final = wall = "-"
-        if state == "finished":  # the summary's figures (a summary plan() read as finished is valid JSON)
-            summary = json.loads((run.dir / "summary.json").read_text())
-            if "final_score" in summary and "best_score" in summary:
-                final = f"{summary['final_score']:.1f} / {summary['best_score']:.1f}"
-            wall = f"{summary['wall_time_s']:.0f}" if "wall_time_s" in summary else "-"
+        if state == "finished":
+            scores, final, wall = _finished_figures(run.dir)
+        shown = ", ".join(f"{a} {v:.1f}" for a, v in sorted(scores.items())) or "-"
         lines.append(f"| {run.name} | {state} | {where} | {shown} | {final} | {wall} |")
     order = ("finished", "running", "resumes", "starts")
     head = f"study {study.source}: {len(runs)} runs at {study.total_steps} summed steps: " + ", ".join(

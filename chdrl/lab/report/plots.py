@@ -1,7 +1,7 @@
 """Figures as PNG (matplotlib, no display): learning curves (mean +- std over seeds per method, x = summed
 env steps, the env's common budget marked), each cooperative run's agents with its transfer events
 marked and its diagnostics (``diagnostics: true``) as one figure of panels, and rliable's performance profile
-across envs."""
+across envs. Every scoring is plotted to its run's budget, as the tables count it."""
 
 from __future__ import annotations
 
@@ -14,13 +14,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
+from chdrl.core.curves import capped  # noqa: E402
 from chdrl.lab.report.runs import RunRecord, read_curve  # noqa: E402
 from chdrl.lab.report.tables import env_budgets, group, method_matrices, steps_label  # noqa: E402
 
 
 def mean_std_curve(members: list[RunRecord], points: int = 100):
-    """Seeds' pool curves on a common grid of summed steps (linear interpolation), up to the shortest run."""
-    curves = [np.array(r.pool_curve, dtype=float) for r in members]
+    """Seeds' pool curves on a common grid of summed steps (linear interpolation), up to the shortest run; each
+    run's curve to its budget (a scoring past it is in no figure)."""
+    curves = [np.array(r.pool_curve_to(r.budget), dtype=float) for r in members]
     end = min(c[-1, 0] for c in curves)
     grid = np.linspace(0, end, points)
     values = np.stack([np.interp(grid, c[:, 0], c[:, 1]) for c in curves])
@@ -68,20 +70,25 @@ def plot_methods(runs: list[RunRecord], out: Path) -> list[Path]:
 
 
 def plot_agents(run: RunRecord, out: Path) -> Path:
+    """Each agent's eval curve and the transfers between them, to the run's budget (a scoring or a transfer past
+    it, after a last turn that ran over, is left out, as in every table)."""
     fig, ax = plt.subplots(figsize=(6, 4))
     colors = {}
-    for agent, curve in run.curves.items():
+    for agent, curve in capped(run.curves, run.budget).items():
+        if not curve:
+            continue
         steps, scores = zip(*curve)
         (line,) = ax.plot(steps, scores, marker=".", label=agent)
         colors[agent] = line.get_color()
     top = ax.get_xaxis_transform()  # x in data, y in axes fraction: a tick at the top edge
-    for event in run.transfers:  # a transfer: a line and a tick in the receiver's colour at its summed step
+    transfers = [e for e in run.transfers if e["summed_step"] <= run.budget]
+    for event in transfers:  # a transfer: a line and a tick in the receiver's colour at its summed step
         color = colors.get(event["dst"], "grey")
         ax.axvline(event["summed_step"], color=color, alpha=0.5, linewidth=1, linestyle="--")
         ax.plot([event["summed_step"]], [1.0], marker="v", color=color, transform=top, clip_on=False)
-    if run.transfers:
+    if transfers:
         ax.plot([], [], color="grey", linestyle="--", marker="v", label="transfer (receiver's colour)")
-    n = len(run.transfers)
+    n = len(transfers)
     ax.set_title(f"{run.method} {run.env} seed {run.seed}: {n} transfer{'' if n == 1 else 's'}")
     return _save(fig, ax, out / f"agents_{run.path.name}.png")
 
@@ -130,7 +137,7 @@ def plot_diagnostics(run: RunRecord, out: Path) -> Path | None:
             (
                 f"global agent {glob}",
                 "average return",
-                [("eval score", *zip(*run.curves[glob]), {"marker": "o"})] + returns,
+                [("eval score", *zip(*capped(run.curves, run.budget)[glob]), {"marker": "o"})] + returns,
             )
         )
     panels.append(("episode lengths", "steps", sum((series(f"{a}/train_length", a) for a in agents), [])))
