@@ -1,11 +1,13 @@
 """Helpers the test files share (``from helpers import ...``; pytest puts tests/ on ``sys.path`` when it loads
 tests/conftest.py, which keeps the fixtures and hooks): tiny recipes, a run of one, checkpoint round trips,
-seeded pools."""
+seeded pools, a finished run's folder for the report."""
 
 import io
 import json
+from pathlib import Path
 
 import torch
+import yaml
 
 from chdrl.config import load_recipe
 from chdrl.coop import train
@@ -114,3 +116,32 @@ def with_adam_moments(agent) -> None:
     for _ in agent.explore(64):
         pass
     assert agent.pi_optimizer.state and agent.vf_optimizer.state
+
+
+def finished_sac_run(root, name: str, seed: int, *, events=(), code_parts=None):
+    """A finished SAC run's folder as a run writes it (recipe, eval curve, summary), 200 summed steps on
+    Hopper-v5, scores 1, 10 + seed, 20 + seed; ``events``: its events.jsonl lines; ``code_parts``: a
+    ``code_parts.json``'s parts (None: no such file)."""
+    run = Path(root) / name
+    (run / "scalars" / "sac").mkdir(parents=True)
+    (run / "recipe.yaml").write_text(
+        yaml.safe_dump({"name": name, "method": "SAC", "env": "Hopper-v5", "seed": seed, "total_steps": 200})
+    )
+    curve = [(0, 1.0), (100, 10.0 + seed), (200, 20.0 + seed)]
+    (run / "scalars/sac/eval_score.csv").write_text("".join(f"{s},{v}\n" for s, v in curve))
+    if events:
+        (run / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    summary = {
+        "method": "SAC",
+        "env": "Hopper-v5",
+        "seed": seed,
+        "summed_steps": 200,
+        "final_score": curve[-1][1],
+        "best_score": curve[-1][1],
+        "elite_agent": "sac",
+        "curves": {"sac": [list(r) for r in curve]},
+    }
+    (run / "summary.json").write_text(json.dumps(summary))
+    if code_parts is not None:
+        (run / "code_parts.json").write_text(json.dumps({"parts": code_parts}))
+    return run

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from helpers import finished_sac_run
 from scipy.stats import trim_mean
 
 from chdrl.core.curves import capped, elite_of, final_k, from_first_iteration, pool_curve
@@ -280,27 +280,7 @@ def past_budget(r) -> bool:
 
 
 def _tiny_run(root: Path, name: str, seed: int, parts: list[dict] | None) -> Path:
-    path = root / name
-    (path / "scalars" / "sac").mkdir(parents=True)
-    (path / "recipe.yaml").write_text(
-        yaml.safe_dump({"name": name, "method": "SAC", "env": "Hopper-v5", "seed": seed, "total_steps": 200})
-    )
-    curve = [(0, 1.0), (100, 10.0 + seed), (200, 20.0 + seed)]
-    (path / "scalars/sac/eval_score.csv").write_text("".join(f"{s},{v}\n" for s, v in curve))
-    summary = {
-        "method": "SAC",
-        "env": "Hopper-v5",
-        "seed": seed,
-        "summed_steps": 200,
-        "final_score": curve[-1][1],
-        "best_score": curve[-1][1],
-        "elite_agent": "sac",
-        "curves": {"sac": [list(r) for r in curve]},
-    }
-    (path / "summary.json").write_text(json.dumps(summary))
-    if parts is not None:
-        (path / "code_parts.json").write_text(json.dumps({"parts": parts}))
-    return path
+    return finished_sac_run(root, name, seed, code_parts=parts)
 
 
 def _part(start: int, end: int, code: str | None = None, commit: str | None = None) -> dict:

@@ -1,11 +1,10 @@
 """Which code a run ran: the commit and versions of every part of it, and a report that leaves a run of mixed
 code out of its cells."""
 
-import json
 import subprocess
 from pathlib import Path
 
-import yaml
+from helpers import finished_sac_run
 
 from chdrl.core.provenance import code_record, commits_of
 from chdrl.lab.report import make_report
@@ -37,34 +36,8 @@ def test_commits_of_lists_each_part_once_in_order_and_marks_a_dirty_part():
 
 
 def _run(root: Path, name: str, seed: int, commits: list[str]) -> Path:
-    run = root / name
-    (run / "scalars" / "sac").mkdir(parents=True)
-    (run / "recipe.yaml").write_text(
-        yaml.safe_dump({"name": name, "method": "SAC", "env": "Hopper-v5", "seed": seed, "total_steps": 200})
-    )
-    curve = [(0, 1.0), (100, 10.0 + seed), (200, 20.0 + seed)]
-    (run / "scalars/sac/eval_score.csv").write_text("".join(f"{s},{v}\n" for s, v in curve))
-    (run / "events.jsonl").write_text(
-        "".join(
-            json.dumps({"kind": "code", "summed_step": 100 * i, "commit": c, "dirty": False}) + "\n"
-            for i, c in enumerate(commits)
-        )
-    )
-    (run / "summary.json").write_text(
-        json.dumps(
-            {
-                "method": "SAC",
-                "env": "Hopper-v5",
-                "seed": seed,
-                "summed_steps": 200,
-                "final_score": curve[-1][1],
-                "best_score": curve[-1][1],
-                "elite_agent": "sac",
-                "curves": {"sac": [list(r) for r in curve]},
-            }
-        )
-    )
-    return run
+    code = [{"kind": "code", "summed_step": 100 * i, "commit": c, "dirty": False} for i, c in enumerate(commits)]
+    return finished_sac_run(root, name, seed, events=code)
 
 
 def test_a_run_made_on_two_commits_is_named_and_left_out_of_every_cell(tmp_path, capsys):
