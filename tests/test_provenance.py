@@ -56,6 +56,26 @@ def test_a_run_made_on_two_commits_is_named_and_left_out_of_every_cell(tmp_path,
     assert str(mixed) not in written["README.md"].read_text().split("Left out")[0]
 
 
+def test_the_run_list_names_a_commit_short_and_a_worded_code_whole(tmp_path):
+    """A recorded commit is shown as 10 hex digits (``+dirty`` kept); a code version a ``code_parts.json`` names
+    in words is shown whole, as the run's code, not cut to 10 characters."""
+    root = tmp_path / "runs"
+    for seed in (0, 1):
+        _run(root, f"sac_{seed}", seed, ["c0ffee1234567890"])
+    dirty = [{"kind": "code", "summed_step": 0, "commit": "c0ffee1234567890", "dirty": True}]
+    finished_sac_run(root, "sac_2", 2, events=dirty)
+    part = {"from_step": 0, "to_step": 200, "commit": None, "code": "the training code of c0ffee1 (with the fix)"}
+    finished_sac_run(root, "sac_3", 3, code_parts=[part])
+    lines = {
+        line.split("`")[1].split("/")[-1]: line
+        for line in make_report([root], tmp_path / "report")["README.md"].read_text().splitlines()
+        if line.startswith("- `")
+    }
+    assert lines["sac_0"].endswith(", commit c0ffee1234)")
+    assert lines["sac_2"].endswith(", commit c0ffee1234+dirty)")
+    assert lines["sac_3"].endswith(", code the training code of c0ffee1 (with the fix))")
+
+
 def csv_rows(path):
     import csv
 

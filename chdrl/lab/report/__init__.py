@@ -54,9 +54,8 @@ def _run_line(run: RunRecord, budgets: dict[str, int]) -> str:
     if run.cpu:
         line += f", {run.cpu}"
     if run.commits:
-        line += ", commit " + " then ".join(
-            (c or "unknown")[:10] + ("+dirty" if c and c.endswith("+dirty") else "") for c in run.commits
-        )
+        worded = any(c and not _is_hash(c.removesuffix("+dirty")) for c in run.commits)
+        line += (", code " if worded else ", commit ") + " then ".join(_short(c) for c in run.commits)
     if run.budget > budgets[run.env]:
         line += f"; scored up to {steps_label(budgets[run.env])}"
     return line + ")"
@@ -74,11 +73,17 @@ def cpu_kinds(runs: list[RunRecord]) -> str:
     return "; ".join(out)
 
 
+def _is_hash(code: str) -> bool:
+    return bool(code) and all(ch in "0123456789abcdef" for ch in code)
+
+
 def _short(code: str | None) -> str:
-    """A commit as a short hash; a code version named in words (a run's ``code_parts.json``) whole."""
+    """A commit as a short hash (and ``+dirty``, a part made on a dirty tree); a code version named in words (a
+    run's ``code_parts.json``) whole."""
     if code is None:
         return "unknown"
-    return code[:12] if all(ch in "0123456789abcdef" for ch in code) else code
+    base = code.removesuffix("+dirty")
+    return (base[:10] if _is_hash(base) else base) + code[len(base) :]
 
 
 def make_report(
