@@ -4,6 +4,7 @@ seeded pools, a finished run's folder for the report."""
 
 import io
 import json
+import time
 from pathlib import Path
 
 import torch
@@ -145,3 +146,33 @@ def finished_sac_run(root, name: str, seed: int, *, events=(), code_parts=None):
     if code_parts is not None:
         (run / "code_parts.json").write_text(json.dumps({"parts": code_parts}))
     return run
+
+
+def wait_for_checkpoint(proc, run_dir, what: str = "it could be stopped") -> Path:
+    """The run folder under ``run_dir`` of a ``chdrl train`` process, once it has written a checkpoint (the process
+    still running: asserted)."""
+    from chdrl.core.checkpoint import list_checkpoints
+
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        runs = list(Path(run_dir).glob("*"))
+        if runs and list_checkpoints(runs[0]):
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, f"the run ended before {what}"
+    (run,) = Path(run_dir).iterdir()
+    return run
+
+
+def agent_worker_pid(pid: int) -> int:
+    """The agent worker of the ``chdrl train`` process ``pid``: its one spawned child besides multiprocessing's
+    resource tracker."""
+    children = [int(c) for task in Path(f"/proc/{pid}/task").iterdir() for c in (task / "children").read_text().split()]
+    workers = [
+        c
+        for c in children
+        if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()
+        and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()
+    ]
+    assert len(workers) == 1, workers
+    return workers[0]

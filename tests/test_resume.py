@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 import yaml
+from helpers import agent_worker_pid, wait_for_checkpoint
 
 from chdrl.cli import main
 from chdrl.config import load_recipe
@@ -113,16 +114,9 @@ def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uni
     proc = subprocess.Popen(
         _cmd(recipe_file, *extra, "--run-dir", tmp_path / "b"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
-    deadline = time.time() + 300
-    while time.time() < deadline and proc.poll() is None:
-        runs = list((tmp_path / "b").glob("*"))
-        if runs and list_checkpoints(runs[0]):
-            break
-        time.sleep(0.02)
-    assert proc.poll() is None, "the run ended before it could be killed"
+    run_b = wait_for_checkpoint(proc, tmp_path / "b", "it could be killed")
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    (run_b,) = (tmp_path / "b").iterdir()
     killed_at = int(list_checkpoints(run_b)[-1].stem.split("_")[1])
     assert 0 < killed_at < 1400
 
@@ -141,13 +135,6 @@ def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uni
     assert sb["code_parts"] == [head + ("+dirty" if parts[0]["dirty"] else "")]
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        out += [int(c) for c in (task / "children").read_text().split()]
-    return out
-
-
 def test_a_dead_worker_ends_the_run_in_seconds_and_resume_continues_exactly(
     tmp_path, recipe_file, uninterrupted, capsys
 ):
@@ -162,22 +149,10 @@ def test_a_dead_worker_ends_the_run_in_seconds_and_resume_continues_exactly(
         stderr=subprocess.PIPE,
         text=True,
     )
-    deadline = time.time() + 300
-    while time.time() < deadline and proc.poll() is None:
-        runs = list(tmp_path.glob("*"))
-        if runs and list_checkpoints(runs[0]):
-            break
-        time.sleep(0.02)
-    assert proc.poll() is None, "the run ended before its worker could be killed"
-    workers = [
-        c
-        for c in _children(proc.pid)
-        if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()
-        and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()
-    ]
-    assert len(workers) == 1, workers
+    wait_for_checkpoint(proc, tmp_path, "its worker could be killed")
+    worker = agent_worker_pid(proc.pid)
     killed = time.time()
-    os.kill(workers[0], signal.SIGKILL)
+    os.kill(worker, signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
     assert time.time() - killed < 30 and proc.returncode == WORKER_DIED_EXIT, err
     last = err.strip().splitlines()[-1]

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from helpers import agent_worker_pid, wait_for_checkpoint
 from test_resume import OVERRIDES, ROOT
 
 from chdrl.config import load_recipe
@@ -130,31 +131,10 @@ def _train(recipe_file, run_dir: Path, *overrides) -> subprocess.Popen:
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        out += [int(c) for c in (task / "children").read_text().split()]
-    return out
-
-
 def _worker_pid(proc, run_dir: Path) -> int:
-    """The agent worker of a ``chdrl train`` once its run has a checkpoint (the main process's one spawned child
-    besides multiprocessing's resource tracker)."""
-    deadline = time.time() + 300
-    while time.time() < deadline and proc.poll() is None:
-        runs = list(run_dir.glob("*"))
-        if runs and list_checkpoints(runs[0]):
-            break
-        time.sleep(0.02)
-    assert proc.poll() is None, "the run ended before its worker could be stopped"
-    workers = [
-        c
-        for c in _children(proc.pid)
-        if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()
-        and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()
-    ]
-    assert len(workers) == 1, workers
-    return workers[0]
+    """The agent worker of a ``chdrl train`` once its run has a checkpoint."""
+    wait_for_checkpoint(proc, run_dir, "its worker could be stopped")
+    return agent_worker_pid(proc.pid)
 
 
 def _settled(run_dir: Path) -> list[Path]:
