@@ -404,7 +404,7 @@ def test_plots_stop_at_each_runs_budget(tmp_path, monkeypatch):
     curves, the transfer marks, nor the methods' mean curve."""
     import matplotlib.axes
 
-    from chdrl.lab.report.plots import mean_std_curve, plot_agents
+    from chdrl.lab.report.plots import mean_ci_band, plot_agents, seed_curves
     from chdrl.lab.report.runs import load_run
 
     curves = {"sac": [(0, 1.0), (100, 5.0), (200, 6.0), (240, 90.0)], "ppo": [(0, 2.0), (100, 3.0), (240, 80.0)]}
@@ -418,8 +418,20 @@ def test_plots_stop_at_each_runs_budget(tmp_path, monkeypatch):
     monkeypatch.setattr(matplotlib.axes.Axes, "axvline", lambda ax, x, **kw: marks.append(x) or real_vline(ax, x, **kw))
     plot_agents(run, tmp_path)
     assert max(xs) == 200 and marks == [150]
-    grid, mean, _ = mean_std_curve([run])
+    grid, values = seed_curves([run])
+    mean, lo, hi = mean_ci_band(values)
     assert grid[-1] == 200 and mean.max() == 6.0  # the pool curve to 200: sac's 6.0 its best
+    assert (lo == mean).all() and (hi == mean).all()  # one seed: no band
+
+
+def test_the_curves_band_is_the_95_ci_of_the_mean_over_seeds():
+    """Three seeds at 1, 2 and 6 everywhere: mean 3, sample std sqrt(7), half-width t(0.975, 2) sqrt(7 / 3) =
+    6.572 (a band of +-std, 2.65, would read as a much tighter claim)."""
+    from chdrl.lab.report.plots import mean_ci_band
+
+    mean, lo, hi = mean_ci_band(np.array([[1.0, 1.0], [2.0, 2.0], [6.0, 6.0]]))
+    assert mean.tolist() == [3.0, 3.0]
+    assert np.allclose(hi - mean, 6.5723, atol=1e-4) and np.allclose(mean - lo, hi - mean)
 
 
 def _write_scalars(run, rows: dict):

@@ -1,5 +1,5 @@
-"""Figures as PNG (matplotlib, no display): learning curves (mean +- std over seeds per method, x = summed
-env steps, the env's common budget marked), each cooperative run's agents with its transfer events
+"""Figures as PNG (matplotlib, no display): learning curves (per method the mean over seeds and its 95% CI, as
+the paper's Figure 2 sets the methods side by side, x = summed env steps, the env's common budget marked), each cooperative run's agents with its transfer events
 marked and its diagnostics (``diagnostics: true``) as one figure of panels, and rliable's performance profile
 across envs. Every scoring is plotted to its run's budget, as the tables count it."""
 
@@ -19,14 +19,26 @@ from chdrl.lab.report.runs import RunRecord, read_curve  # noqa: E402
 from chdrl.lab.report.tables import env_budgets, group, method_matrices, steps_label  # noqa: E402
 
 
-def mean_std_curve(members: list[RunRecord], points: int = 100):
-    """Seeds' pool curves on a common grid of summed steps (linear interpolation), up to the shortest run; each
-    run's curve to its budget (a scoring past it is in no figure)."""
+def seed_curves(members: list[RunRecord], points: int = 100):
+    """Seeds' pool curves on a common grid of summed steps (linear interpolation), up to the shortest run, each to
+    its run's budget (a scoring past it is in no figure): the grid and a seeds x grid array."""
     curves = [np.array(r.pool_curve_to(r.budget), dtype=float) for r in members]
     end = min(c[-1, 0] for c in curves)
     grid = np.linspace(0, end, points)
-    values = np.stack([np.interp(grid, c[:, 0], c[:, 1]) for c in curves])
-    return grid, values.mean(0), values.std(0)
+    return grid, np.stack([np.interp(grid, c[:, 0], c[:, 1]) for c in curves])
+
+
+def mean_ci_band(values: np.ndarray, level: float = 0.95):
+    """The mean over seeds (rows) at each grid point and its ``level`` confidence interval, Student t with n - 1
+    degrees of freedom (it holds at the few seeds a study has, where a bootstrap band is too narrow); one seed: no
+    band (the interval is the mean itself)."""
+    from scipy.stats import t
+
+    n, mean = len(values), values.mean(0)
+    if n < 2:
+        return mean, mean, mean
+    half = t.ppf(0.5 + level / 2, n - 1) * values.std(0, ddof=1) / np.sqrt(n)
+    return mean, mean - half, mean + half
 
 
 def _save(fig, axes, path: Path, xlabel: str = "summed env steps", ylabel: str | None = "average return") -> Path:
@@ -52,10 +64,11 @@ def plot_methods(runs: list[RunRecord], out: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(6, 4))
         longest = 0.0
         for method, members in entries:
-            x, mean, std = mean_std_curve(members)
+            x, values = seed_curves(members)
+            mean, lo, hi = mean_ci_band(values)
             longest = max(longest, x[-1])
             ax.plot(x, mean, label=f"{method} (n={len(members)})")
-            ax.fill_between(x, mean - std, mean + std, alpha=0.2)
+            ax.fill_between(x, lo, hi, alpha=0.2)
         if budgets[env] < longest:  # the tables look at evaluations up to here only
             ax.axvline(
                 budgets[env],
@@ -64,7 +77,7 @@ def plot_methods(runs: list[RunRecord], out: Path) -> list[Path]:
                 linewidth=1,
                 label=f"common budget {steps_label(budgets[env])}",
             )
-        ax.set_title(f"{env}: mean ± std over seeds")
+        ax.set_title(f"{env}: mean and 95% CI over seeds (Student t)")
         written.append(_save(fig, ax, out / f"curves_{env}.png"))
     return written
 
