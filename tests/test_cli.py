@@ -7,6 +7,7 @@ import sys
 import pytest
 import torch
 import yaml
+from forked_cli import study_runs_forked
 from helpers import tiny_recipe
 
 from chdrl.cli import main
@@ -76,9 +77,11 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys):
 def test_seeds_in_parallel_processes(tmp_path, capsys):
     recipe = tmp_path / "r.yaml"
     recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "cem", "sigma_init": 0.1}, steps=400, every=200)))
-    # `chdrl train --seeds` in this process; each seed's run is a process of its own (the study launcher's)
+    # `chdrl train --seeds` in this process; each seed's run is a process of its own (the study launcher's,
+    # forked from this one: tests/forked_cli.py)
     argv = ["train", str(recipe), "--seeds", "0", "1", "--jobs", "2", "--run-dir", str(tmp_path / "runs")]
-    assert main([*argv, "--no-progress"]) == 0, capsys.readouterr()
+    with study_runs_forked():
+        assert main([*argv, "--no-progress"]) == 0, capsys.readouterr()
     runs = sorted(p for p in (tmp_path / "runs").iterdir() if (p / "recipe.yaml").is_file())
     assert [r.name for r in runs] == ["test_cem_seed0", "test_cem_seed1"]  # the study launcher's names and logs
     assert sorted(p.name for p in (tmp_path / "runs" / "logs").glob("*.log")) == [

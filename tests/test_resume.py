@@ -5,13 +5,13 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 import torch
 import yaml
+from forked_cli import chdrl_process
 from helpers import agent_worker_pid, wait_for_checkpoint
 
 from chdrl.cli import main
@@ -43,8 +43,9 @@ OVERRIDES = [
 ]  # suite time; the fractional update credit is checkpointed too
 
 
-def _cmd(*args):
-    return [sys.executable, "-m", "chdrl.cli", "train", *map(str, args), "--no-progress"]
+def _train(*args, **popen):
+    """``chdrl train <args>`` in a process of its own (forked from this one: tests/forked_cli.py)."""
+    return chdrl_process(["train", *args, "--no-progress"], **popen)
 
 
 def _resume_here(run: Path, capsys) -> None:
@@ -111,8 +112,8 @@ def test_sigkill_and_resume_matches_uninterrupted_run(tmp_path, recipe_file, uni
     extra = [f"coop.worker={str(worker).lower()}"]
     run_a = uninterrupted(worker)
 
-    proc = subprocess.Popen(
-        _cmd(recipe_file, *extra, "--run-dir", tmp_path / "b"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    proc = _train(
+        recipe_file, *extra, "--run-dir", tmp_path / "b", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
     run_b = wait_for_checkpoint(proc, tmp_path / "b", "it could be killed")
     os.kill(proc.pid, signal.SIGKILL)
@@ -143,8 +144,11 @@ def test_a_dead_worker_ends_the_run_in_seconds_and_resume_continues_exactly(
     exactly like the run that was never stopped."""
     from chdrl.runtime.worker import WORKER_DIED_EXIT
 
-    proc = subprocess.Popen(
-        _cmd(recipe_file, "coop.worker=true", "--run-dir", tmp_path),
+    proc = _train(
+        recipe_file,
+        "coop.worker=true",
+        "--run-dir",
+        tmp_path,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -179,8 +183,12 @@ def test_a_signal_says_what_follows_then_checkpoints_and_exits(tmp_path, recipe_
     import threading
 
     sig, code = signal.SIGTERM, 143
-    proc = subprocess.Popen(
-        _cmd(recipe_file, "coop.worker=true", "checkpoint.every=null", "--run-dir", tmp_path),
+    proc = _train(
+        recipe_file,
+        "coop.worker=true",
+        "checkpoint.every=null",
+        "--run-dir",
+        tmp_path,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,

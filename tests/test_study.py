@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from forked_cli import chdrl_process, count_as_chdrl
 
 from chdrl.cli import main
 from chdrl.config import load_recipe
@@ -65,6 +66,19 @@ RUNS = ["tiny_sac_seed0", "tiny_cspc_seed0", "tiny_sac_seed1", "tiny_cspc_seed1"
 
 def _study_cmd(path, *args):
     return [sys.executable, "-m", "chdrl.cli", "study", str(path), "--no-progress", *map(str, args)]
+
+
+def _study_process(path, *args, **popen) -> subprocess.Popen:
+    """``chdrl study`` in a process of its own, its runs in theirs (each forked from its parent:
+    tests/forked_cli.py)."""
+    return chdrl_process(_study_cmd(path, *args)[3:], **popen)
+
+
+@pytest.fixture
+def forked_runs_are_chdrl():
+    """Run locks held by processes forked from this one count as held (their command line is this process's)."""
+    with count_as_chdrl():
+        yield
 
 
 class _Ended:
@@ -225,11 +239,11 @@ def _thaw(pids: list[int]) -> None:
             os.kill(p, signal.SIGCONT)
 
 
-def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, tmp_path):
+def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, tmp_path, forked_runs_are_chdrl):
     path = _write_study(recipes.parent / "killed", "results")
     out, ck = path.parent / "results", tmp_path / "ck"
-    proc = subprocess.Popen(
-        _study_cmd(path, "--jobs", 2, "--checkpoint-dir", ck), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    proc = _study_process(
+        path, "--jobs", 2, "--checkpoint-dir", ck, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
     # The kill lands mid-way under any load: once the files show one run finished and another part-way (a
     # checkpoint short of the budget, no summary), the study and its runs are stopped (SIGSTOP) and the files
@@ -293,14 +307,16 @@ def test_sigkill_mid_study_then_rerun_matches_uninterrupted(recipes, reference, 
     assert f"Pendulum-v1 at {TOTAL} steps" in readme and "tiny_cspc" in readme
 
 
-def test_ctrl_c_pauses_a_study_whose_runs_then_resume_exactly(recipes, reference):
+def test_ctrl_c_pauses_a_study_whose_runs_then_resume_exactly(recipes, reference, forked_runs_are_chdrl):
     """Ctrl-C to a study pauses its runs (SIGUSR1: each stops at the end of its turn, after a checkpoint, with
     no cut), so the study run again ends with the uninterrupted study's curves, whenever it was paused."""
     path = _write_study(recipes.parent / "paused", "results")
     out = path.parent / "results"
     # (SIGINT as at a terminal: a test session started in the background passes SIGINT on ignored)
-    proc = subprocess.Popen(
-        _study_cmd(path, "--only", "tiny_cspc_seed0"),
+    proc = _study_process(
+        path,
+        "--only",
+        "tiny_cspc_seed0",
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,

@@ -5,13 +5,13 @@ line naming the run and the checkpoint it resumes from; no checkpoint is written
 import os
 import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
 import yaml
+from forked_cli import chdrl_process
 from helpers import agent_worker_pid, wait_for_checkpoint
 from test_resume import OVERRIDES, ROOT
 
@@ -127,8 +127,9 @@ def recipe_file(tmp_path_factory):
 
 
 def _train(recipe_file, run_dir: Path, *overrides) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "chdrl.cli", "train", recipe_file, *overrides, "--run-dir", run_dir, "--no-progress"]
-    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    """``chdrl train`` in a process of its own (forked from this one: tests/forked_cli.py)."""
+    cmd = ["train", recipe_file, *overrides, "--run-dir", run_dir, "--no-progress"]
+    return chdrl_process(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
 def _worker_pid(proc, run_dir: Path) -> int:
