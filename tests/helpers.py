@@ -14,6 +14,35 @@ from chdrl.config import load_recipe
 from chdrl.coop import train
 from chdrl.core.runlog import RunLog
 
+ROOT = Path(__file__).resolve().parents[1]  # the checkout
+# For runs whose test is about scheduling, transfers or scoring, not SAC's update count: SAC's gradient steps
+# are about half of a tiny run's time (cProfile)
+FEWER_UPDATES = "agents.sac.updates_per_step=0.25"
+
+TINY_CSPC_OVERRIDES = [
+    "env=Pendulum-v1",
+    "total_steps=1400",
+    "coop.warmup_steps=600",
+    "coop.iteration_steps=400",
+    "coop.gap=always",
+    "network.hidden=[16,16]",
+    "eval.episodes=1",
+    "eval.heldout_episodes=1",
+    "memory.global_capacity=5000",
+    "memory.min_local=200",
+    "agents.sac.random_steps=200",
+    "agents.sac.update_after=200",
+    "agents.sac.batch_size=32",
+    "agents.sac.compile=false",
+    "agents.ppo.rollout_steps=200",
+    "agents.ppo.epochs=2",
+    "agents.ppo.value_epochs=2",
+    "checkpoint.every=600",
+    "checkpoint.keep=2",
+    "agents.sac.updates_per_step=0.25",
+]  # a tiny CSPC run (1400 steps: warm-up 600, then 400 a turn) for the checkpoint, resume and worker tests;
+# a quarter of the updates (suite time; the fractional update credit is checkpointed too)
+
 
 def tiny_recipe(agent: dict, *, env="Pendulum-v1", steps=2000, hidden=(32, 32), every=None, episodes=2, **top):
     base = {

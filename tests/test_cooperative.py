@@ -1,8 +1,7 @@
 """The cooperative loop on a cheap env: step accounting, update counts, transfers on and off, ablations."""
 
-from pathlib import Path
-
 import pytest
+from helpers import FEWER_UPDATES, ROOT
 from helpers import run_recipe as _run
 from helpers import tiny_coop_recipe as _tiny
 
@@ -10,11 +9,8 @@ from chdrl.config import load_recipe
 from chdrl.core.errors import RecipeError
 from chdrl.core.runlog import RunLog
 
-ROOT = Path(__file__).resolve().parents[1]
 ABLATIONS = sorted((ROOT / "recipes" / "ablations").glob("*.yaml"))
-# For runs whose test is about scheduling, transfers or scoring, not SAC's update count: SAC's gradient steps
-# are about half of a tiny run's time (cProfile); `transfers_on` keeps one per step and asserts the count
-FEWER_UPDATES = "agents.sac.updates_per_step=0.25"
+# FEWER_UPDATES (helpers): `transfers_on` keeps one update per step and asserts the count
 # The shared run's schedule (Pendulum episodes and PPO rollouts are 200 steps, T = 200): SAC's warm-up 0-400,
 # iteration 1 400-1000 (CEM, PPO, SAC), iteration 2 cut at the budget after CEM's 200 steps
 SHORT = {"steps": 1200, "warmup": 400, "T": 200}

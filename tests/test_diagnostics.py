@@ -5,7 +5,9 @@ from pathlib import Path
 
 import pytest
 import torch
-from test_cooperative import FEWER_UPDATES, ROOT, _run, _tiny
+from helpers import FEWER_UPDATES, ROOT
+from helpers import run_recipe as _run
+from helpers import tiny_coop_recipe as _tiny
 
 from chdrl.coop.diagnostics import probe_states
 

@@ -12,35 +12,12 @@ import pytest
 import torch
 import yaml
 from forked_cli import chdrl_process
-from helpers import agent_worker_pid, wait_for_checkpoint
+from helpers import ROOT, agent_worker_pid, wait_for_checkpoint
+from helpers import TINY_CSPC_OVERRIDES as OVERRIDES
 
 from chdrl.cli import main
 from chdrl.config import load_recipe
 from chdrl.core.checkpoint import CheckpointError, latest_checkpoint, list_checkpoints, load_checkpoint, save_checkpoint
-
-ROOT = Path(__file__).resolve().parents[1]
-OVERRIDES = [
-    "env=Pendulum-v1",
-    "total_steps=1400",
-    "coop.warmup_steps=600",
-    "coop.iteration_steps=400",
-    "coop.gap=always",
-    "network.hidden=[16,16]",
-    "eval.episodes=1",
-    "eval.heldout_episodes=1",
-    "memory.global_capacity=5000",
-    "memory.min_local=200",
-    "agents.sac.random_steps=200",
-    "agents.sac.update_after=200",
-    "agents.sac.batch_size=32",
-    "agents.sac.compile=false",
-    "agents.ppo.rollout_steps=200",
-    "agents.ppo.epochs=2",
-    "agents.ppo.value_epochs=2",
-    "checkpoint.every=600",
-    "checkpoint.keep=2",
-    "agents.sac.updates_per_step=0.25",
-]  # suite time; the fractional update credit is checkpointed too
 
 
 def _train(*args, **popen):

@@ -3,7 +3,8 @@
 import multiprocessing
 
 import pytest
-from test_resume import OVERRIDES, ROOT
+from helpers import ROOT
+from helpers import TINY_CSPC_OVERRIDES as OVERRIDES
 
 from chdrl.config import load_recipe
 from chdrl.coop.run import Run

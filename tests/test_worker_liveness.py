@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 import yaml
 from forked_cli import chdrl_process
-from helpers import agent_worker_pid, wait_for_checkpoint
-from test_resume import OVERRIDES, ROOT
+from helpers import ROOT, agent_worker_pid, wait_for_checkpoint
+from helpers import TINY_CSPC_OVERRIDES as OVERRIDES
 
 from chdrl.config import load_recipe
 from chdrl.core.checkpoint import list_checkpoints
