@@ -43,6 +43,7 @@ from chdrl.core.runlog import RunLog  # noqa: E402
 def sb3_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, flush_denormal: bool = False) -> float:
     import gymnasium as gym
     from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import Logger
 
     torch.set_flush_denormal(flush_denormal)
     torch.set_num_threads(DEFAULT_THREADS)
@@ -58,6 +59,8 @@ def sb3_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, flush_denor
         seed=seed,
         verbose=0,
     )
+    # no log folder: SB3's own logger makes an empty SB3-<time> folder in the temp dir at every learn()
+    model.set_logger(Logger(folder=None, output_formats=[]))
     model.learn(warmup)
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)

@@ -124,6 +124,7 @@ class SB3:
     def __init__(self, hidden: list[int], batch: int, fill: int):
         import gymnasium as gym
         from stable_baselines3 import SAC
+        from stable_baselines3.common.logger import Logger
 
         self.model = SAC(
             "MlpPolicy",
@@ -135,6 +136,7 @@ class SB3:
             seed=0,
             verbose=0,
         )
+        self.model.set_logger(Logger(folder=None, output_formats=[]))  # no empty SB3-<time> folder in the temp dir
         self.model.learn(fill)  # random actions into its buffer, no update yet
         self.model._setup_learn(1, reset_num_timesteps=False)
 
