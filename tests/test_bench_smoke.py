@@ -92,3 +92,32 @@ def test_heldout_from_checkpoint_scores_what_the_run_scored_at_its_end(tmp_path)
     out = _run("heldout_from_checkpoint.py", str(list_checkpoints(run)[-1]), "--episodes", "1")
     row = out.strip().splitlines()[-1].split(" | ")
     assert row[1] == "600" and float(row[3]) == round(summary["heldout"]["final"], 1), out
+
+
+def test_suite_cpu_plugin_records_each_tests_cpu_and_sums_it_per_file(tmp_path):
+    """bench/suite_cpu.py as a pytest plugin in a pytest of its own (two tests, one of which burns CPU in a child
+    it waits for), then its summary of the records."""
+    import os
+    import subprocess
+
+    (tmp_path / "test_tiny.py").write_text(
+        "import subprocess, sys\n"
+        "def test_child():\n"
+        "    subprocess.run([sys.executable, '-c', 'sum(range(3_000_000))'], check=True)\n"
+        "def test_quick():\n"
+        "    pass\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(BENCH), "CHDRL_SUITE_CPU_DIR": str(tmp_path / "cpu")}
+    done = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "suite_cpu", "-p", "no:cacheprovider", "test_tiny.py"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    out = _run("suite_cpu.py", str(tmp_path / "cpu"))
+    assert out.startswith("2 tests: ") and "| test_tiny.py |" in out, out
+    own, children, wall = (float(x) for x in out.split("| test_tiny.py |")[1].split("|")[:3])
+    assert children > 0 and wall >= children * 0.5 and own >= 0, out
