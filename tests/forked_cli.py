@@ -9,9 +9,10 @@ way, through its own ``Popen``, with the study's file descriptors, environment a
 
 What a fresh interpreter would give and a fork must set by hand, the child sets before it runs the command:
 default signal handlers (ignored signals stay ignored, as across ``exec``), no inherited ``atexit`` or
-multiprocessing finalizers, its own standard streams, the environment it was given. A run computes the same
-either way: it seeds every generator it uses (the runs these tests compare were made in this process, in
-processes of their own, or both). The processes that test a fresh interpreter itself (the package, the entry
+multiprocessing finalizers, its own standard streams, the environment it was given. Like a multiprocessing
+fork, it keeps the test process's other open descriptors (objects it inherited may still use them). A run
+computes the same either way: it seeds every generator it uses (the runs these tests compare were made in this
+process, in processes of their own, or both). The processes that test a fresh interpreter itself (the package, the entry
 point, torchrl's import-time logging) keep ``subprocess``.
 
 :func:`study_runs_forked` does the same for the runs a launcher in this process starts (``chdrl train --seeds
@@ -181,8 +182,7 @@ def _popen(args, pid: int, pipes: dict[str, tuple[int, int]], text: bool) -> sub
         encoding=None,
         errors=None,
         pipesize=-1,
-        text_mode=text,
-        universal_newlines=text,
+        text_mode=text,  # (universal_newlines is Popen's property over it)
         _sigint_wait_secs=0.25,
         _closed_child_pipe_fds=True,
         _communication_started=False,
