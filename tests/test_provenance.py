@@ -1,6 +1,7 @@
 """Which code a run ran: the commit and versions of every part of it, and a report that leaves a run of mixed
 code out of its cells."""
 
+import json
 import subprocess
 from pathlib import Path
 
@@ -74,6 +75,26 @@ def test_the_run_list_names_a_commit_short_and_a_worded_code_whole(tmp_path):
     assert lines["sac_0"].endswith(", commit c0ffee1234)")
     assert lines["sac_2"].endswith(", commit c0ffee1234+dirty)")
     assert lines["sac_3"].endswith(", code the training code of c0ffee1 (with the fix))")
+
+
+def test_the_run_list_gives_each_finished_runs_wall_time(tmp_path):
+    """The seconds a finished run computed over all its parts (summary.json's wall_time_s), before its CPU kind and
+    commit; a run whose summary has none shows none."""
+    root = tmp_path / "runs"
+    timed = finished_sac_run(
+        root, "sac_0", 0, events=[{"kind": "code", "summed_step": 0, "commit": "c0ffee1234567890"}]
+    )
+    summary = json.loads((timed / "summary.json").read_text())
+    summary.update(wall_time_s=24280.48, machine={"cpu": "AMD EPYC", "cpu_capability": "AVX2"})
+    (timed / "summary.json").write_text(json.dumps(summary))
+    finished_sac_run(root, "sac_1", 1)
+    lines = {
+        line.split("`")[1].split("/")[-1]: line
+        for line in make_report([root], tmp_path / "report")["README.md"].read_text().splitlines()
+        if line.startswith("- `")
+    }
+    assert lines["sac_0"].endswith(", 24280 s of wall time, AMD EPYC (AVX2), commit c0ffee1234)"), lines["sac_0"]
+    assert "wall time" not in lines["sac_1"]
 
 
 def csv_rows(path):

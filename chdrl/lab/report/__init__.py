@@ -51,6 +51,8 @@ def _run_line(run: RunRecord, budgets: dict[str, int]) -> str:
     line = f"- `{run.path}` ({run.method}, {run.env}, seed {run.seed}, {steps_label(run.budget)} summed steps"
     if not run.finished:
         line += ", unfinished"
+    if run.wall_time_s is not None:
+        line += f", {run.wall_time_s:.0f} s of wall time"
     if run.cpu:
         line += f", {run.cpu}"
     if run.commits:

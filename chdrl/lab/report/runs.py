@@ -127,6 +127,12 @@ class RunRecord:
         return out
 
     @property
+    def wall_time_s(self) -> float | None:
+        """The seconds the run computed, over all its parts (``summary.json``'s ``wall_time_s``), or None."""
+        wall = (self.summary or {}).get("wall_time_s")
+        return float(wall) if isinstance(wall, (int, float)) else None
+
+    @property
     def cpu(self) -> str | None:
         """The CPU kind that finished the run (``summary.json``'s machine), or None."""
         machine = (self.summary or {}).get("machine") or {}
