@@ -4,12 +4,12 @@ for (``getrusage``), beside its wall time; unlike wall time, CPU seconds change 
 As a pytest plugin (each xdist worker writes ``cpu_<pid>.json`` into ``CHDRL_SUITE_CPU_DIR``, default: the
 temp dir)::
 
-    CHDRL_SUITE_CPU_DIR=/tmp/suite_cpu PYTHONPATH=bench .venv/bin/python -m pytest -q -n 2 --dist loadfile \\
+    CHDRL_SUITE_CPU_DIR=<folder> PYTHONPATH=bench .venv/bin/python -m pytest -q -n 2 --dist loadfile \\
         --no-loadscope-reorder -p suite_cpu
 
 Then the totals and the files, largest first::
 
-    python bench/suite_cpu.py /tmp/suite_cpu
+    python bench/suite_cpu.py <folder>
 
 Children it did not wait for (Ray's daemons) are not counted; a child's CPU counts once it has been waited for.
 """
