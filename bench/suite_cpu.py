@@ -1,5 +1,5 @@
 """Where the test suite's time goes: CPU seconds per test, in the test process and in the child processes it waited
-for (``getrusage``), beside its wall time; unlike wall time, CPU seconds change little with the machine's load.
+for (``getrusage``), beside its wall time; CPU seconds change less with the machine's load than wall time does.
 
 As a pytest plugin (each xdist worker writes ``cpu_<pid>.json`` into ``CHDRL_SUITE_CPU_DIR``, default: the
 temp dir)::
