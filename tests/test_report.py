@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
+from chdrl.cli import main
 from chdrl.lab.report import ReportError, make_report
 
 SAC = {
@@ -76,7 +77,9 @@ def _summary(run, curves=None, **extra):
 def fewer_resamples(monkeypatch):
     """For the tests of a report's structure (tables, rules, figures), not of its statistics: 200 bootstrap
     resamples instead of the shipped 2000 (suite time: a report bootstraps every IQM, comparison and profile).
-    The statistics tests (comparison CI and probability, IQM from rliable, hand computation) keep 2000."""
+    The tests that compare a bootstrap interval with rliable's own or with a hand computation (IQM from rliable,
+    hand computation) keep 2000; the comparison's asserts hold at any count (its bounds, Welch's interval and the
+    probability of improvement do not depend on the resamples)."""
     monkeypatch.setattr("chdrl.lab.report.stats.RESAMPLES", 200)
 
 
@@ -198,7 +201,7 @@ def _figures_runs(root, env, cspc, singles, cooperative=None):
             )
 
 
-def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path):
+def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path, fewer_resamples):
     root = tmp_path / "runs"
     _figures_runs(root, "Hopper-v5", [100.0, 110.0, 120.0], {"SAC": [50.0, 60.0, 70.0], "PPO": [80.0, 90.0, 100.0]})
     _figures_runs(root, "Swimmer-v5", [10.0, 20.0, 30.0], {"SAC": [40.0, 45.0, 50.0], "CEM": [300.0, 310.0, 320.0]})
@@ -316,7 +319,7 @@ def test_iqm_comes_from_rliable(tmp_path):
     assert float(overall["ci_low"]) <= float(overall["iqm"]) <= float(overall["ci_high"])
 
 
-def test_an_env_with_under_half_a_methods_seeds_is_left_out_of_its_row_over_envs(tmp_path):
+def test_an_env_with_under_half_a_methods_seeds_is_left_out_of_its_row_over_envs(tmp_path, fewer_resamples):
     """One CSPC seed on Walker2d beside three on Hopper would cut CSPC's over-env IQM to one seed: Walker2d is
     left out of that row, which says so; SAC, with three seeds on each, keeps both envs."""
     root = tmp_path / "runs"
@@ -339,7 +342,7 @@ def test_an_env_with_under_half_a_methods_seeds_is_left_out_of_its_row_over_envs
     assert "CSPC's row over envs leaves out Ant-v5 (1 seed)" in (tmp_path / "r2" / "iqm.md").read_text()
 
 
-def test_the_report_names_the_fixed_references_of_its_envs_only(tmp_path):
+def test_the_report_names_the_fixed_references_of_its_envs_only(tmp_path, fewer_resamples):
     """Beside the figures, the two policies that learn nothing (random, still) on each env of the report, as
     references.json holds them; an env without references adds nothing."""
     from chdrl.lab.report.tables import references
@@ -573,7 +576,7 @@ def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_pat
     )
 
 
-def test_comparison_on_the_final_return_too(runs, tmp_path):
+def test_comparison_on_the_final_return_too(runs, tmp_path, fewer_resamples):
     """The final figure is the pool's last evaluation by the env's budget (200 here: SAC's runs end there)."""
     out = tmp_path / "report"
     make_report([runs], out)
@@ -686,21 +689,17 @@ def test_warmup_agreement_check(tmp_path, fewer_resamples):
     ["{}", "not json {", '{"method": "SAC", "env": "Hopper-v5", "seed": "zero"}'],
     ids=["empty", "not_json", "wrong_types"],
 )
-def test_a_bad_run_is_skipped_with_one_line_and_the_rest_renders(tmp_path, fewer_resamples, bad):
+def test_a_bad_run_is_skipped_with_one_line_and_the_rest_renders(tmp_path, capsys, fewer_resamples, bad):
     root = tmp_path / "runs"
     for seed in (0, 1):
         _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 50.0 + seed)]})
     broken = _write_run(root, "sac_2", "SAC", 2, {"sac": [(0, 0.0), (100, 99.0)]})
     (broken / "summary.json").write_text(bad)
-    out = subprocess.run(
-        [sys.executable, "-m", "chdrl.cli", "report", str(root), "--out", str(tmp_path / "r")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert out.returncode == 0, out.stderr
-    skips = [line for line in out.stderr.splitlines() if "skipping" in line]
-    assert len(skips) == 1 and "sac_2" in skips[0] and "Traceback" not in out.stderr
+    # `chdrl report` through its entry point in this process (tests/test_cli.py starts the command line itself)
+    code, err = main(["report", str(root), "--out", str(tmp_path / "r")]), capsys.readouterr().err
+    assert code == 0, err
+    skips = [line for line in err.splitlines() if "skipping" in line]
+    assert len(skips) == 1 and "sac_2" in skips[0] and "Traceback" not in err
     (row,) = _csv(tmp_path / "r" / "table1.csv")
     assert row["seeds"] == "2" and float(row["mean"]) == 50.5  # the two sound runs
 
@@ -750,13 +749,9 @@ def test_a_damaged_scalar_file_is_named_and_the_report_refuses_unless_allowed(
     err = capsys.readouterr().err
     assert f"damaged run '{runs / 'sac_0'}'" in err and words in err and str(csv) in err
     assert "\n" not in str(info.value)
-    out = subprocess.run(
-        [sys.executable, "-m", "chdrl.cli", "report", str(runs), "--out", str(tmp_path / "o")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert out.returncode == 2 and "Traceback" not in out.stderr
+    code, err = main(["report", str(runs), "--out", str(tmp_path / "o")]), capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1].startswith("chdrl: error: 1 run(s) with damaged files"), err
     written = make_report([runs], tmp_path / "allowed", allow_damaged=True)
     readme = written["README.md"].read_text()
     assert "Left out, damaged (--allow-damaged): `" in readme and words in readme
@@ -797,7 +792,7 @@ def _cut_last_row(run, agent, row):
     return csv
 
 
-def test_a_damaged_run_is_marked_in_every_table_it_would_have_been_in(tmp_path, fewer_resamples):
+def test_a_damaged_run_is_marked_in_every_table_it_would_have_been_in(tmp_path, capsys, fewer_resamples):
     """With --allow-damaged, a run with a cut row (SAC seed 0: '200,4' for 40.0) and one with a NaN row (CSPC seed
     1) count in no figure, and every table file names each damaged run of its own: a cell that leaves one out
     says so, a table of a row per run has the run's row with no figures, a footnote names run and reason, and
@@ -808,13 +803,8 @@ def test_a_damaged_run_is_marked_in_every_table_it_would_have_been_in(tmp_path, 
     nan = _cut_last_row(root / "cspc_1", "ppo", "200,nan")
     with pytest.raises(ReportError, match="2 run\\(s\\) with damaged files"):
         make_report([root], tmp_path / "refused")
-    out = subprocess.run(
-        [sys.executable, "-m", "chdrl.cli", "report", str(root), "--out", str(tmp_path / "o")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert out.returncode == 2 and "Traceback" not in out.stderr and not (tmp_path / "o").exists()
+    code, err = main(["report", str(root), "--out", str(tmp_path / "o")]), capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and not (tmp_path / "o").exists()
     written = make_report([root], tmp_path / "r", allow_damaged=True)
     sac, cspc = (
         f"`{root / 'sac_0'}` (SAC, Hopper-v5, seed 0): '{cut}'",
