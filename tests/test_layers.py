@@ -1,4 +1,5 @@
-"""The package's architecture, enforced: the import-linter contracts in pyproject.toml (layers, no cycles)."""
+"""The package's architecture, enforced: the import-linter contracts in pyproject.toml (layers, no cycles, the
+transfer hook without the agents)."""
 
 import subprocess
 import sys
@@ -8,8 +9,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_imports_keep_the_layers_and_make_no_cycle():
-    """No module imports from a layer above its own, imports inside functions included, and no package's
-    modules import each other in a cycle (`lint-imports`, configured under [tool.importlinter])."""
+    """No module imports from a layer above its own, imports inside functions included, no package's modules
+    import each other in a cycle, and ``chdrl.coop.transfer`` (a TorchRL user's hook) imports no chdrl agent,
+    directly or through another module (`lint-imports`, configured under [tool.importlinter])."""
     out = subprocess.run(
         [str(Path(sys.executable).parent / "lint-imports"), "--no-cache"],
         cwd=ROOT,
@@ -18,4 +20,4 @@ def test_imports_keep_the_layers_and_make_no_cycle():
         timeout=300,
     )
     assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-2000:]
-    assert "Contracts: 2 kept, 0 broken." in out.stdout
+    assert "Contracts: 3 kept, 0 broken." in out.stdout

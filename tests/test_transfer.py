@@ -119,25 +119,12 @@ def test_gap_always_transfers_everything(pool):
 
 def test_the_hook_needs_no_pool_and_no_agent_stack(tmp_path):
     """A TorchRL user's two policies (TorchRLPolicy: a module and its optimizer), a scores callable, the gap f:
-    the transfer fires past the gap and not below it; importing the hook loads no chdrl agent."""
-    import subprocess
-    import sys
-
+    the transfer fires past the gap and not below it. (That importing the hook loads no chdrl agent is an
+    import-linter contract in pyproject.toml, checked by tests/test_layers.py.)"""
     import torch
 
     from chdrl.coop.transfer import PolicyTransferHook, TorchRLPolicy
 
-    probe = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            "import sys, chdrl.coop.transfer; print(any(m.startswith('chdrl.agents') for m in sys.modules))",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert probe.stdout.strip() == "False", probe.stderr
     torch.manual_seed(0)
     nets = {name: torch.nn.Linear(3, 2) for name in ("lead", "follow")}
     opts = {name: torch.optim.Adam(net.parameters()) for name, net in nets.items()}
