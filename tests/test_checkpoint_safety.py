@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from forked_cli import study_runs_forked
 from tensordict import TensorDict
 
 from chdrl.core.checkpoint import CheckpointError, decode, encode, load_checkpoint, save_checkpoint
@@ -139,8 +140,10 @@ def test_a_study_does_not_run_a_crafted_checkpoint_it_finds(tmp_path, capsys):
     (run.dir / "checkpoints").mkdir()
     marker = tmp_path / "MARKER"
     torch.save({"format": 2, "x": _Payload(marker)}, run.dir / "checkpoints" / "checkpoint_000000000200.pt")
-    # the study in this process; its run, a process of its own, meets the crafted checkpoint
-    assert main(["study", str(study), "--no-progress"]) == 2
+    # the study in this process; its run, a process of its own (forked from this one, so the payload's class
+    # would be found there), meets the crafted checkpoint
+    with study_runs_forked():
+        assert main(["study", str(study), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "1 of 1 runs failed" in err and "exit 2" in err, err
     assert "needs code to load" in (tmp_path / "out" / "logs" / f"{run.name}.log").read_text()

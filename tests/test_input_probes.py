@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from chdrl.cli import main
 from chdrl.config import load_recipe
 from chdrl.core.errors import RecipeError
 
@@ -44,17 +45,13 @@ def test_threads_zero_names_the_key_only():
     assert str(info.value).startswith("recipe key 'threads':")
 
 
-def test_cli_resume_of_a_file_and_version(tmp_path):
+def test_cli_resume_of_a_file_and_version(tmp_path, capsys):
     not_a_run = tmp_path / "passwd"
     not_a_run.write_text("root:x:0:0\n")
-    proc = subprocess.run(
-        [sys.executable, "-m", "chdrl.cli", "train", "--resume", str(not_a_run)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-    )
-    assert proc.returncode == 2 and "is not a chdrl run directory" in proc.stderr
+    # the resume through the entry point in this process (no torch import in a new interpreter); --version on
+    # the real command line (it imports no torch)
+    code, err = main(["train", "--resume", str(not_a_run)]), capsys.readouterr().err
+    assert code == 2 and "is not a chdrl run directory" in err and err.strip().count("\n") == 0, err
     version = subprocess.run(
         [sys.executable, "-m", "chdrl.cli", "--version"], capture_output=True, text=True, cwd=ROOT, timeout=300
     )
