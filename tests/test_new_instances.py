@@ -75,6 +75,7 @@ def _tiny(path, worker: bool, extra=()):
                 f"agents.{name}.random_steps=200",
                 f"agents.{name}.update_after=200",
                 f"agents.{name}.batch_size=32",
+                f"agents.{name}.updates_per_step=0.25",  # (suite time) a quarter step per env step of any agent
             ]
         if cfg.type == "sac":
             over.append(f"agents.{name}.compile=false")  # eager: no compile time
@@ -103,7 +104,7 @@ def _run(tmp_path, recipe):
 )
 def test_instance_runs_with_all_three_transfer_edges(tmp_path, path, worker, local):
     """f = -inf: every arrow fires at the warm-up's end and after iteration 1; the global agent (TD3 here) makes
-    one gradient step per env step of any agent from update_after on. SAC-A2C-CMAES runs A2C and CMA-ES in the
+    ``updates_per_step`` gradient steps (a quarter here) per env step of any agent from update_after on. SAC-A2C-CMAES runs A2C and CMA-ES in the
     agent worker (a second process: their classes and configs travel there by reference)."""
     recipe = _tiny(path, worker)
     glob = recipe.coop.global_agent
@@ -112,7 +113,7 @@ def test_instance_runs_with_all_three_transfer_edges(tmp_path, path, worker, loc
     # warm-up 400 (global alone); iteration 1: population 400 (two episodes), on-policy 400, global 400
     assert summary["summed_steps"] == 1600
     assert summary["agent_steps"] == {glob: 800, on: 400, pop: 400}
-    assert summary["global_updates"] == 1600 - 200
+    assert summary["global_updates"] == (1600 - 200) // 4
     arrows = {(glob, on, None), (glob, pop, 0), (on, pop, 1)}
     for step, iteration in ((400, 0), (1600, 1)):
         at = [e for e in events if e["summed_step"] == step]
