@@ -41,8 +41,10 @@ def sac_recipe(env="Pendulum-v1", steps=1200):
 
 def test_a_run_without_run_dir_writes_nothing_and_computes_what_a_run_with_one_does(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    # every arrow fires at every scoring: events to compare at a tiny budget; small networks, one episode a scoring
+    # every arrow fires at every scoring: events to compare at a tiny budget; small networks and batches, two PPO
+    # epochs, one episode a scoring
     overrides = ["coop.gap=always", "network.hidden=[16,16]", "eval.episodes=1", "eval.heldout_episodes=1"]
+    overrides += ["agents.sac.batch_size=32", "agents.ppo.epochs=2", "agents.ppo.value_epochs=2"]
     bare = chdrl.Run.from_recipe(cspc_recipe(1500), overrides).fit()
     assert os.listdir(tmp_path) == []  # no file at all, not even the recipe's default runs/ folder
     assert bare.run_dir is None and isinstance(bare, chdrl.RunResult)
