@@ -51,7 +51,8 @@ if "PoisonedPendulum-v0" not in gym.registry:
 
 def _sac_recipe(tmp_path, **top) -> Path:
     raw = tiny_recipe(
-        {"type": "sac", "random_steps": 200, "update_after": 100, "batch_size": 32},
+        # a quarter of the gradient steps (suite time): these tests are about stops, checkpoints and messages
+        {"type": "sac", "random_steps": 200, "update_after": 100, "batch_size": 32, "updates_per_step": 0.25},
         steps=1200,
         every=300,
         checkpoint={"every": 300, "keep": 5},
@@ -117,7 +118,7 @@ def test_failing_compile_falls_back_to_eager_with_one_warning(tmp_path, monkeypa
         return call
 
     raw = tiny_recipe(
-        {"type": "sac", "random_steps": 100, "update_after": 100, "batch_size": 32},
+        {"type": "sac", "random_steps": 100, "update_after": 100, "batch_size": 32, "updates_per_step": 0.25},
         steps=500,
         every=250,
         checkpoint={"every": None},
