@@ -32,6 +32,7 @@ def tiny_sac():
         "agents.sac.update_after=100",
         "agents.sac.batch_size=32",
         "agents.sac.compile=false",
+        "agents.sac.updates_per_step=0.25",  # (suite time) no test of it counts SAC's gradient steps
     ]
 
 
