@@ -47,7 +47,8 @@ def main(frames: int = 4000, p_local: float = 0.5, seed: int = 0) -> dict:
     memory = chdrl.LocalGlobalMemory(
         global_capacity=100_000, local_capacity=2_000, p_local=p_local, min_local=400, batch_size=64, seed=seed
     )
-    collector = Collector(env, actor, frames_per_batch=200, total_frames=frames)
+    # the actor is a plain MLP policy: it needs no transform on the env (torchrl 0.15 warns it may add one)
+    collector = Collector(env, actor, frames_per_batch=200, total_frames=frames, auto_register_policy_transforms=False)
     best = -float("inf")  # the threshold: an episode at least as good as the best so far goes to local memory
     local_batches = ready_batches = 0
     for batch in collector:

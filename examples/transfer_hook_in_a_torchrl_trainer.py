@@ -42,7 +42,13 @@ def run(gap: float) -> tuple[list, dict]:
     env = GymEnv("Pendulum-v1")
     actors = {"a": _actor(env, 0), "b": _actor(env, 1)}
     agents = {name: TorchRLPolicy(actor, torch.optim.Adam(actor.parameters())) for name, actor in actors.items()}
-    collector = Collector(GymEnv("Pendulum-v1"), actors["a"], frames_per_batch=200, total_frames=400)
+    collector = Collector(  # (a plain MLP policy: no env transform to add, torchrl 0.15 warns it may add one)
+        GymEnv("Pendulum-v1"),
+        actors["a"],
+        frames_per_batch=200,
+        total_frames=400,
+        auto_register_policy_transforms=False,
+    )
     trainer = Trainer(
         collector=collector,
         total_frames=400,
