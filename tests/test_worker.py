@@ -94,22 +94,19 @@ def test_worker_runs_are_reproducible_on_a_process_and_on_ray(tmp_path, in_worke
 
 def test_worker_draws_its_own_random_stream_derived_from_the_seed(tmp_path):
     """The worker is seeded from the run's seed (worker_seed), not handed a copy of the main process's state:
-    its torch stream is not the main one, and it is the same for the same seed."""
+    its torch stream is not the main one, and it is the one ``seed_everything(worker_seed(seed))`` gives, a
+    function of the seed alone (so the same for the same seed)."""
     import torch
 
     from chdrl.core.seeding import seed_everything, worker_seed
 
     recipe = load_recipe(ROOT / "recipes/cspc_hopper.yaml", TINY + ["coop.worker=true"])
-    states = []
-    for tag in ("a", "b"):
-        log = RunLog(recipe, root=tmp_path / tag)
-        run = Run(recipe, log, progress=False)
-        main_state = torch.get_rng_state()
-        worker_state = run.worker.call("rng", None)["torch"]
-        states.append(worker_state)
-        run.close()
-        log.close()
-        assert not torch.equal(worker_state, main_state)  # not a copy of this process's stream
-    assert torch.equal(states[0], states[1])
+    log = RunLog(recipe, root=tmp_path)
+    run = Run(recipe, log, progress=False)
+    main_state = torch.get_rng_state()
+    worker_state = run.worker.call("rng", None)["torch"]
+    run.close()
+    log.close()
+    assert not torch.equal(worker_state, main_state)  # not a copy of this process's stream
     seed_everything(worker_seed(recipe.seed))
-    assert torch.equal(states[0], torch.get_rng_state())
+    assert torch.equal(worker_state, torch.get_rng_state())
