@@ -104,8 +104,9 @@ def _run(tmp_path, recipe):
 )
 def test_instance_runs_with_all_three_transfer_edges(tmp_path, path, worker, local):
     """f = -inf: every arrow fires at the warm-up's end and after iteration 1; the global agent (TD3 here) makes
-    ``updates_per_step`` gradient steps (a quarter here) per env step of any agent from update_after on. SAC-A2C-CMAES runs A2C and CMA-ES in the
-    agent worker (a second process: their classes and configs travel there by reference)."""
+    ``updates_per_step`` gradient steps (a quarter here) per env step of any agent from update_after on.
+    SAC-A2C-CMAES runs A2C and CMA-ES in the agent worker (a second process: their classes and configs travel
+    there by reference)."""
     recipe = _tiny(path, worker)
     glob = recipe.coop.global_agent
     summary, events = _run(tmp_path, recipe)

@@ -695,7 +695,8 @@ def test_a_bad_run_is_skipped_with_one_line_and_the_rest_renders(tmp_path, capsy
         _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 50.0 + seed)]})
     broken = _write_run(root, "sac_2", "SAC", 2, {"sac": [(0, 0.0), (100, 99.0)]})
     (broken / "summary.json").write_text(bad)
-    # `chdrl report` through its entry point in this process (tests/test_cli.py starts the command line itself)
+    # `chdrl report` through its entry point in this process (test_run_without_scalars_is_a_one_line_error runs
+    # the real command line)
     code, err = main(["report", str(root), "--out", str(tmp_path / "r")]), capsys.readouterr().err
     assert code == 0, err
     skips = [line for line in err.splitlines() if "skipping" in line]
