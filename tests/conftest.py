@@ -7,11 +7,16 @@ import torch
 from helpers import seeded_pool, tiny_recipe
 
 from chdrl.config import load_recipe
+from chdrl.runtime.worker import set_worker_start_method
 
 torch.set_num_threads(1)
 # threads: auto (the recipes' default) divides CHDRL_CORES among a run's processes: one thread each here, so
 # the tests' tiny networks do not oversubscribe the cores (subprocess runs inherit it)
 os.environ.setdefault("CHDRL_CORES", "1")
+# (suite time) the agent workers of the runs made in this process fork from a server that imported torch, torchrl
+# and the agents once, instead of each paying that import in a fresh interpreter; a chdrl process a test starts
+# spawns its own (tests/forked_cli.py), as a user's run does
+set_worker_start_method("forkserver", preload=("chdrl.runtime.setup", "chdrl.runtime.worker", "gymnasium.envs.mujoco"))
 
 
 @pytest.fixture

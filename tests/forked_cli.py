@@ -72,6 +72,9 @@ def _child(args, stdout_fd: int, stderr_fd: int | None, env, preexec_fn, start_n
 
         mp_util._finalizer_registry.clear()
         mp_util._run_after_forkers()
+        from chdrl.runtime.worker import set_worker_start_method
+
+        set_worker_start_method("spawn")  # as in a new interpreter: its agent workers are its own children
         _as_after_exec()
         if start_new_session:
             os.setsid()

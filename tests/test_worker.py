@@ -110,3 +110,15 @@ def test_worker_draws_its_own_random_stream_derived_from_the_seed(tmp_path):
     assert not torch.equal(worker_state, main_state)  # not a copy of this process's stream
     seed_everything(worker_seed(recipe.seed))
     assert torch.equal(worker_state, torch.get_rng_state())
+
+
+def test_a_worker_starts_by_spawn_or_from_a_forkserver_and_nothing_else():
+    """``set_worker_start_method``: spawn (a run's default) or a forkserver (this suite's in-process runs,
+    tests/conftest.py); a plain fork of a process that holds torch state is refused in one line."""
+    from chdrl.core.errors import ChdrlError
+    from chdrl.runtime import worker
+
+    assert worker._START["method"] == "forkserver"  # (conftest) and the other tests here ran their workers so
+    with pytest.raises(ChdrlError, match=r"worker start method 'fork': use 'spawn' or 'forkserver'"):
+        worker.set_worker_start_method("fork")
+    assert worker._START["method"] == "forkserver"  # a refused method changes nothing

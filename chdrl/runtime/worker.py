@@ -42,6 +42,38 @@ from chdrl.core.safety import RunStopped, stop_signal
 
 _STOP = "__stop__"
 
+# How AgentWorker starts its process (set_worker_start_method); preload: what a forkserver imports once.
+_START = {"method": "spawn", "preload": ()}
+
+
+def set_worker_start_method(method: str = "spawn", preload: tuple[str, ...] = ()) -> None:
+    """How every later :class:`AgentWorker` of this process starts its worker process.
+
+    The run computes the same either way: the worker builds its agents from the specs it is sent and seeds its
+    own random streams.
+
+    Args:
+        method: ``"spawn"`` (the default): a fresh interpreter, which imports torch, torchrl and the agents'
+            modules (seconds of CPU for each worker). ``"forkserver"``: forked from a server process that
+            imported ``preload`` once (started with the first worker); spawn's semantics otherwise (the specs
+            are pickled, the agents' classes imported by reference). For a host that starts many workers, such
+            as a test suite. Not on Windows.
+        preload: modules the forkserver imports before it forks any worker (``"forkserver"`` only).
+
+    Returns:
+        None.
+
+    Raises:
+        ChdrlError: ``method`` is neither ``"spawn"`` nor ``"forkserver"``, or this platform has no forkserver.
+    """
+    if method not in ("spawn", "forkserver"):
+        raise ChdrlError(f"worker start method {method!r}: use 'spawn' or 'forkserver'")
+    if method == "forkserver":
+        if "forkserver" not in mp.get_all_start_methods():
+            raise ChdrlError("this platform has no forkserver start method: use 'spawn'")
+        mp.get_context("forkserver").set_forkserver_preload(list(preload))
+    _START.update(method=method, preload=tuple(preload))
+
 
 def build_host(specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool) -> dict:
     """In the worker (a process or a Ray actor): threads, then the agents, each from its class."""
@@ -285,7 +317,8 @@ class AgentWorker:
         flush_denormal: bool = False,
         timeout_s: float | None = None,
     ):
-        ctx = mp.get_context("spawn")  # no fork of a process that holds torch / MuJoCo state
+        # no plain fork of a process that holds torch / MuJoCo state: spawn, or a forkserver (set_worker_start_method)
+        ctx = mp.get_context(_START["method"])
         self.names = [spec[0] for spec in specs]
         self.requests, self.replies = ctx.Queue(), ctx.Queue()
         self.cut = ctx.Event()  # set with the main process's turn cut (chdrl.core.safety)
