@@ -16,6 +16,7 @@ import errno
 import logging
 import os
 import sys
+from pathlib import Path
 
 from chdrl.core.errors import ChdrlError
 
@@ -169,8 +170,6 @@ def _version() -> str:
 
 
 def _train(args):
-    from pathlib import Path
-
     from chdrl.config import load_recipe
     from chdrl.coop import train
     from chdrl.core.checkpoint import list_checkpoints, record_checkpoint_dir, resume_checkpoint
@@ -295,8 +294,6 @@ def _library_logs(verbose: bool):
 def _train_seeds(args) -> None:
     """``--seeds``: one after another in this process, or with ``--jobs N`` as a study of one recipe (the study's
     launcher: N processes at once, each with its share of the cores; run again, it resumes what was cut)."""
-    from pathlib import Path
-
     from chdrl.config import load_recipe
     from chdrl.lab.study import Study, run_study
 
@@ -383,6 +380,10 @@ def main(argv: list[str] | None = None) -> int:
     args = _parse(argv)
     os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")  # before torchrl is first imported (see _library_logs)
     try:
+        if args.command == "train" and args.recipe is not None and args.resume is None:
+            from chdrl.config.files import check_recipe_file
+
+            check_recipe_file(Path(args.recipe))  # a wrong path is one line before torch is imported
         if args.command == "train" and args.seeds:
             _train_seeds(args)
         elif args.command == "train":

@@ -53,9 +53,14 @@ def test_train_writes_run_directory(tmp_path, capsys):
 
 
 def test_bad_input_is_one_line_exit_2(tmp_path, capsys):
-    out = _chdrl("train", tmp_path / "missing.yaml")  # the real command line, once
-    assert out.returncode == 2
-    assert out.stderr.strip().count("\n") == 0 and "not found" in out.stderr and "Traceback" not in out.stderr
+    # the real command line, once: a wrong path is answered before torch (or anything heavy) is imported
+    probe = "import sys; from chdrl.cli import main; code = main(sys.argv[1:]); print(code, 'torch' in sys.modules)"
+    for path, words in [(tmp_path / "missing.yaml", "not found"), (tmp_path, "is a folder, not a recipe file")]:
+        out = subprocess.run([sys.executable, "-c", probe, "train", str(path)], capture_output=True, text=True)
+        assert out.stdout.split() == ["2", "False"], out.stderr
+        assert out.stderr.strip().count("\n") == 0 and words in out.stderr and "Traceback" not in out.stderr
+    out = _chdrl("train", tmp_path / "missing.yaml", "--seeds", "0", "1")
+    assert out.returncode == 2 and out.stderr.startswith("chdrl: error: recipe file") and "not found" in out.stderr
     recipe = tmp_path / "r.yaml"
     recipe.write_text(yaml.safe_dump(tiny_recipe({"type": "sac"})))
     cases = [

@@ -11,6 +11,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from chdrl.agents import AGENT_CONFIGS, AGENTS, AgentConfig, AgentKind
+from chdrl.config.files import check_recipe_file, read_yaml_file
 from chdrl.config.hierarchy import check_hierarchy
 from chdrl.config.schema import RecipeModel
 from chdrl.core.errors import RecipeError
@@ -232,33 +233,9 @@ def _deep_merge(base: dict, child: dict, top: bool = True) -> dict:
     return out
 
 
-def read_yaml_file(path: Path, what: str, error: type[RecipeError] = RecipeError):
-    """A YAML file's content; a file that is not UTF-8, unreadable or not YAML is one ``error`` line naming it."""
-    try:
-        return yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except UnicodeDecodeError as exc:
-        raise error(
-            f"{what} '{path}': not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
-            f"{exc.start}); save it as UTF-8 YAML"
-        ) from None
-    except OSError as exc:
-        raise error(f"{what} '{path}': cannot be read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, "problem_mark", None), "line", None)
-        where = f" line {line + 1}" if line is not None else ""
-        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())  # one line
-        raise error(f"{what} '{path}'{where}: not valid YAML ({problem})") from None
-
-
 def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> Any:
     """Read a recipe; ``extends: other.yaml`` (relative to this file) deep-merges this one onto it."""
-    if not path.is_file():
-        what = f"recipe file '{path}'" if not chain else f"'extends: {path}' in {chain[-1]}"
-        if path.is_dir():
-            found = sorted(p.name for p in path.glob("*.yaml"))[:3]
-            hint = f", e.g. {path / found[0]}" if found else ""
-            raise RecipeError(f"{what} is a folder, not a recipe file; give one YAML file{hint}")
-        raise RecipeError(f"{what} not found; recipes live in recipes/*.yaml")
+    check_recipe_file(path, chain)
     if path.resolve() in chain:
         raise RecipeError(f"recipe file '{path}': 'extends' loops back to itself")
     raw = read_yaml_file(path, "recipe file") or {}

@@ -107,7 +107,7 @@ def _str_list(path: Path, raw: dict, key: str, allow_empty: bool = False) -> lis
 def load_study(path: str | Path) -> Study:
     """Read and validate a study file and every recipe it names (with the study's overrides, seeds, budget)."""
     from chdrl.config import load_recipe
-    from chdrl.config.recipe import read_yaml_file
+    from chdrl.config.files import read_yaml_file
 
     path = Path(path)
     if not path.is_file():
