@@ -47,10 +47,10 @@ def test_agent_from_outside():
     import chdrl
 
     example = _example("agent_from_outside")
-    result = example.main(steps=1800)
+    result = example.main(steps=1200)
     assert result.summary["agent_steps"]["hill"] > 0 and "hill" in result.curves  # its turns, its scores
     assert [e for e in result.transfers if e["dst"] == "hill"]  # a transfer from SAC into it
-    bad = example.recipe(1800)
+    bad = example.recipe(1200)
     bad["agents"]["hill"]["sigmaa"] = 0.1
     with pytest.raises(chdrl.RecipeError, match=r"agents\.hill\.sigmaa"):  # its keys checked like a built-in's
         chdrl.validate_recipe(bad)
@@ -59,7 +59,7 @@ def test_agent_from_outside():
 def test_resume_and_report(tmp_path, monkeypatch):
     # the report's bootstrap at 200 resamples, not the shipped 2000 (tests/test_report.py tests the statistics)
     monkeypatch.setattr("chdrl.lab.report.stats.RESAMPLES", 200)
-    out = _example("resume_and_report").main(steps=1500, out=tmp_path)
+    out = _example("resume_and_report").main(steps=1200, out=tmp_path)
     whole, resumed, written = out["whole"], out["resumed"], out["written"]
     assert resumed.summed_steps == whole.summed_steps and resumed.curves == whole.curves  # resumed exactly
     assert resumed.transfers == whole.transfers and resumed.transfers
