@@ -42,8 +42,7 @@ from chdrl.core.safety import RunStopped, stop_signal
 
 _STOP = "__stop__"
 
-# How AgentWorker starts its process (set_worker_start_method); preload: what a forkserver imports once.
-_START = {"method": "spawn", "preload": ()}
+_START = {"method": "spawn"}  # how AgentWorker starts its process (set_worker_start_method)
 
 
 def set_worker_start_method(method: str = "spawn", preload: tuple[str, ...] = ()) -> None:
@@ -72,7 +71,7 @@ def set_worker_start_method(method: str = "spawn", preload: tuple[str, ...] = ()
         if "forkserver" not in mp.get_all_start_methods():
             raise ChdrlError("this platform has no forkserver start method: use 'spawn'")
         mp.get_context("forkserver").set_forkserver_preload(list(preload))
-    _START.update(method=method, preload=tuple(preload))
+    _START["method"] = method
 
 
 def build_host(specs: list[tuple[str, type, Any, Any]], threads: int, flush_denormal: bool) -> dict:
