@@ -34,7 +34,7 @@ def load_vector(vector: torch.Tensor, module: nn.Module) -> nn.Module:
     Not ``torch.nn.utils.vector_to_parameters``: that makes each parameter a view into ``vector``, so the
     parameters' memory alignment follows the vector's offset (a population row's) and MKL's float kernels
     on AMD EPYC round differently at different alignments. A CEM member then acted differently played
-    from its row than from a copy on a Ray worker (``tests/test_parallel_episodes.py``); a module's own,
+    from its row than from a copy on a Ray worker (``tests/test_worker.py``); a module's own,
     aligned parameters make a member's episode the same wherever it is played.
     """
     offset = 0

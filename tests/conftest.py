@@ -3,24 +3,38 @@ import os
 from pathlib import Path
 
 import pytest
-import torch
-from helpers import seeded_pool, tiny_recipe
 
-from chdrl.config import load_recipe
-from chdrl.runtime.worker import set_worker_start_method
 
-torch.set_num_threads(1)
-# threads: auto (the recipes' default) divides CHDRL_CORES among a run's processes: one thread each here, so
-# the tests' tiny networks do not oversubscribe the cores (subprocess runs inherit it)
-os.environ.setdefault("CHDRL_CORES", "1")
-# (suite time) the agent workers of the runs made in this process fork from a server that imported torch, torchrl
-# and the agents once, instead of each paying that import in a fresh interpreter; a chdrl process a test starts
-# spawns its own (tests/forked_cli.py), as a user's run does
-set_worker_start_method("forkserver", preload=("chdrl.runtime.setup", "chdrl.runtime.worker", "gymnasium.envs.mujoco"))
+def _is_xdist_controller(config) -> bool:
+    """The process that only hands files to xdist's workers (``-n N``): it runs no test and needs no torch."""
+    return bool(getattr(config.option, "numprocesses", None)) and not hasattr(config, "workerinput")
+
+
+def pytest_configure(config):
+    # (suite time) torch, torchrl and chdrl are imported where tests run, not in xdist's controller, whose
+    # start every worker waits for
+    if _is_xdist_controller(config):
+        return
+    import torch
+
+    from chdrl.runtime.worker import set_worker_start_method
+
+    torch.set_num_threads(1)
+    # threads: auto (the recipes' default) divides CHDRL_CORES among a run's processes: one thread each here, so
+    # the tests' tiny networks do not oversubscribe the cores (subprocess runs inherit it)
+    os.environ.setdefault("CHDRL_CORES", "1")
+    # (suite time) the agent workers of the runs made in this process fork from a server that imported torch,
+    # torchrl and the agents once, instead of each paying that import in a fresh interpreter; a chdrl process a
+    # test starts spawns its own (tests/forked_cli.py), as a user's run does
+    set_worker_start_method(
+        "forkserver", preload=("chdrl.runtime.setup", "chdrl.runtime.worker", "gymnasium.envs.mujoco")
+    )
 
 
 @pytest.fixture
 def make_tiny_recipe():
+    from helpers import tiny_recipe
+
     return tiny_recipe
 
 
@@ -45,6 +59,10 @@ def tiny_sac():
 def small_cspc_pool():
     """CSPC's three agents on Hopper-v5, small (network [32, 24], 64-step PPO rollouts, a population of 4), built
     after ``torch.manual_seed(0)``: ``(pool, recipe)``, closed after the test."""
+    from helpers import seeded_pool
+
+    from chdrl.config import load_recipe
+
     recipe = load_recipe(
         Path(__file__).resolve().parents[1] / "recipes/cspc_hopper.yaml",
         [

@@ -1,14 +1,18 @@
-"""coop.worker: PPO and CEM in a second process make the same schedule, the same memory traffic, reproducibly."""
+"""coop.worker: PPO and CEM in a second process make the same schedule, the same memory traffic, reproducibly; so
+does the worker as a Ray actor, and a population's member episodes on Ray workers equal those played in turn."""
 
 import multiprocessing
 
 import pytest
+import torch
 from helpers import ROOT
 from helpers import TINY_CSPC_OVERRIDES as OVERRIDES
+from tensordict import TensorDict
 
 from chdrl.config import load_recipe
 from chdrl.coop.run import Run
 from chdrl.core.runlog import RunLog
+from chdrl.runtime.setup import agent_context, build_agent
 from chdrl.runtime.worker import RemoteAgent
 
 TINY = [o for o in OVERRIDES if not o.startswith("checkpoint")] + ["checkpoint.every=null"]
@@ -77,19 +81,65 @@ def _events(run: Run) -> str:
     )
 
 
-def test_worker_runs_are_reproducible_on_a_process_and_on_ray(tmp_path, in_worker):
+# --- on Ray (chdrl[ray]): one local Ray for the file (a Ray start is seconds; a run uses a Ray it finds started) -
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray = pytest.importorskip("ray")
+    from chdrl.core.ray_runtime import connect_ray
+
+    connect_ray(2)
+    yield ray
+    ray.shutdown()
+
+
+def test_worker_runs_are_reproducible_on_a_process_and_on_ray(tmp_path, in_worker, local_ray):
     """A run with its worker in a process and the same run with it in a Ray actor (coop.backend: ray, a local
     Ray), each from scratch: the same eval curves, final scores and transfer events."""
     a, run_a = in_worker
-    pytest.importorskip("ray")
-    import ray
-
-    try:
-        on_ray, run_ray = _run(tmp_path, True, "ray", ["coop.backend=ray"])
-    finally:
-        ray.shutdown()
+    on_ray, run_ray = _run(tmp_path, True, "ray", ["coop.backend=ray"])
     assert on_ray["curves"] == a["curves"] and on_ray["final_scores"] == a["final_scores"]
     assert _events(run_ray) == _events(run_a) and a["transfers"] > 0
+
+
+def _cem(workers: int):
+    recipe = load_recipe(
+        ROOT / "recipes/pendulum/cspc.yaml",
+        [
+            "network.hidden=[16,16]",
+            "agents.cem.pop_size=4",
+            "agents.cem.parents=2",
+            "agents.cem.sigma_init=0.1",
+            f"agents.cem.eval_workers={workers}",
+        ],
+    )
+    torch.manual_seed(0)
+    return build_agent("cem", recipe.agents["cem"], agent_context(recipe, 2))
+
+
+def _turns(agent, donor):
+    out = []
+    for turn in range(4):  # 400 steps = 2 of a generation's 4 members a turn (200-step episodes)
+        for exp in agent.explore(400):
+            out.append((exp.steps, exp.episodes[0]["next", "reward"].clone(), exp.info))
+        if turn == 0:  # a transfer into the member the next turn would play second
+            agent.set_mean_policy(donor, member=3)
+    return out, agent.mu.clone(), agent.cov.clone(), list(agent.fitness)
+
+
+def test_parallel_member_episodes_equal_sequential_ones(local_ray):
+    """agents.cem.eval_workers: a generation's member episodes on Ray workers are the episodes played one after
+    another: the same fitness, episodes and search distribution, a transfer into a member mid-generation
+    included."""
+    sequential = _cem(1)
+    donor = TensorDict.from_module(sequential.new_mean_policy()).detach().clone()
+    want = _turns(sequential, donor)
+    got = _turns(_cem(2), donor)
+    assert len(got[0]) == len(want[0]) == 8
+    for (s1, r1, i1), (s2, r2, i2) in zip(got[0], want[0]):
+        assert s1 == s2 and torch.equal(r1, r2) and i1 == i2
+    assert torch.equal(got[1], want[1]) and torch.equal(got[2], want[2]) and got[3] == want[3]
 
 
 def test_worker_draws_its_own_random_stream_derived_from_the_seed(tmp_path):

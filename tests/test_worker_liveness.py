@@ -18,6 +18,7 @@ from helpers import TINY_CSPC_OVERRIDES as OVERRIDES
 from chdrl.config import load_recipe
 from chdrl.core.checkpoint import list_checkpoints
 from chdrl.core.errors import RecipeError
+from chdrl.runtime import worker as worker_module
 from chdrl.runtime.worker import WORKER_DIED_EXIT, WORKER_TIMEOUT_S, AgentWorker
 
 
@@ -69,7 +70,7 @@ def test_the_timeout_key_is_a_positive_finite_number_of_seconds():
 
 
 def test_a_busy_worker_is_waited_on_and_a_second_signal_at_a_stopped_one_stops_at_once(capfd):
-    """The heartbeat does not depend on how long a request takes: a 3 s request with a 1 s timeout is answered.
+    """The heartbeat does not depend on how long a request takes: a 2 s request with a 1 s timeout is answered.
     Stopped (SIGSTOP), after a first SIGTERM a wait would give the worker up after a grace; a second SIGTERM
     (KeyboardInterrupt: stop at once) ends the wait at once and kills the worker; so does one that comes while
     this process does its own work (the worker is closed as the interrupt goes up)."""
@@ -79,7 +80,7 @@ def test_a_busy_worker_is_waited_on_and_a_second_signal_at_a_stopped_one_stops_a
     try:
         worker = _worker(timeout_s=1.0)
         pids.append(worker.process.pid)
-        assert worker.call("nap", "sleeper", 3.0) == 3.0 and worker.beats.value >= 3
+        assert worker.call("nap", "sleeper", 2.0) == 2.0 and worker.beats.value >= 2
         os.kill(pids[-1], signal.SIGSTOP)
         with StopSignals():
             os.kill(os.getpid(), signal.SIGTERM)
@@ -177,7 +178,10 @@ def test_a_stopped_worker_ends_chdrl_train_with_exit_4_within_the_timeout(tmp_pa
             proc.communicate()
 
 
-def test_sigterm_ends_a_run_whose_worker_is_stopped_within_25_s(tmp_path, recipe_file):
+def test_sigterm_ends_a_run_whose_worker_is_stopped_within_25_s(tmp_path, recipe_file, monkeypatch):
+    # (suite time) the grace after a stop is 3 s in the run's process, forked from this one, instead of
+    # STOP_GRACE_S's 10: still the grace, not the 60 s default timeout, is what ends the wait
+    monkeypatch.setattr(worker_module, "STOP_GRACE_S", 3.0)
     proc, run_dir, pid = _train(recipe_file, tmp_path), tmp_path, None  # (the 60 s default timeout)
     try:
         pid = _worker_pid(proc, run_dir)
@@ -186,7 +190,7 @@ def test_sigterm_ends_a_run_whose_worker_is_stopped_within_25_s(tmp_path, recipe
         sent = time.time()
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=120)
-        assert time.time() - sent < 25 and proc.returncode == 143, err
+        assert time.time() - sent < 3 + 15 and proc.returncode == 143, err
         assert "SIGTERM received" in err  # said at once, as for a healthy worker
         last = _ended(err, pid, checkpoints, run_dir)
         assert last.startswith("chdrl: stopped: stopped by SIGTERM: the agent worker holding ") and "killed" in last
