@@ -1,9 +1,10 @@
 """Each agent learns a cheap task within a small budget (seeded; thresholds set from runs made here).
 
 Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. These tests' own runs
-(torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1456 -> -218 at
-3000 steps (bfloat16, at 4000: -207); PPO InvertedPendulum-v5 7 -> 84, 86, 161, 173 at 8000 (AMD EPYC Zen 3);
-CEM InvertedPendulum-v5 6 -> 170 at 20014.
+(torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1456 -> -216 at
+3000 steps, scored at 0 and 3000 only (-218 scored every 1000 too; seed 2 -217, seed 1 -998: the threshold
+holds for seed 0, not for every seed; bfloat16, at 4000: -207); PPO InvertedPendulum-v5 7 -> 84, 86, 161, 173
+at 8000 (AMD EPYC Zen 3); CEM InvertedPendulum-v5 6 -> 170 at 20014.
 """
 
 import pytest
@@ -48,7 +49,7 @@ def test_sac_learns_pendulum(tmp_path, precision):
         },
         steps=3000,
         hidden=(64, 64),
-        every=1000,
+        every=3000,  # (suite time) scored untrained and at the end only: the two figures asserted
         episodes=5,
     )
     summary = _run(tmp_path, raw)

@@ -138,10 +138,11 @@ def test_turn_lengths(tmp_path, turns):
     recipe = tiny_coop_recipe(
         CSPC,
         [f"coop.turns={turns}", "agents.cem.pop_size=4", "agents.cem.parents=2", FEWER_UPDATES],
-        steps=400 + 3 * 800,
+        steps=400 + 3 * 800 if turns == "reference" else 400 + 1100 + 800,
         warmup=400,
         T=300,
-    )  # the warm-up, then an iteration of three 800-step turns (reference)
+    )  # the warm-up, then an iteration of three 800-step turns (reference); fixed: an iteration of CEM 400, PPO
+    # 400 (two 200-step rollouts) and SAC 300, then the next one's CEM and PPO turns
     summary, _, run = run_recipe(tmp_path, recipe)
 
     def turns_of(agent):
