@@ -19,6 +19,8 @@ from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
+from tensordict import TensorDict
+from torchrl.data import Categorical, OneHot
 from torchrl.envs import Compose, EnvBase, GymWrapper, RewardSum, StepCounter, TransformedEnv
 
 _FACTORIES: dict[str, Callable[[], EnvBase]] = {}  # register_env: env name -> factory of TorchRL envs
@@ -100,6 +102,60 @@ def _from_factory(name: str, max_episode_steps: int | None) -> EnvBase:
     return env
 
 
+class LeanGymWrapper(GymWrapper):
+    """TorchRL's ``GymWrapper`` with a shorter step for the envs :func:`make_env` builds.
+
+    TorchRL gap, worked around here only: ``GymWrapper._step`` (torchrl 0.15) looks its composite specs, keys and
+    device up again on every step (the action spec through the full action spec, the reward spec, the first
+    observation leaf, the reward key) and copies its output onto its own device; on a MuJoCo task that is most of
+    a step's time, more than the simulation. For one env with a single observation and a single action (no frame
+    skip, no info reader, not batched) this step calls the very functions it calls (the action spec's
+    ``to_numpy``, the env's ``step`` and ``_output_transform``, ``read_done``, the leaf specs' ``encode``), with
+    the leaf specs and keys looked up once, at the first step: the same tensors, bit for bit
+    (``tests/test_envs.py`` steps both side by side). Any other env takes ``GymWrapper``'s own step.
+    """
+
+    def _lean_parts(self):
+        obs = list(self.observation_spec.items(True, True))
+        simple = (
+            len(self.action_keys) == 1
+            and len(obs) >= 1
+            and self.wrapper_frame_skip == 1
+            and self._convert_actions_to_numpy
+            and not self.info_dict_reader
+            and not self._is_batched
+            and not isinstance(self.action_spec, (OneHot, Categorical))
+        )
+        if not simple:
+            return None
+        (obs_key, obs_spec) = obs[0]  # GymLikeEnv.read_obs encodes a non-dict observation with the first leaf
+        return self.action_spec, obs_key, obs_spec, self.reward_spec, self.reward_key, self.action_key
+
+    def _step(self, tensordict):
+        parts = self.__dict__.get("_lean_step_parts", False)
+        if parts is False:
+            parts = self.__dict__["_lean_step_parts"] = self._lean_parts()
+        if parts is None:
+            return super()._step(tensordict)
+        action_spec, obs_key, obs_spec, reward_spec, reward_key, action_key = parts
+        action = action_spec.to_numpy(tensordict[action_key], safe=False)
+        obs, reward, terminated, truncated, done, _ = self._output_transform(self._env.step(action))
+        terminated, truncated, done, _ = self.read_done(terminated=terminated, truncated=truncated, done=done)
+        reward = 0 if reward is None else 0 + reward  # as GymLikeEnv._step sums a (skip-1) frame's reward
+        if isinstance(reward, int) and reward == 0:
+            reward = reward_spec.zero()
+        else:
+            reward = reward_spec.encode(reward, ignore_device=True)
+        out = {obs_key: obs_spec.encode(obs, ignore_device=True), reward_key: reward}
+        if truncated is not None:
+            out["truncated"] = truncated
+        out["done"] = done
+        out["terminated"] = done.clone() if terminated is None else terminated
+        if self.device is None or self.device.type == "cpu":  # (its tensors are on the CPU already)
+            return TensorDict._new_unsafe(out, batch_size=tensordict.batch_size, device=self.device)
+        return TensorDict._new_unsafe(out, batch_size=tensordict.batch_size).to(self.device)
+
+
 def _float32_obs(env: gym.Env) -> gym.Env:
     space = env.observation_space
     if isinstance(space, gym.spaces.Box) and space.dtype != np.float32:
@@ -132,7 +188,7 @@ def make_env(
     genv = _float32_obs(gym.make(env_id, **kwargs))
     if not isinstance(genv.action_space, gym.spaces.Box):
         raise ValueError(f"env '{env_id}': chdrl agents need a continuous (Box) action space")
-    env = GymWrapper(genv, device=device)
+    env = LeanGymWrapper(genv, device=device)
     if episode_stats:  # an empty TransformedEnv alone costs ~25% of steps/s, so none unless asked for
         env = TransformedEnv(env, Compose(RewardSum(), StepCounter()))
     if seed is not None:
