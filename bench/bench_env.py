@@ -1,5 +1,6 @@
-"""Benchmark: env steps/s of chdrl's ``make_env`` against raw gymnasium, TorchRL's ``GymEnv``, and the
-sota-implementations-style transform stack, interleaved over rounds (random actions, auto-reset).
+"""Benchmark: env steps/s of chdrl's ``make_env`` against raw gymnasium, TorchRL's ``GymEnv``, the
+sota-implementations-style transform stack, and make_env's own stack stepped by TorchRL's ``GymWrapper`` step (what
+``LeanGymWrapper`` replaces), interleaved over rounds (random actions, auto-reset).
 
     python bench/bench_env.py [--env Hopper-v5] [--steps 3000] [--rounds 3]
 """
@@ -39,6 +40,16 @@ def torchrl_env(env, n):
     return n / (time.perf_counter() - start)
 
 
+def _gymwrapper_step(env_id):
+    from torchrl.envs import GymWrapper
+
+    from chdrl.core.envs import _float32_obs
+
+    env = GymWrapper(_float32_obs(gym.make(env_id)), device="cpu")
+    env.set_seed(0)
+    return env
+
+
 def main():
     from torchrl.envs import Compose, DoubleToFloat, GymEnv, InitTracker, RewardSum, StepCounter, TransformedEnv
 
@@ -54,6 +65,8 @@ def main():
         "sota stack": lambda: TransformedEnv(
             GymEnv(args.env), Compose(InitTracker(), StepCounter(), DoubleToFloat(), RewardSum())
         ),
+        # make_env's env stack with TorchRL's own GymWrapper step (what LeanGymWrapper's step replaces)
+        "GymWrapper step": lambda: _gymwrapper_step(args.env),
         "chdrl make_env": lambda: make_env(args.env, 0),
         "chdrl +stats": lambda: make_env(args.env, 0, episode_stats=True),
     }

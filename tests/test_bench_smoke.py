@@ -30,6 +30,11 @@ def _run(script, *args):
     return out.getvalue()
 
 
+def test_env_benchmark_smoke():
+    out = _run("bench_env.py", "--env", "Pendulum-v1", "--steps", "50", "--rounds", "1")
+    assert "GymWrapper step" in out and "chdrl make_env" in out and "x raw" in out
+
+
 def test_memory_benchmark_smoke():
     assert "ratio" in _run("bench_memory.py", "--quick").lower()
 
