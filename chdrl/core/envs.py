@@ -4,9 +4,10 @@ The stack is kept short because the env is on every agent's hot path: by default
 cast, done on the gymnasium side (cheaper than TorchRL's ``DoubleToFloat``). Episode returns and
 lengths come from the finished episodes themselves (:class:`chdrl.core.episodes.EpisodeStitcher`), so
 TorchRL's ``RewardSum`` (``episode_reward``) and ``StepCounter`` (``step_count``) are opt-in
-(``episode_stats=True``). Hopper-v5 here, one run of ``python bench/bench_env.py``: raw gymnasium
-4964 steps/s, TorchRL ``GymEnv`` 1811, the sota-implementations stack 1282, ``make_env`` 2366,
-``make_env(episode_stats=True)`` 1409.
+(``episode_stats=True``), and the env's step is :class:`LeanGymWrapper`'s. Hopper-v5, ``python
+bench/bench_env.py`` (median of 3 rounds, ``bench/RESULTS.md``): raw gymnasium 5072 steps/s, TorchRL ``GymEnv``
+2269, the sota-implementations stack 1477, this stack with ``GymWrapper``'s own step 2050, ``make_env`` 2326,
+``make_env(episode_stats=True)`` 1722.
 
 An env of one's own: register it with gymnasium (``gymnasium.register(id, entry_point="pkg.module:Class")``; it
 then works everywhere, in worker processes too), or hand chdrl a factory of TorchRL envs with
