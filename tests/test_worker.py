@@ -81,6 +81,38 @@ def _events(run: Run) -> str:
     )
 
 
+def test_worker_draws_its_own_random_stream_derived_from_the_seed(tmp_path):
+    """The worker is seeded from the run's seed (worker_seed), not handed a copy of the main process's state:
+    its torch stream is not the main one, and it is the one ``seed_everything(worker_seed(seed))`` gives, a
+    function of the seed alone (so the same for the same seed)."""
+    import torch
+
+    from chdrl.core.seeding import seed_everything, worker_seed
+
+    recipe = load_recipe(ROOT / "recipes/cspc_hopper.yaml", TINY + ["coop.worker=true"])
+    log = RunLog(recipe, root=tmp_path)
+    run = Run(recipe, log, progress=False)
+    main_state = torch.get_rng_state()
+    worker_state = run.worker.call("rng", None)["torch"]
+    run.close()
+    log.close()
+    assert not torch.equal(worker_state, main_state)  # not a copy of this process's stream
+    seed_everything(worker_seed(recipe.seed))
+    assert torch.equal(worker_state, torch.get_rng_state())
+
+
+def test_a_worker_starts_by_spawn_or_from_a_forkserver_and_nothing_else():
+    """``set_worker_start_method``: spawn (a run's default) or a forkserver (this suite's in-process runs,
+    tests/conftest.py); a plain fork of a process that holds torch state is refused in one line."""
+    from chdrl.core.errors import ChdrlError
+    from chdrl.runtime import worker
+
+    assert worker._START["method"] == "forkserver"  # (conftest) and the other tests here ran their workers so
+    with pytest.raises(ChdrlError, match=r"worker start method 'fork': use 'spawn' or 'forkserver'"):
+        worker.set_worker_start_method("fork")
+    assert worker._START["method"] == "forkserver"  # a refused method changes nothing
+
+
 # --- on Ray (chdrl[ray]): one local Ray for the file (a Ray start is seconds; a run uses a Ray it finds started) -
 
 
@@ -140,35 +172,3 @@ def test_parallel_member_episodes_equal_sequential_ones(local_ray):
     for (s1, r1, i1), (s2, r2, i2) in zip(got[0], want[0]):
         assert s1 == s2 and torch.equal(r1, r2) and i1 == i2
     assert torch.equal(got[1], want[1]) and torch.equal(got[2], want[2]) and got[3] == want[3]
-
-
-def test_worker_draws_its_own_random_stream_derived_from_the_seed(tmp_path):
-    """The worker is seeded from the run's seed (worker_seed), not handed a copy of the main process's state:
-    its torch stream is not the main one, and it is the one ``seed_everything(worker_seed(seed))`` gives, a
-    function of the seed alone (so the same for the same seed)."""
-    import torch
-
-    from chdrl.core.seeding import seed_everything, worker_seed
-
-    recipe = load_recipe(ROOT / "recipes/cspc_hopper.yaml", TINY + ["coop.worker=true"])
-    log = RunLog(recipe, root=tmp_path)
-    run = Run(recipe, log, progress=False)
-    main_state = torch.get_rng_state()
-    worker_state = run.worker.call("rng", None)["torch"]
-    run.close()
-    log.close()
-    assert not torch.equal(worker_state, main_state)  # not a copy of this process's stream
-    seed_everything(worker_seed(recipe.seed))
-    assert torch.equal(worker_state, torch.get_rng_state())
-
-
-def test_a_worker_starts_by_spawn_or_from_a_forkserver_and_nothing_else():
-    """``set_worker_start_method``: spawn (a run's default) or a forkserver (this suite's in-process runs,
-    tests/conftest.py); a plain fork of a process that holds torch state is refused in one line."""
-    from chdrl.core.errors import ChdrlError
-    from chdrl.runtime import worker
-
-    assert worker._START["method"] == "forkserver"  # (conftest) and the other tests here ran their workers so
-    with pytest.raises(ChdrlError, match=r"worker start method 'fork': use 'spawn' or 'forkserver'"):
-        worker.set_worker_start_method("fork")
-    assert worker._START["method"] == "forkserver"  # a refused method changes nothing
