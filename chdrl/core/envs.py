@@ -134,8 +134,9 @@ class LeanGymWrapper(GymWrapper):
 
     def _step(self, tensordict):
         parts = self.__dict__.get("_lean_step_parts", False)
-        if parts is False:
+        if parts is False or self.__dict__.get("_lean_step_device") != self.device:  # (env.to() makes new specs)
             parts = self.__dict__["_lean_step_parts"] = self._lean_parts()
+            self.__dict__["_lean_step_device"] = self.device
         if parts is None:
             return super()._step(tensordict)
         action_spec, obs_key, obs_spec, reward_spec, reward_key, action_key = parts
