@@ -52,6 +52,7 @@ def test_the_lean_step_is_gymwrappers_step(env_id, steps):
             td_a, td_b = out_a.clone(), out_b.clone()
     # the episode ends the test went through: Hopper falls (or reaches its 150-step limit), Pendulum's limit
     assert ends["terminated" if env_id == "Hopper-v5" else "truncated"] > 0, ends
+    assert lean.__dict__["_lean_step_parts"] is not None  # the lean step ran, not GymWrapper's
     lean.close(), plain.close()
 
 
