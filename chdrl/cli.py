@@ -105,6 +105,11 @@ def _parser() -> argparse.ArgumentParser:
         help="render even when a run's files are damaged (non-finite, or not what its summary.json "
         "records): such runs are left out of every figure and marked in every table they belong to",
     )
+    report.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="write the tables and the README only, no PNG figures (drawing is most of a small report's time)",
+    )
     study = sub.add_parser(
         "study",
         help="every (recipe, seed) of a study file, resumable, then its report",
@@ -400,6 +405,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.out,
                 command="chdrl " + " ".join(sys.argv[1:]) if argv is None else None,
                 allow_damaged=args.allow_damaged,
+                figures=not args.no_figures,
             )
             print(f"wrote {len(written)} files to {args.out}: {', '.join(sorted(written))}")
         elif args.command == "study":

@@ -311,7 +311,7 @@ def test_a_run_of_two_code_versions_in_code_parts_json_is_left_out_of_every_cell
     for seed in (0, 1, 2):
         _tiny_run(root, f"sac_{seed}", seed, None)
     _tiny_run(root, "sac_3", 3, [_part(0, 100, "without the fix"), _part(100, 200, "with the fix")])
-    written = make_report([root], tmp_path / "report")
+    written = make_report([root], tmp_path / "report", figures=False)
     readme = written["README.md"].read_text()
     assert "sac_3" in capsys.readouterr().err and "sac_3" in readme.split("more than one commit")[1]
     assert "sac_3" not in readme.split("Left out")[0]

@@ -46,7 +46,7 @@ def test_a_run_made_on_two_commits_is_named_and_left_out_of_every_cell(tmp_path,
     for seed in (0, 1):
         _run(root, f"sac_{seed}", seed, ["c0ffee1234567890"])
     mixed = _run(root, "sac_2", 2, ["c0ffee1234567890", "deadbeef00000000"])
-    written = make_report([root], tmp_path / "report")
+    written = make_report([root], tmp_path / "report", figures=False)
     assert (
         "leaving out" in capsys.readouterr().err
         and "sac_2" in written["README.md"].read_text().split("more than one commit")[1]
@@ -69,7 +69,7 @@ def test_the_run_list_names_a_commit_short_and_a_worded_code_whole(tmp_path):
     finished_sac_run(root, "sac_3", 3, code_parts=[part])
     lines = {
         line.split("`")[1].split("/")[-1]: line
-        for line in make_report([root], tmp_path / "report")["README.md"].read_text().splitlines()
+        for line in make_report([root], tmp_path / "report", figures=False)["README.md"].read_text().splitlines()
         if line.startswith("- `")
     }
     assert lines["sac_0"].endswith(", commit c0ffee1234)")
@@ -90,7 +90,7 @@ def test_the_run_list_gives_each_finished_runs_wall_time(tmp_path):
     finished_sac_run(root, "sac_1", 1)
     lines = {
         line.split("`")[1].split("/")[-1]: line
-        for line in make_report([root], tmp_path / "report")["README.md"].read_text().splitlines()
+        for line in make_report([root], tmp_path / "report", figures=False)["README.md"].read_text().splitlines()
         if line.startswith("- `")
     }
     assert lines["sac_0"].endswith(", 24280 s of wall time, AMD EPYC (AVX2), commit c0ffee1234)"), lines["sac_0"]

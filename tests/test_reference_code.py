@@ -296,7 +296,7 @@ def test_the_reported_max_starts_at_the_first_iteration_only_under_the_reference
             }
         )
     )
-    written = make_report([tmp_path / "runs"], tmp_path / "report")
+    written = make_report([tmp_path / "runs"], tmp_path / "report", figures=False)
     (row,) = [r for r in written["table1.csv"].read_text().splitlines()[1:]]
     assert float(row.split(",")[4]) == (400.0 if max_from == "first_iteration" else 900.0)
 

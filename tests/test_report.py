@@ -101,7 +101,7 @@ def _csv(path):
 
 def test_tables_match_hand_computation(runs, tmp_path):
     out = tmp_path / "report"
-    make_report([runs], out)
+    make_report([runs], out, figures=False)
     t1 = {r["method"]: r for r in _csv(out / "table1.csv")}
     sac_max = [50.0, 70.0, 20.0]
     assert float(t1["SAC"]["mean"]) == pytest.approx(statistics.mean(sac_max))
@@ -126,7 +126,7 @@ def test_table2_is_set_beside_the_papers(runs, tmp_path, fewer_resamples):
     """Each seed's elite agent beside the paper's Table 2 (Hopper: CEM, CEM, CEM, SAC, CEM), seeds without a run
     here marked, and each column's count of elites; an env the paper does not have gets no such table."""
     out = tmp_path / "report"
-    make_report([runs], out)
+    make_report([runs], out, figures=False)
     table = (out / "table2.md").read_text()
     assert "| env | seed | paper's CSPC | CSPC |" in table
     assert "| Hopper-v5 | 0 | CEM | PPO |" in table and "| Hopper-v5 | 1 | CEM | SAC |" in table
@@ -136,7 +136,7 @@ def test_table2_is_set_beside_the_papers(runs, tmp_path, fewer_resamples):
     other = tmp_path / "other"
     for seed, curves in CSPC.items():
         _write_run(other, f"cspc_{seed}", "CSPC", seed, curves, env="Pendulum-v1")
-    make_report([other], tmp_path / "report_other")
+    make_report([other], tmp_path / "report_other", figures=False)
     assert "paper's CSPC" not in (tmp_path / "report_other" / "table2.md").read_text()
 
 
@@ -144,7 +144,7 @@ def test_own_budget_when_all_runs_reach_it(runs, tmp_path):
     """CSPC alone: its own 240 steps, so the pool curve's 240 scores count: max(60, 90, 50) = 90, 110."""
     for seed in SAC:
         shutil.rmtree(runs / f"sac_{seed}")
-    make_report([runs], tmp_path / "r")
+    make_report([runs], tmp_path / "r", figures=False)
     (row,) = _csv(tmp_path / "r" / "table1.csv")
     assert row["budget"] == "240" and float(row["mean"]) == pytest.approx(100.0)
 
@@ -165,7 +165,7 @@ def test_unequal_budgets_compared_at_the_common_one(tmp_path, fewer_resamples):
     )
     _write_run(root, "sac_stopped", "SAC", 1, {"sac": [(0, 0.0), (30_000, 50.0)]}, finished=False)
     out = tmp_path / "report"
-    make_report([root], out)
+    make_report([root], out, figures=False)
     t1 = {r["method"]: r for r in _csv(out / "table1.csv")}
     assert t1["SAC"]["budget"] == t1["CSPC"]["budget"] == "100000"
     assert float(t1["CSPC"]["mean"]) == pytest.approx(900.0)  # its best evaluation by 1e5, not 3075 at 2e5
@@ -176,7 +176,9 @@ def test_unequal_budgets_compared_at_the_common_one(tmp_path, fewer_resamples):
     assert "| method | Hopper-v5 at 1e5 steps |" in readme
     assert "2e5 summed steps; scored up to 1e5" in readme
     assert "Left out, unfinished" in readme and "sac_stopped" in readme
-    make_report([root], tmp_path / "all", include_unfinished=True)  # the stopped run at its last evaluation, 3e4
+    make_report(
+        [root], tmp_path / "all", include_unfinished=True, figures=False
+    )  # the stopped run at its last evaluation, 3e4
     t1 = {r["method"]: r for r in _csv(tmp_path / "all" / "table1.csv")}
     assert t1["CSPC"]["budget"] == "30000" and float(t1["CSPC"]["mean"]) == pytest.approx(0.0)
 
@@ -207,7 +209,7 @@ def test_comparison_table_sign_ci_and_probability_of_improvement(tmp_path, fewer
     _figures_runs(root, "Swimmer-v5", [10.0, 20.0, 30.0], {"SAC": [40.0, 45.0, 50.0], "CEM": [300.0, 310.0, 320.0]})
     _figures_runs(root, "Walker2d-v5", [100.0, 110.0, 120.0], {"SAC": [90.0, 110.0, 130.0]})  # same mean, wider
     out = tmp_path / "report"
-    make_report([root], out)
+    make_report([root], out, figures=False)
     rows = {r["env"]: r for r in _csv(out / "comparison.csv") if r["metric"] == "max"}
     hop, swim, walk = rows["Hopper-v5"], rows["Swimmer-v5"], rows["Walker2d-v5"]
     # the verdict is both intervals': all of both above 0, all below, else level. Hopper: the bootstrap over 3
@@ -251,7 +253,7 @@ def test_ablation_table_is_cspc_minus_each_other_cooperative_method(tmp_path, fe
         cooperative={"CSPC-LM": [50.0, 60.0, 70.0], "3SAC": [90.0, 110.0, 130.0]},
     )
     out = tmp_path / "report"
-    make_report([root], out)
+    make_report([root], out, figures=False)
     rows = {r["ablation"]: r for r in _csv(out / "ablations.csv") if r["metric"] == "max"}
     assert set(rows) == {"CSPC-LM", "3SAC"}  # single agents are not ablations
     lm, sac3 = rows["CSPC-LM"], rows["3SAC"]
@@ -271,7 +273,7 @@ def test_under_three_seeds_on_a_side_gets_no_ci_and_no_verdict(tmp_path, fewer_r
     root = tmp_path / "runs"
     _figures_runs(root, "Hopper-v5", [110.0], {"SAC": [50.0, 60.0, 70.0]}, cooperative={"3SAC": [90.0]})
     out = tmp_path / "report"
-    make_report([root], out)
+    make_report([root], out, figures=False)
     cmp = {r["method"]: r for r in _csv(out / "comparison.csv") if r["metric"] == "max"}
     abl = [r for r in _csv(out / "ablations.csv") if r["metric"] == "max"]
     assert cmp["CSPC"]["verdict"] == cmp["3SAC"]["verdict"] == abl[0]["verdict"] == "too few seeds"
@@ -296,7 +298,7 @@ def test_iqm_comes_from_rliable(tmp_path):
     for seed, value in enumerate(values):
         _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, value)]})
         _write_run(root, f"sacw_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 2 * value)]}, env="Walker2d-v5")
-    make_report([root], tmp_path / "r")
+    make_report([root], tmp_path / "r", figures=False)
     rows = {r["env"]: r for r in _csv(tmp_path / "r" / "iqm.csv")}
     assert float(rows["Hopper-v5"]["iqm"]) == pytest.approx(3.0)  # 25% trimmed from each end: mean(2, 3, 4)
     np.random.seed(0)  # what chdrl.lab.report.stats does around rliable's bootstrap
@@ -328,14 +330,14 @@ def test_an_env_with_under_half_a_methods_seeds_is_left_out_of_its_row_over_envs
         _write_run(root, f"sacw_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 50.0 + seed)]}, env="Walker2d-v5")
         _write_run(root, f"cspc_{seed}", "CSPC", seed, {"sac": [(0, 0.0), (100, 200.0 + seed)]})
     _write_run(root, "cspcw_0", "CSPC", 0, {"sac": [(0, 0.0), (100, 60.0)]}, env="Walker2d-v5")
-    make_report([root], tmp_path / "r")
+    make_report([root], tmp_path / "r", figures=False)
     rows = {(r["method"], r["env"]): r for r in _csv(tmp_path / "r" / "iqm.csv")}
     assert ("CSPC", "all envs (normalised)") not in rows  # it would be over Hopper alone: no row over envs
     sac = rows[("SAC", "all envs (normalised)")]
     assert sac["seeds"] == "3" and sac["left_out"] == ""
     _write_run(root, "cspcw_1", "CSPC", 1, {"sac": [(0, 0.0), (100, 61.0)]}, env="Walker2d-v5")
     _write_run(root, "cspca_0", "CSPC", 0, {"sac": [(0, 0.0), (100, 900.0)]}, env="Ant-v5")
-    make_report([root], tmp_path / "r2")
+    make_report([root], tmp_path / "r2", figures=False)
     rows = {(r["method"], r["env"]): r for r in _csv(tmp_path / "r2" / "iqm.csv")}
     cspc = rows[("CSPC", "all envs (normalised)")]
     assert cspc["seeds"] == "2" and cspc["left_out"] == "Ant-v5 (1 seed)"
@@ -351,7 +353,7 @@ def test_the_report_names_the_fixed_references_of_its_envs_only(tmp_path, fewer_
     for seed in (0, 1):
         _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 10.0 + seed)]}, env="Ant-v5")
         _write_run(root, f"sacp_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 5.0 + seed)]}, env="Pendulum-v1")
-    make_report([root], tmp_path / "r")
+    make_report([root], tmp_path / "r", figures=False)
     readme = (tmp_path / "r" / "README.md").read_text()
     ant = references()["Ant-v5"]
     assert f"Ant-v5 random {ant['random']:.1f}, still {ant['still']:.1f}." in readme
@@ -387,6 +389,21 @@ def test_pngs_are_images(runs, tmp_path, fewer_resamples):
     for p in pngs:
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+    # --no-figures: every table file the same, byte for byte, no PNG; the README says so instead of linking them
+    assert main(["report", str(runs), "--out", str(tmp_path / "tables"), "--no-figures"]) == 0
+    tables = sorted(p.name for p in (tmp_path / "tables").iterdir())
+    assert tables == sorted(n for n in written if not n.endswith(".png"))
+    for name in tables:
+        if name != "README.md":
+            assert (tmp_path / "tables" / name).read_bytes() == written[name].read_bytes(), name
+
+    def body(path):  # the README less its command line, its figure links, the no-figures note, blank lines
+        lines = path.read_text().splitlines()
+        return [x for x in lines if x and not x.startswith(("Made by", "![", "Figures not drawn"))]
+
+    assert body(tmp_path / "tables" / "README.md") == body(written["README.md"])
+    readme = (tmp_path / "tables" / "README.md").read_text()
+    assert "Figures not drawn (`--no-figures`)" in readme and ".png" not in readme
 
 
 def test_agents_plot_marks_each_transfer(runs, tmp_path, monkeypatch):
@@ -506,7 +523,7 @@ def test_run_without_scalars_is_a_one_line_error(tmp_path, fewer_resamples):
     run.mkdir()
     (run / "recipe.yaml").write_text("name: x\nenv: Hopper-v5\n")
     with pytest.raises(ReportError, match="eval_score.csv"):
-        make_report([run], tmp_path / "out")
+        make_report([run], tmp_path / "out", figures=False)
     out = subprocess.run(
         [sys.executable, "-m", "chdrl.cli", "report", str(run), "--out", str(tmp_path / "o")],
         capture_output=True,
@@ -537,7 +554,7 @@ def test_the_budget_is_a_cap_a_scoring_past_it_counts_in_no_figure(tmp_path, few
     _write_run(
         root, "long", "SAC-long", 0, {"sac": [(0, 0.0), (300_000, 700.0), (300_500, 5000.0)]}, total_steps=400_000
     )  # a larger budget: scored only up to the common 3e5
-    make_report([root], tmp_path / "report")
+    make_report([root], tmp_path / "report", figures=False)
     t1 = {r["method"]: r for r in _csv(tmp_path / "report" / "table1.csv")}
     assert t1["SAC"]["budget"] == t1["CSPC"]["budget"] == "300000"
     assert float(t1["CSPC"]["mean"]) == pytest.approx(900.0)
@@ -556,7 +573,7 @@ def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_pat
     (runs / "cspc_0" / "scalars" / "sac" / "train_length.csv").write_text("30,30\n90,60\n150,10\n")
     _write_run(runs, "sac_late", "SAC", 3, {"sac": [(150, 999.0)]})  # not scored by 100 steps: left out
     out = tmp_path / "report"
-    make_report([runs], out)
+    make_report([runs], out, figures=False)
     rows = {r["seed"]: r for r in _csv(out / "cooperation.csv")}
     # SAC's own steps inside CSPC seed 0: 30 + 60 + 10 = 100; SAC alone's best by 100 steps: 50, 30, 20
     assert rows["0"]["global_own_steps"] == "100" and rows["0"]["alone_runs"] == "3"
@@ -579,7 +596,7 @@ def test_cooperation_table_counts_transfers_leads_and_local_memory(runs, tmp_pat
 def test_comparison_on_the_final_return_too(runs, tmp_path, fewer_resamples):
     """The final figure is the pool's last evaluation by the env's budget (200 here: SAC's runs end there)."""
     out = tmp_path / "report"
-    make_report([runs], out)
+    make_report([runs], out, figures=False)
     rows = {r["metric"]: r for r in _csv(out / "comparison.csv")}
     assert set(rows) == {"max", "final", "final_k", "common"}  # no held-out comparison: not recorded here
     # SAC: best 50, 70, 20 but last 40, 70, 20; CSPC by 200: pool's best at 120 is 80 (seed 0) and 110 (seed 1)
@@ -616,7 +633,7 @@ def test_figures_beside_the_max_average_return(tmp_path, fewer_resamples):
         )
         _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 50.0), (200, 40.0)]})
     out = tmp_path / "r"
-    make_report([root], out)
+    make_report([root], out, figures=False)
     rows = {r["method"]: r for r in _csv(out / "figures.csv")}
     cspc, sac = rows["CSPC"], rows["SAC"]
     assert float(cspc["max"]) == 90.0 and float(cspc["common"]) == pytest.approx(30.5)  # max(0, 20, 30.x)
@@ -642,7 +659,7 @@ def test_held_out_comparison_uses_the_seeds_that_recorded_it(tmp_path, fewer_res
         if seed > 0:  # seed 0 predates held-out scoring
             _summary(root / f"sac_{seed}", heldout={"final": 30.0 + seed, "best": 35.0 + seed})
         _write_run(root, f"cem_{seed}", "CEM", seed, {"cem": [(0, 0.0), (100, 10.0)]})  # none recorded
-    make_report([root], tmp_path / "r")
+    make_report([root], tmp_path / "r", figures=False)
     rows = {r["metric"]: r for r in _csv(tmp_path / "r" / "comparison.csv")}
     final = rows["heldout_final"]
     assert final["best_single"] == "SAC" and final["single_seeds"] == "2" and final["seeds"] == "3"
@@ -674,7 +691,7 @@ def test_warmup_agreement_check(tmp_path, fewer_resamples):
     _warm_run(root, "cspc", "CSPC", [(40, 1.0), (90, 2.0), (200, 7.0)])
     _warm_run(root, "ref", "CSPC-ref", [(40, 1.0), (90, 2.0), (200, 9.0)], sampled=True)  # differs after T_g only
     _warm_run(root, "bad", "CSPC-x", [(40, 1.0), (90, 2.5)])
-    make_report([root], tmp_path / "r")
+    make_report([root], tmp_path / "r", figures=False)
     rows = {(r["run_a"].split()[0], r["run_b"].split()[0]): r for r in _csv(tmp_path / "r" / "warmup.csv")}
     # (a CSPC-ref run with the cooperation keys only reports as "CSPC-ref v1": recipes/reference_v1/)
     assert rows[("CSPC", "CSPC-ref")]["run_b"].startswith("CSPC-ref v1 (")
@@ -697,7 +714,7 @@ def test_a_bad_run_is_skipped_with_one_line_and_the_rest_renders(tmp_path, capsy
     (broken / "summary.json").write_text(bad)
     # `chdrl report` through its entry point in this process (test_run_without_scalars_is_a_one_line_error runs
     # the real command line)
-    code, err = main(["report", str(root), "--out", str(tmp_path / "r")]), capsys.readouterr().err
+    code, err = main(["report", str(root), "--out", str(tmp_path / "r"), "--no-figures"]), capsys.readouterr().err
     assert code == 0, err
     skips = [line for line in err.splitlines() if "skipping" in line]
     assert len(skips) == 1 and "sac_2" in skips[0] and "Traceback" not in err
@@ -711,7 +728,7 @@ def test_two_seeds_are_too_few_for_a_verdict_and_three_with_a_clear_gap_are_not(
     root = tmp_path / "runs"
     _figures_runs(root, "Hopper-v5", [500.0, 510.0], {"SAC": [50.0, 60.0, 70.0]})
     _figures_runs(root, "Walker2d-v5", [500.0, 510.0, 520.0], {"SAC": [50.0, 60.0, 70.0]})
-    make_report([root], tmp_path / "report")
+    make_report([root], tmp_path / "report", figures=False)
     rows = {r["env"]: r for r in _csv(tmp_path / "report" / "comparison.csv") if r["metric"] == "max"}
     assert rows["Hopper-v5"]["verdict"] == "too few seeds" and rows["Hopper-v5"]["seeds"] == "2"
     walk = rows["Walker2d-v5"]
@@ -746,14 +763,14 @@ def test_a_damaged_scalar_file_is_named_and_the_report_refuses_unless_allowed(
     rows = csv.read_text().splitlines()
     csv.write_text("\n".join(rows[:-1] + ([last_row] if last_row else [])) + "\n")
     with pytest.raises(ReportError, match="damaged files.*--allow-damaged") as info:
-        make_report([runs], tmp_path / "report")
+        make_report([runs], tmp_path / "report", figures=False)
     err = capsys.readouterr().err
     assert f"damaged run '{runs / 'sac_0'}'" in err and words in err and str(csv) in err
     assert "\n" not in str(info.value)
     code, err = main(["report", str(runs), "--out", str(tmp_path / "o")]), capsys.readouterr().err
     assert code == 2 and "Traceback" not in err, err
     assert err.strip().splitlines()[-1].startswith("chdrl: error: 1 run(s) with damaged files"), err
-    written = make_report([runs], tmp_path / "allowed", allow_damaged=True)
+    written = make_report([runs], tmp_path / "allowed", allow_damaged=True, figures=False)
     readme = written["README.md"].read_text()
     assert "Left out, damaged (--allow-damaged): `" in readme and words in readme
     (sac,) = [r for r in _csv(written["table1.csv"]) if r["method"] == "SAC"]
@@ -803,10 +820,10 @@ def test_a_damaged_run_is_marked_in_every_table_it_would_have_been_in(tmp_path, 
     cut = _cut_last_row(root / "sac_0", "sac", "200,4")
     nan = _cut_last_row(root / "cspc_1", "ppo", "200,nan")
     with pytest.raises(ReportError, match="2 run\\(s\\) with damaged files"):
-        make_report([root], tmp_path / "refused")
+        make_report([root], tmp_path / "refused", figures=False)
     code, err = main(["report", str(root), "--out", str(tmp_path / "o")]), capsys.readouterr().err
     assert code == 2 and "Traceback" not in err and not (tmp_path / "o").exists()
-    written = make_report([root], tmp_path / "r", allow_damaged=True)
+    written = make_report([root], tmp_path / "r", allow_damaged=True, figures=False)
     sac, cspc = (
         f"`{root / 'sac_0'}` (SAC, Hopper-v5, seed 0): '{cut}'",
         f"`{root / 'cspc_1'}` (CSPC, Hopper-v5, seed 1): '{nan}'",
@@ -863,7 +880,7 @@ def test_a_damaged_run_is_marked_in_every_table_it_would_have_been_in(tmp_path, 
     # every CSV names them in its damaged_left_out column; its figures are those of the report without them
     for dead in ("sac_0", "cspc_1"):
         shutil.move(root / dead, tmp_path / dead)
-    sound = make_report([root], tmp_path / "sound")
+    sound = make_report([root], tmp_path / "sound", figures=False)
     for name in [n for n in written if n.endswith(".csv")]:
         rows = _csv(written[name])
         assert rows and all("damaged_left_out" in r for r in rows), name
@@ -881,7 +898,7 @@ def test_a_damaged_run_is_marked_in_every_table_it_would_have_been_in(tmp_path, 
 def test_a_cut_events_file_names_its_run_and_line_and_the_rest_renders(runs, tmp_path, capsys, fewer_resamples):
     events = runs / "cspc_0" / "events.jsonl"
     events.write_text(events.read_text() + '{"summed_step": 240, "src": "sa')
-    written = make_report([runs], tmp_path / "report")
+    written = make_report([runs], tmp_path / "report", figures=False)
     err = capsys.readouterr().err
     assert f"'{events}' line 2 is not JSON" in err and "cut short" in err
     (cspc,) = [r for r in _csv(written["table1.csv"]) if r["method"] == "CSPC"]
@@ -892,6 +909,6 @@ def test_warmup_agreement_says_not_recorded_where_a_cpu_kind_was_never_recorded(
     root = tmp_path / "runs"
     _warm_run(root, "cspc", "CSPC", [(40, 1.0), (90, 2.0)], cpu=None)
     _warm_run(root, "ref", "CSPC-ref", [(40, 1.0), (90, 2.0)], sampled=True, cpu=None)
-    make_report([root], tmp_path / "r")
+    make_report([root], tmp_path / "r", figures=False)
     (row,) = [line for line in (tmp_path / "r" / "warmup.md").read_text().splitlines() if line.startswith("| Hopper")]
     assert "| not recorded |" in row and "| no |" not in row

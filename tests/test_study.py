@@ -118,12 +118,17 @@ def _runs_here():
 
 
 @pytest.fixture(scope="module", autouse=True)
-def fewer_resamples():
-    """The study's machinery is under test here, not its statistics (tests/test_report.py's statistics tests,
-    at the shipped 2000): 200 bootstrap resamples for the reports it renders in this process (run_study renders
-    in its caller)."""
+def lighter_reports():
+    """The study's machinery is under test here, not its report's statistics or figures (tests/test_report.py
+    tests both): the reports it renders in this process (run_study renders in its caller) bootstrap 200
+    resamples, not the shipped 2000, and draw no PNG (``figures=False``, as ``chdrl report --no-figures``)."""
+    import functools
+
+    import chdrl.lab.report as report
+
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr("chdrl.lab.report.stats.RESAMPLES", 200)
+        mp.setattr(report, "make_report", functools.partial(report.make_report, figures=False))
         yield
 
 

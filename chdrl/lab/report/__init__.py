@@ -88,8 +88,27 @@ def _short(code: str | None) -> str:
     return (base[:10] if _is_hash(base) else base) + code[len(base) :]
 
 
+def _draw_figures(runs: list[RunRecord], out: Path) -> dict[str, Path]:
+    """Every PNG of the report, by file name: the learning curves per env, each cooperative run's agents and
+    diagnostics, the performance profile."""
+    drawn = {path.name: path for path in plot_methods(runs, out)}
+    for run in runs:
+        if run.cooperative:
+            for path in (plot_agents(run, out), plot_diagnostics(run, out)):  # no diagnostics: None
+                if path is not None:
+                    drawn[path.name] = path
+    path = plot_profiles(runs, out)
+    drawn[path.name] = path
+    return drawn
+
+
 def make_report(
-    paths, out: str | Path, command: str | None = None, include_unfinished: bool = False, allow_damaged: bool = False
+    paths,
+    out: str | Path,
+    command: str | None = None,
+    include_unfinished: bool = False,
+    allow_damaged: bool = False,
+    figures: bool = True,
 ) -> dict[str, Path]:
     """Render the report of the runs in ``paths`` into ``out``; returns the files written by name.
 
@@ -101,6 +120,9 @@ def make_report(
         allow_damaged: render even when a run's files are damaged (:meth:`RunRecord.damage`); such a run is
             left out of every figure and listed as damaged, and every table that would have held it marks it
             (:mod:`chdrl.lab.report.damaged`). Without it a damaged run is a ReportError.
+        figures: draw the PNG figures (learning curves, each cooperative run's agents and diagnostics, the
+            performance profile); False writes the tables and the README only, and the README says so
+            (drawing is most of a small report's time).
 
     Returns:
         ``{file name: path}`` of every file written.
@@ -188,15 +210,8 @@ def make_report(
     for name, text in files.items():
         (out / name).write_text(text)
         written[name] = out / name
-    for path in plot_methods(runs, out):
-        written[path.name] = path
-    for run in runs:
-        if run.cooperative:
-            for path in (plot_agents(run, out), plot_diagnostics(run, out)):  # no diagnostics: None
-                if path is not None:
-                    written[path.name] = path
-    path = plot_profiles(runs, out)
-    written[path.name] = path
+    if figures:
+        written.update(_draw_figures(runs, out))
     command = command or "chdrl report " + " ".join(shlex.quote(str(p)) for p in paths) + f" --out {out}"
     ci = f"{stats.CONFIDENCE:.0%} CI, percentile bootstrap over seeds with {stats.RESAMPLES} resamples (rliable)"
     index = [f"# Report\n\nMade by `{command}` from {len(runs)} runs:\n"]
@@ -285,6 +300,8 @@ def make_report(
             cooperation_markdown(coop, of["cooperation"]),
         ]
     index += [f"![{p.stem}]({p.name})\n" for n, p in written.items() if n.endswith(".png")]
+    if not figures:
+        index += ["Figures not drawn (`--no-figures`): the tables above are the whole report.\n"]
     (out / "README.md").write_text("\n".join(index))
     written["README.md"] = out / "README.md"
     return written
