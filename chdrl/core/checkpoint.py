@@ -25,7 +25,6 @@ import hashlib
 import os
 import pickle
 import random
-import re
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -35,11 +34,10 @@ import numpy as np
 import torch
 
 from chdrl.core.atomic import atomic_write
+from chdrl.core.checkpoint_paths import LOCATION_FILE, checkpoint_dir, list_checkpoints
 from chdrl.core.errors import ChdrlError
 
 FORMAT_VERSION = 2  # 2: plain containers only, loaded with weights_only=True (1: a full pickle)
-_NAME = re.compile(r"^checkpoint_(\d+)\.pt$")
-LOCATION_FILE = "checkpoints.txt"
 
 
 class CheckpointError(ChdrlError):
@@ -97,16 +95,6 @@ def referenced_files(state: Any) -> Iterator[dict[str, Any]]:
     elif isinstance(state, (list, tuple)):
         for value in state:
             yield from referenced_files(value)
-
-
-def checkpoint_dir(run_dir: Path, folder: Path | None = None) -> Path:
-    """``folder`` if given, else the one recorded in ``<run_dir>/checkpoints.txt``, else ``<run_dir>/checkpoints``."""
-    if folder is not None:
-        return Path(folder)
-    record = Path(run_dir) / LOCATION_FILE
-    if record.is_file() and record.read_text().strip():
-        return Path(record.read_text().strip())
-    return Path(run_dir) / "checkpoints"
 
 
 OWNER_FILE = "owner.txt"  # in a checkpoint folder of its own: the run directory it belongs to
@@ -310,14 +298,6 @@ def save_checkpoint(run_dir: Path, step: int, state: dict[str, Any], keep: int =
             except OSError as exc:  # only what is kept beside the files grows: the checkpoint is whole
                 print(f"chdrl: warning: cannot prune the files beside {path.name}: {exc}", file=sys.stderr)
     return path
-
-
-def list_checkpoints(run_dir: Path, folder: Path | None = None) -> list[Path]:
-    folder = checkpoint_dir(run_dir, folder)
-    if not folder.is_dir():
-        return []
-    found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _NAME.match(p.name))]
-    return [p for _, p in sorted(found)]
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:

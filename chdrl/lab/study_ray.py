@@ -48,7 +48,7 @@ def train_task(
     fresh: list[str], resume: list[str], run_dir: str, checkpoints: str | None, log: str, pid_file: str, cores: int
 ) -> int:
     """One run, on a Ray worker: resume from its last checkpoint if it has one, else start it afresh."""
-    from chdrl.core.checkpoint import list_checkpoints
+    from chdrl.core.checkpoint_paths import list_checkpoints  # (no torch in the task's worker)
     from chdrl.core.launch import child_setup
 
     run = Path(run_dir)
