@@ -57,8 +57,14 @@ def test_agent_from_outside():
 
 
 def test_resume_and_report(tmp_path, monkeypatch):
-    # the report's bootstrap at 200 resamples, not the shipped 2000 (tests/test_report.py tests the statistics)
+    # the report at 200 bootstrap resamples, not the shipped 2000, and without its PNGs (chdrl report --no-figures):
+    # tests/test_report.py tests the statistics and the figures
+    import functools
+
+    import chdrl
+
     monkeypatch.setattr("chdrl.lab.report.stats.RESAMPLES", 200)
+    monkeypatch.setattr(chdrl, "make_report", functools.partial(chdrl.make_report, figures=False))
     out = _example("resume_and_report").main(steps=1200, out=tmp_path)
     whole, resumed, written = out["whole"], out["resumed"], out["written"]
     assert resumed.summed_steps == whole.summed_steps and resumed.curves == whole.curves  # resumed exactly
@@ -66,6 +72,7 @@ def test_resume_and_report(tmp_path, monkeypatch):
     assert written["README.md"].is_file() and written["table1.md"].is_file()
     index = written["README.md"].read_text()
     assert whole.run_dir.name in index and resumed.run_dir.name in index
+    assert not [name for name in written if name.endswith(".png")]  # (the tables alone, as asked)
 
 
 @pytest.mark.parametrize(
