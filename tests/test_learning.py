@@ -1,10 +1,11 @@
 """Each agent learns a cheap task within a small budget (seeded; thresholds set from runs made here).
 
 Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. These tests' own runs
-(torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves): SAC Pendulum -1456 -> -216 at
-3000 steps, scored at 0 and 3000 only (-218 scored every 1000 too; seed 2 -217, seed 1 -998: the threshold
-holds for seed 0, not for every seed; bfloat16, at 4000: -207); PPO InvertedPendulum-v5 7 -> 84, 86, 161, 173
-at 8000 (AMD EPYC Zen 3); CEM InvertedPendulum-v5 6 -> 170 at 20014.
+(torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves; AMD EPYC Zen 3): SAC InvertedPendulum-v5,
+untrained 4-10 -> 107, 56, 90, 69, 65 at 2500 steps for seeds 0-4 (every one of them learns: another CPU kind's
+float rounding makes another trajectory of a seed, so the threshold holds for every seed tried, not for one; on
+Pendulum-v1 at 3000 steps SAC reached -216, -998, -217, -254, -1227 for seeds 0-4, a swing-up found or not);
+PPO InvertedPendulum-v5 7 -> 84, 86, 161, 173 at 8000; CEM InvertedPendulum-v5 6 -> 170 at 20014.
 """
 
 import pytest
@@ -37,24 +38,25 @@ def _run(tmp_path, raw):
         ),
     ],
 )
-def test_sac_learns_pendulum(tmp_path, precision):
+def test_sac_learns_inverted_pendulum(tmp_path, precision):
     raw = tiny_recipe(
         {
             "type": "sac",
-            "random_steps": 1000,
-            "update_after": 500,
+            "random_steps": 500,
+            "update_after": 250,
             "batch_size": 128,
             "polyak": 0.99,
             "precision": precision,
         },
-        steps=3000,
+        env="InvertedPendulum-v5",
+        steps=2500,
         hidden=(64, 64),
-        every=3000,  # (suite time) scored untrained and at the end only: the two figures asserted
+        every=500,  # (each scoring ends a turn, and a turn starts fresh episodes: the seeds were tried so)
         episodes=5,
     )
     summary = _run(tmp_path, raw)
-    assert summary["curve"][0][1] < -1000  # untrained
-    assert summary["final_score"] > -400, summary["curve"]
+    assert summary["curve"][0][1] < 20  # untrained
+    assert summary["final_score"] > 40, summary["curve"]
 
 
 def test_ppo_learns_inverted_pendulum(tmp_path):
