@@ -1,7 +1,10 @@
-"""TD3: it learns Pendulum, gives and takes mu_phi (and has no V to give), and resumes exactly from a checkpoint.
+"""TD3: it learns InvertedPendulum, gives and takes mu_phi (and has no V to give), and resumes exactly from a
+checkpoint.
 
-Random policy, seed 0: Pendulum-v1 eval return -1456 (the initial actor); this test's run (torch 2.13 CPU):
--1456 -> -264 at 3000 steps (at 4000: -199; seeds 1 and 2 -195, -222).
+This test's run (torch 2.13 CPU, AMD EPYC Zen 3), InvertedPendulum-v5 at 2500 steps, scored every 500: untrained
+4-10 -> 66, 62, 51, 62, 44 for seeds 0-4 (best 99, 72, 61, 123, 51): every seed tried clears the threshold,
+since another CPU kind's rounding makes another trajectory of a seed. On Pendulum-v1 at 3000 steps (lr 0.002)
+TD3 reached -264, -1443, -267, -220, -400 for seeds 0-4, a swing-up found or not.
 """
 
 import pytest
@@ -33,19 +36,21 @@ def _transitions(agent, n: int):
     return torch.cat([p.select(*KEYS) for p in parts])
 
 
-def test_td3_learns_pendulum(tmp_path):
+def test_td3_learns_inverted_pendulum(tmp_path):
     raw = tiny_recipe(
-        {"type": "td3", "random_steps": 500, "update_after": 250, "batch_size": 128, "polyak": 0.99, "lr": 0.002},
-        steps=3000,
+        {"type": "td3", "random_steps": 500, "update_after": 250, "batch_size": 128, "polyak": 0.99},
+        env="InvertedPendulum-v5",
+        steps=2500,
         hidden=(64, 64),
+        every=500,  # (each scoring ends a turn, and a turn starts fresh episodes: the seeds were tried so)
         episodes=5,
     )
     recipe = validate_recipe(raw)
     summary = train(recipe, RunLog(recipe, root=tmp_path), progress=False)
     print([(s, round(v, 1)) for s, v in summary["curve"]])  # pytest -s shows the curve
-    assert summary["global_updates"] == 3000 - 250  # one per env step past update_after
-    assert summary["curve"][0][1] < -1000  # untrained
-    assert summary["final_score"] > -400, summary["curve"]
+    assert summary["global_updates"] == 2500 - 250  # one per env step past update_after
+    assert summary["curve"][0][1] < 20  # untrained
+    assert summary["final_score"] > 30, summary["curve"]
 
 
 @pytest.fixture
