@@ -4,7 +4,8 @@ Random policy, seed 0: Pendulum-v1 eval return -1311; InvertedPendulum-v5 6. The
 (torch 2.13 CPU, `pytest -s tests/test_learning.py` prints the curves; AMD EPYC Zen 3): SAC InvertedPendulum-v5,
 untrained 4-10 -> 107, 56, 90, 69, 65 at 2500 steps for seeds 0-4 (every one of them learns: another CPU kind's
 float rounding makes another trajectory of a seed, so the threshold holds for every seed tried, not for one; on
-Pendulum-v1 at 3000 steps SAC reached -216, -998, -217, -254, -1227 for seeds 0-4, a swing-up found or not);
+Pendulum-v1 at 3000 steps SAC reached -216, -998, -217, -254, -1227 for seeds 0-4, a swing-up found or not;
+bfloat16, emulated on this AVX2 CPU: 97 and 96 for seeds 0 and 1);
 PPO InvertedPendulum-v5 7 -> 84, 86, 161, 173 at 8000, best 173, 74, 112, 118 for seeds 0-3; CEM
 InvertedPendulum-v5 6 -> 170 at 20014, best 383 and 276 for seeds 1 and 2.
 """
