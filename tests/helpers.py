@@ -205,3 +205,17 @@ def agent_worker_pid(pid: int) -> int:
     ]
     assert len(workers) == 1, workers
     return workers[0]
+
+
+def reports_without_figures(mp) -> None:
+    """With the MonkeyPatch ``mp``: ``make_report`` (as ``chdrl.make_report`` and as a study calls it) draws no
+    PNG, as ``chdrl report --no-figures``, for tests of what a report's tables say (tests/test_report.py tests
+    the figures)."""
+    import functools
+
+    import chdrl
+    import chdrl.lab.report as report
+
+    tables_only = functools.partial(report.make_report, figures=False)
+    mp.setattr(report, "make_report", tables_only)
+    mp.setattr(chdrl, "make_report", tables_only)

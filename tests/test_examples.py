@@ -59,12 +59,10 @@ def test_agent_from_outside():
 def test_resume_and_report(tmp_path, monkeypatch):
     # the report at 200 bootstrap resamples, not the shipped 2000, and without its PNGs (chdrl report --no-figures):
     # tests/test_report.py tests the statistics and the figures
-    import functools
-
-    import chdrl
+    from helpers import reports_without_figures
 
     monkeypatch.setattr("chdrl.lab.report.stats.RESAMPLES", 200)
-    monkeypatch.setattr(chdrl, "make_report", functools.partial(chdrl.make_report, figures=False))
+    reports_without_figures(monkeypatch)
     out = _example("resume_and_report").main(steps=1200, out=tmp_path)
     whole, resumed, written = out["whole"], out["resumed"], out["written"]
     assert resumed.summed_steps == whole.summed_steps and resumed.curves == whole.curves  # resumed exactly

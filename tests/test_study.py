@@ -122,13 +122,11 @@ def lighter_reports():
     """The study's machinery is under test here, not its report's statistics or figures (tests/test_report.py
     tests both): the reports it renders in this process (run_study renders in its caller) bootstrap 200
     resamples, not the shipped 2000, and draw no PNG (``figures=False``, as ``chdrl report --no-figures``)."""
-    import functools
-
-    import chdrl.lab.report as report
+    from helpers import reports_without_figures
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr("chdrl.lab.report.stats.RESAMPLES", 200)
-        mp.setattr(report, "make_report", functools.partial(report.make_report, figures=False))
+        reports_without_figures(mp)
         yield
 
 
