@@ -126,3 +126,29 @@ def test_suite_cpu_plugin_records_each_tests_cpu_and_sums_it_per_file(tmp_path):
     assert out.startswith("2 tests: ") and "| test_tiny.py |" in out, out
     own, children, wall = (float(x) for x in out.split("| test_tiny.py |")[1].split("|")[:3])
     assert children > 0 and wall >= children * 0.5 and own >= 0, out
+
+
+def test_suite_cpu_compares_the_files_both_runs_have_less_the_changed_ones(tmp_path):
+    """bench/suite_cpu.py --against: over the files an earlier run's table shares with this run's records, less
+    --except, the earlier run's test time and CPU over this one's (a run twice as slow reads x2.00)."""
+    import json
+
+    records = {
+        "tests/test_a.py::t": [1.0, 1.0, 3.0],
+        "tests/test_b.py::t": [2.0, 0.0, 2.0],
+        "tests/test_c.py::t": [9, 9, 9],
+    }
+    (tmp_path / "cpu").mkdir()
+    (tmp_path / "cpu" / "cpu_1.json").write_text(json.dumps(records))
+    earlier = (
+        "# another machine\n## abc1234: 3 passed\n| file | own CPU (s) | children CPU (s) | wall (s) |\n"
+        "| --- | --- | --- | --- |\n| tests/test_a.py | 4.0 | 0.0 | 6.0 |\n| tests/test_b.py | 4.0 | 0.0 | 4.0 |\n"
+        "| tests/test_c.py | 1.0 | 0.0 | 1.0 |\n"
+    )
+    (tmp_path / "earlier.txt").write_text(earlier)
+    out = _run(
+        "suite_cpu.py", str(tmp_path / "cpu"), "--against", str(tmp_path / "earlier.txt"), "--except", "tests/test_c.py"
+    )
+    assert out.strip() == (
+        "2 files, against abc1234: test time 5.0 s here, 10.0 s there (x2.00); CPU 4.0 s here, 8.0 s there (x2.00)"
+    ), out
