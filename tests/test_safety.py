@@ -199,27 +199,27 @@ def test_a_full_disk_at_a_checkpoint_is_one_line_and_leaves_nothing_half_written
 
 
 def test_torchrl_info_lines_are_quiet_unless_verbose(tmp_path):
+    """torchrl's INFO lines stay out of a run's output unless ``--verbose``: a quiet run in a fresh interpreter
+    (torchrl first imported by the run, as a user's ``chdrl train``), then a ``--verbose`` run in the same one
+    (the level raised after torchrl is imported). One interpreter for both (suite time); it must be fresh:
+    in a process forked from the test process, torchrl's handler writes to the test process's stream."""
     recipe = _sac_recipe(tmp_path)
-    for verbose in (False, True):
-        out = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "chdrl.cli",
-                "train",
-                str(recipe),
-                "total_steps=300",
-                "--run-dir",
-                str(tmp_path / str(verbose)),
-            ]
-            + (["--verbose"] if verbose else []),
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert out.returncode == 0, out.stderr
-        info = [line for line in (out.stdout + out.stderr).splitlines() if "[torchrl][INFO]" in line]
-        assert bool(info) == verbose, info
+    code = (
+        "import sys\n"
+        "from chdrl.cli import main\n"
+        "for verbose in (False, True):\n"
+        "    print('@@ verbose', verbose, flush=True)\n"
+        f"    argv = ['train', {str(recipe)!r}, 'total_steps=300', '--run-dir', {str(tmp_path)!r} + f'/{{verbose}}']\n"
+        "    assert main(argv + (['--verbose'] if verbose else [])) == 0\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-u", "-c", code], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stdout[-3000:]
+    _, quiet, verbose = out.stdout.split("@@ verbose ")
+    assert quiet.startswith("False") and verbose.startswith("True"), out.stdout[-3000:]
+    assert "[torchrl][INFO]" not in quiet, quiet
+    assert "[torchrl][INFO]" in verbose, verbose
 
 
 def test_threads_auto_divides_the_cores_among_the_runs_processes(monkeypatch):
