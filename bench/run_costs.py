@@ -16,6 +16,8 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+from chdrl.core.machine import cpu_kind
+
 
 def costs(folders: list[Path]) -> dict[tuple[str, str, str], list[tuple[float, int]]]:
     """(env, method, CPU kind) -> [(wall hours, summed steps)] of every finished run in ``folders``."""
@@ -23,8 +25,7 @@ def costs(folders: list[Path]) -> dict[tuple[str, str, str], list[tuple[float, i
     for folder in folders:
         for summary in sorted(Path(folder).glob("*/summary.json")):
             s = json.loads(summary.read_text())
-            machine = s.get("machine") or {}
-            kind = f"{machine['cpu']} ({machine.get('cpu_capability', '?')})" if "cpu" in machine else "not recorded"
+            kind = cpu_kind(s.get("machine") or {}) or "not recorded"
             out[(s["env"], s["method"], kind)].append((s["wall_time_s"] / 3600, s["summed_steps"]))
     return out
 

@@ -152,3 +152,22 @@ def test_suite_cpu_compares_the_files_both_runs_have_less_the_changed_ones(tmp_p
     assert out.strip() == (
         "2 files, against abc1234: test time 5.0 s here, 10.0 s there (x2.00); CPU 4.0 s here, 8.0 s there (x2.00)"
     ), out
+
+
+def test_run_costs_scales_each_kinds_median_to_the_budget(tmp_path):
+    """bench/run_costs.py: core-hours per run, by env, method and CPU kind (the family and model number where the
+    runs recorded them), and the median cost per summed step scaled linearly to --to."""
+    import json
+
+    zen3 = {"cpu": "AMD EPYC", "cpu_family": "25", "cpu_model_number": "1", "cpu_capability": "AVX2"}
+    for i, hours in enumerate([1.0, 2.0, 4.0]):
+        (tmp_path / f"run{i}").mkdir()
+        summary = {"env": "Hopper-v5", "method": "SAC", "wall_time_s": hours * 3600, "summed_steps": 300_000}
+        (tmp_path / f"run{i}" / "summary.json").write_text(json.dumps(summary | {"machine": zen3}))
+    (tmp_path / "old").mkdir()  # a run that recorded no machine is a kind of its own
+    (tmp_path / "old" / "summary.json").write_text(json.dumps(summary | {"wall_time_s": 1800}))
+    rows = [line for line in _run("run_costs.py", str(tmp_path), "--to", "900000").splitlines() if "Hopper" in line]
+    assert rows == [
+        "| Hopper-v5 | SAC | AMD EPYC family 25 model 1 (AVX2) | 3 | 1.00 / 2.00 / 4.00 | 6.0 |",
+        "| Hopper-v5 | SAC | not recorded | 1 | 0.50 / 0.50 / 0.50 | 1.5 |",
+    ], rows

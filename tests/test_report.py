@@ -668,7 +668,7 @@ def test_held_out_comparison_uses_the_seeds_that_recorded_it(tmp_path, fewer_res
     assert rows["max"]["single_seeds"] == "3"
 
 
-def _warm_run(root, name, method, train_returns, sampled=False, cpu="AMD EPYC"):
+def _warm_run(root, name, method, train_returns, sampled=False, cpu="AMD EPYC", **machine):
     run = _write_run(
         root, name, method, 0, {"sac": [(0, 1.0), (100, 2.0), (300, 5.0)], "ppo": [(0, 0.0), (100, 1.0), (300, 3.0)]}
     )
@@ -682,7 +682,7 @@ def _warm_run(root, name, method, train_returns, sampled=False, cpu="AMD EPYC"):
     )
     (run / "recipe.yaml").write_text(yaml.safe_dump(recipe))
     (run / "scalars/sac/train_return.csv").write_text("".join(f"{s},{v}\n" for s, v in train_returns))
-    _summary(run, summed_steps=300, **({"machine": {"cpu": cpu}} if cpu else {}))
+    _summary(run, summed_steps=300, **({"machine": {"cpu": cpu, **machine}} if cpu else {}))
 
 
 def test_warmup_agreement_check(tmp_path, fewer_resamples):
@@ -912,3 +912,31 @@ def test_warmup_agreement_says_not_recorded_where_a_cpu_kind_was_never_recorded(
     make_report([root], tmp_path / "r", figures=False)
     (row,) = [line for line in (tmp_path / "r" / "warmup.md").read_text().splitlines() if line.startswith("| Hopper")]
     assert "| not recorded |" in row and "| no |" not in row
+
+
+def test_cpu_kinds_tell_generations_apart_where_both_runs_recorded_them(tmp_path, fewer_resamples):
+    """Two AMD EPYC generations with the same kernels (the suite's slow kind and a Zen 3) are one model name: the
+    family and model number tell them apart, compared where both runs recorded them (earlier runs did not)."""
+    from chdrl.core.machine import cpu_kind, machine_info, same_cpu_kind
+
+    zen3 = {"cpu": "AMD EPYC", "cpu_family": "25", "cpu_model_number": "1", "cpu_capability": "AVX2"}
+    older = zen3 | {"cpu_family": "23", "cpu_model_number": "49"}
+    unrecorded = {"cpu": "AMD EPYC", "cpu_capability": "AVX2"}
+    assert cpu_kind(zen3) == "AMD EPYC family 25 model 1 (AVX2)" and cpu_kind(unrecorded) == "AMD EPYC (AVX2)"
+    assert same_cpu_kind(zen3, older) is False and same_cpu_kind(zen3, dict(zen3)) is True
+    assert same_cpu_kind(zen3, unrecorded) is True and same_cpu_kind(zen3, {}) is None
+    assert same_cpu_kind(zen3, unrecorded | {"cpu_capability": "AVX512"}) is False
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file() and "cpu family" in cpuinfo.read_text():
+        fields = (line.split(":", 1) for line in cpuinfo.read_text().splitlines() if ":" in line)
+        lines = {key.strip(): value.strip() for key, value in fields}
+        here = machine_info()
+        assert (here["cpu_family"], here["cpu_model_number"]) == (lines["cpu family"], lines["model"])
+    root = tmp_path / "runs"  # the report's warm-up agreement: same seed, same name, two generations
+    _warm_run(root, "cspc", "CSPC", [(40, 1.0), (90, 2.0)], **{k: v for k, v in zen3.items() if k != "cpu"})
+    _warm_run(
+        root, "ref", "CSPC-ref", [(40, 1.0), (90, 2.0)], sampled=True, **{k: v for k, v in older.items() if k != "cpu"}
+    )
+    make_report([root], tmp_path / "r", figures=False)
+    (row,) = [line for line in (tmp_path / "r" / "warmup.md").read_text().splitlines() if line.startswith("| Hopper")]
+    assert "| no |" in row and "AMD EPYC family 25 model 1 (AVX2)" in (tmp_path / "r" / "README.md").read_text()

@@ -15,18 +15,49 @@ PACKAGES = ("torch", "torchrl", "tensordict", "gymnasium", "mujoco", "numpy")
 
 
 def _cpuinfo(field: str) -> str | None:
-    """The first ``field`` line of ``/proc/cpuinfo`` (Linux), or None."""
+    """The value of the first ``field`` line of ``/proc/cpuinfo`` (Linux; the whole key, so ``model`` is not
+    ``model name``), or None."""
     cpuinfo = Path("/proc/cpuinfo")
     if cpuinfo.is_file():
         for line in cpuinfo.read_text(errors="replace").splitlines():
-            if line.lower().startswith(field):
-                return line.split(":", 1)[1].strip()
+            key, sep, value = line.partition(":")
+            if sep and key.strip().lower() == field:
+                return value.strip()
     return None
 
 
 def cpu_model() -> str:
     """The CPU's model name (``/proc/cpuinfo`` on Linux, else what ``platform`` says)."""
     return _cpuinfo("model name") or platform.processor() or platform.machine()
+
+
+def cpu_generation() -> dict[str, str]:
+    """``cpu_family`` and ``cpu_model_number`` from ``/proc/cpuinfo`` (empty elsewhere): the model name alone does
+    not tell CPU kinds apart (two AMD EPYC generations, AVX2 kernels both, ran the test suite 1.67 times apart)."""
+    found = {"cpu_family": _cpuinfo("cpu family"), "cpu_model_number": _cpuinfo("model")}
+    return {k: v for k, v in found.items() if v is not None}
+
+
+def cpu_kind(machine: dict) -> str | None:
+    """A run's CPU kind from its ``machine`` record: the model name, the family and model number where the run
+    recorded them, and the float kernels, e.g. ``AMD EPYC family 25 model 1 (AVX2)``; None: no CPU recorded."""
+    if not machine.get("cpu"):
+        return None
+    generation = ""
+    if machine.get("cpu_family") is not None:
+        generation = f" family {machine['cpu_family']} model {machine.get('cpu_model_number', '?')}"
+    return f"{machine['cpu']}{generation} ({machine.get('cpu_capability', '?')})"
+
+
+def same_cpu_kind(a: dict, b: dict) -> bool | None:
+    """Whether two ``machine`` records name one CPU kind, on what both recorded (the family and model number only
+    where both have them: earlier runs recorded the model name and kernels alone); None: one recorded no CPU."""
+    if not a.get("cpu") or not b.get("cpu"):
+        return None
+    keys = ["cpu", "cpu_capability"] + (
+        ["cpu_family", "cpu_model_number"] if "cpu_family" in a and "cpu_family" in b else []
+    )
+    return all(a.get(k) == b.get(k) for k in keys)
 
 
 def native_bfloat16() -> bool:
@@ -51,6 +82,7 @@ def machine_info() -> dict[str, str]:
 
     out = {
         "cpu": cpu_model(),
+        **cpu_generation(),
         "cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "native_bfloat16": str(native_bfloat16()).lower(),
         "python": sys.version.split()[0],

@@ -18,6 +18,7 @@ import yaml
 from chdrl.core.curves import FINAL_K, capped, elite_of, final_k, from_first_iteration
 from chdrl.core.curves import pool_curve as _pool_curve
 from chdrl.core.errors import ChdrlError
+from chdrl.core.machine import cpu_kind, same_cpu_kind
 from chdrl.core.provenance import commits_of
 
 
@@ -133,10 +134,18 @@ class RunRecord:
         return float(wall) if isinstance(wall, (int, float)) else None
 
     @property
+    def machine(self) -> dict:
+        """``summary.json``'s machine record (what the run ran on), or an empty one."""
+        return (self.summary or {}).get("machine") or {}
+
+    @property
     def cpu(self) -> str | None:
-        """The CPU kind that finished the run (``summary.json``'s machine), or None."""
-        machine = (self.summary or {}).get("machine") or {}
-        return machine.get("cpu") and f"{machine['cpu']} ({machine.get('cpu_capability', '?')})"
+        """The CPU kind that finished the run (``chdrl.core.machine.cpu_kind``), or None."""
+        return cpu_kind(self.machine)
+
+    def same_cpu_kind(self, other: RunRecord) -> bool | None:
+        """Whether both runs finished on one CPU kind (``chdrl.core.machine.same_cpu_kind``); None: not recorded."""
+        return same_cpu_kind(self.machine, other.machine)
 
     def final_k_at(self, budget: int, k: int = FINAL_K) -> float:
         """The mean of the pool curve's last ``k`` scorings by ``budget``."""

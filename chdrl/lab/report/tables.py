@@ -665,7 +665,7 @@ def warmup_agreement(runs: list[RunRecord], damaged: list[Damaged] = ()) -> list
                 "seed": a.seed,
                 "run_a": f"{a.method} ({a.path.name})",
                 "run_b": f"{b.method} ({b.path.name})",
-                "same_cpu": None if a.cpu is None or b.cpu is None else a.cpu == b.cpu,  # None: not recorded
+                "same_cpu": a.same_cpu_kind(b),  # None: not recorded
             }
             if id(a) in bad or id(b) in bad:  # its files are not read: no figure of a damaged run
                 rows.append(
