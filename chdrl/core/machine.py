@@ -33,7 +33,7 @@ def cpu_model() -> str:
 
 def cpu_generation() -> dict[str, str]:
     """``cpu_family`` and ``cpu_model_number`` from ``/proc/cpuinfo`` (empty elsewhere): the model name alone does
-    not tell CPU kinds apart (two AMD EPYC generations, AVX2 kernels both, ran the test suite 1.67 times apart)."""
+    not tell CPU kinds apart (two AMD EPYC generations, both with AVX2 kernels, differ in speed: docs/development.md)."""
     found = {"cpu_family": _cpuinfo("cpu family"), "cpu_model_number": _cpuinfo("model")}
     return {k: v for k, v in found.items() if v is not None}
 
