@@ -205,7 +205,6 @@ def test_torchrl_info_lines_are_quiet_unless_verbose(tmp_path):
     in a process forked from the test process, torchrl's handler writes to the test process's stream."""
     recipe = _sac_recipe(tmp_path)
     code = (
-        "import sys\n"
         "from chdrl.cli import main\n"
         "for verbose in (False, True):\n"
         "    print('@@ verbose', verbose, flush=True)\n"
