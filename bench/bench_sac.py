@@ -9,7 +9,7 @@ SB3 runs at its default torch thread count; each chdrl ``--config`` names its to
 sizes of ``recipes/sac_hopper.yaml``: V network, (400, 300), batch 100, ``compile: default``); the bench
 then sets only the budget, the warm-up and the evaluation.
 Each measurement runs in a fresh Python process, so none inherits another's thread pool, denormal flags
-or compiled graphs. The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by default; ``--variant value``
+or compiled graphs (``--in-process``, for a smoke run, measures in this one: its figures are not comparable). The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by default; ``--variant value``
 for the paper's reference SAC with a V network.
 
     pip install -e '.[bench]'
@@ -183,33 +183,43 @@ def main() -> None:
         help="also time SB3 with denormals flushed (torch.set_flush_denormal), a reference for flush_denormal",
     )
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument(
+        "--in-process",
+        action="store_true",
+        help="measure in this process, not in a fresh one each (a smoke run: the measurements then share one "
+        "process's thread pool, denormal flag and imports, so their figures are not comparable)",
+    )
     ap.add_argument("--measure", nargs=2, metavar=("RUN", "SEED"), help=argparse.SUPPRESS)  # one child run
     args = ap.parse_args()
     if args.quick:
         args.warmup, args.steps, args.rounds = 300, 100, 1
     configs = [parse_config(c) for c in (args.config or ["chdrl:"])]
-    if args.measure:
-        run, seed = args.measure[0], int(args.measure[1])
+
+    def rate_here(run: str, seed: int) -> float:
         if run in ("sb3", "sb3-ftz"):
-            rate = sb3_steps_per_s(args.env, args.warmup, args.steps, seed, flush_denormal=run == "sb3-ftz")
-        else:
-            _, top, keys = next(c for c in configs if c[0] == run)
-            rate = chdrl_steps_per_s(args.env, args.warmup, args.steps, seed, args.variant, top, keys)
-        print(f"RATE {rate}")
+            return sb3_steps_per_s(args.env, args.warmup, args.steps, seed, flush_denormal=run == "sb3-ftz")
+        _, top, keys = next(c for c in configs if c[0] == run)
+        return chdrl_steps_per_s(args.env, args.warmup, args.steps, seed, args.variant, dict(top), dict(keys))
+
+    if args.measure:
+        print(f"RATE {rate_here(args.measure[0], int(args.measure[1]))}")
         return
     print(
         f"# {time.strftime('%Y-%m-%d')} {platform.machine()}, torch {torch.__version__}, {args.env}, "
         f"warm-up {args.warmup}, {args.steps} timed steps, chdrl variant {args.variant}, SB3 threads {DEFAULT_THREADS}"
+        + (" (in one process: a smoke run, not comparable figures)" if args.in_process else "")
     )
     for name, top, keys in configs:
         shown = ", ".join(f"{k} {v}" for k, v in top.items()) or "threads auto, flush_denormal true (defaults)"
         print(f"#   {name}: {shown}, SAC keys {keys or 'defaults'}")
     runs = [("sb3", None, None)] + ([("sb3-ftz", None, None)] if args.sb3_ftz else []) + configs
-    forwarded = [a for a in sys.argv[1:] if a != "--quick"] + (
+    forwarded = [a for a in sys.argv[1:] if a not in ("--quick", "--in-process")] + (
         ["--warmup", str(args.warmup), "--steps", str(args.steps)] if args.quick else []
     )
 
     def measure(name: str, seed: int) -> float:
+        if args.in_process:
+            return rate_here(name, seed)
         out = subprocess.run(
             [sys.executable, __file__, *forwarded, "--measure", name, str(seed)], capture_output=True, text=True
         )

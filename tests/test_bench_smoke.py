@@ -43,10 +43,12 @@ def test_memory_benchmark_smoke():
     importlib.util.find_spec("stable_baselines3") is None, reason="the SB3 comparison needs the 'bench' extra"
 )
 def test_sac_benchmark_smoke():
-    # --quick's warm-up, 20 timed steps instead of its 100 (each of SB3's is ~0.2 s on a loaded 2-core machine)
-    tiny = ["--warmup", "300", "--steps", "20", "--rounds", "1"]
+    # --quick's warm-up, 20 timed steps instead of its 100 (each of SB3's is ~0.2 s on a loaded 2-core machine);
+    # (suite time) measured in this process: a fresh interpreter per measurement, the figures' default, would
+    # pay torch's and SB3's import twice for 40 timed steps
+    tiny = ["--warmup", "300", "--steps", "20", "--rounds", "1", "--in-process"]
     out = _run("bench_sac.py", *tiny, "--config", "shipped-paper:recipe=recipes/sac_hopper.yaml,compile=false")
-    assert "median shipped-paper" in out and "ratio chdrl/sb3" in out
+    assert "median shipped-paper" in out and "ratio chdrl/sb3" in out and "not comparable" in out
 
 
 def test_cspc_benchmark_smoke():

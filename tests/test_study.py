@@ -603,11 +603,14 @@ def test_ray_study_survives_a_killed_worker_and_matches_processes(recipes, refer
     path = _write_study(recipes.parent / "on_ray", "results", recipes=[f"../{RECIPES}/sac.yaml"])
     runs = [r for r in RUNS if r.startswith("tiny_sac")]
     out, ck = path.parent / "results", tmp_path / "ck"
+    # (suite time) a local Ray of 2 CPUs: the two runs side by side, not one after the other; each run still asks
+    # for one CPU and gets CHDRL_CORES=1 (one thread), as the reference runs had, so it computes the same
     proc = subprocess.Popen(
         _study_cmd(path, "--backend", "ray", "--checkpoint-dir", ck),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        env={**os.environ, "CHDRL_CORES": "2"},
     )
     victim, deadline = None, time.time() + 300
     try:
