@@ -9,8 +9,9 @@ SB3 runs at its default torch thread count; each chdrl ``--config`` names its to
 sizes of ``recipes/sac_hopper.yaml``: V network, (400, 300), batch 100, ``compile: default``); the bench
 then sets only the budget, the warm-up and the evaluation.
 Each measurement runs in a fresh Python process, so none inherits another's thread pool, denormal flags
-or compiled graphs (``--in-process``, for a smoke run, measures in this one: its figures are not comparable). The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by default; ``--variant value``
-for the paper's reference SAC with a V network.
+or compiled graphs (``--in-process``, for a smoke run, measures in this one: its figures are not comparable).
+The chdrl SAC is twin-Q SAC v2 (SB3's algorithm) by default; ``--variant value`` for the paper's reference SAC
+with a V network.
 
     pip install -e '.[bench]'
     python bench/bench_sac.py --steps 3000 --rounds 3 --config 'bf16:precision=bfloat16' \
