@@ -71,6 +71,7 @@ def sb3_steps_per_s(env_id: str, warmup: int, steps: int, seed: int, flush_denor
 def chdrl_steps_per_s(
     env_id: str, warmup: int, steps: int, seed: int, variant: str, top_keys: dict, sac_keys: dict
 ) -> float:
+    sac_keys = dict(sac_keys)  # (a config is measured once per round: its keys stay as parsed)
     if "recipe" in sac_keys:
         recipe = _shipped_recipe(sac_keys.pop("recipe"), env_id, warmup, steps, seed, top_keys, sac_keys)
     else:
@@ -200,7 +201,7 @@ def main() -> None:
         if run in ("sb3", "sb3-ftz"):
             return sb3_steps_per_s(args.env, args.warmup, args.steps, seed, flush_denormal=run == "sb3-ftz")
         _, top, keys = next(c for c in configs if c[0] == run)
-        return chdrl_steps_per_s(args.env, args.warmup, args.steps, seed, args.variant, dict(top), dict(keys))
+        return chdrl_steps_per_s(args.env, args.warmup, args.steps, seed, args.variant, top, keys)
 
     if args.measure:
         print(f"RATE {rate_here(args.measure[0], int(args.measure[1]))}")
