@@ -140,6 +140,32 @@ def test_table2_is_set_beside_the_papers(runs, tmp_path, fewer_resamples):
     assert "paper's CSPC" not in (tmp_path / "report_other" / "table2.md").read_text()
 
 
+def test_table1_is_set_beside_the_papers_only_at_the_papers_budget(tmp_path, fewer_resamples):
+    """Walker2d at 1e6 summed steps, the paper's budget: each cell beside the paper's figure for its method
+    (CSPC-ref, here its first version, beside the paper's CSPC, 5317 ± 256; SAC beside 4222 ± 290), and a method the paper has no column for
+    (TD3) left out. Swimmer at 1e6 (the paper ran it to 4e6) and Walker2d at 3e5 are set beside nothing."""
+    root = tmp_path / "runs"
+    for seed, value in enumerate([4000.0, 5000.0, 6000.0]):
+        for method, delta in (("CSPC-ref", 0.0), ("SAC", -1000.0), ("TD3", -2000.0)):
+            curve = {"sac": [(0, 0.0), (1_000_000, value + delta)]}
+            _write_run(root, f"{method}_{seed}", method, seed, curve, env="Walker2d-v5", total_steps=1_000_000)
+        curve = {"sac": [(0, 0.0), (1_000_000, value / 100)]}
+        _write_run(root, f"swim_{seed}", "SAC", seed, curve, env="Swimmer-v5", total_steps=1_000_000)
+    make_report([root], tmp_path / "report", figures=False)
+    table = (tmp_path / "report" / "table1.md").read_text()
+    assert "Beside the paper's Table 1" in table and "not a target" in table
+    assert "| Walker2d-v5 | 1e6 | CSPC-ref v1 | 5000.0 ± 1000.0 (n=3) | CSPC 5317 ± 256 (n=5, Walker2d-v2) |" in table
+    assert "| Walker2d-v5 | 1e6 | SAC | 4000.0 ± 1000.0 (n=3) | SAC 4222 ± 290 (n=5, Walker2d-v2) |" in table
+    assert "| Walker2d-v5 | 1e6 | TD3 |" not in table and "| Swimmer-v5 | 1e6 |" not in table
+    assert "CSPC 5317 ± 256" in (tmp_path / "report" / "README.md").read_text()
+    short = tmp_path / "short"
+    for seed, value in enumerate([400.0, 500.0, 600.0]):
+        curve = {"sac": [(0, 0.0), (300_000, value)]}
+        _write_run(short, f"sac_{seed}", "SAC", seed, curve, env="Walker2d-v5", total_steps=300_000)
+    make_report([short], tmp_path / "report_short", figures=False)
+    assert "paper's Table 1" not in (tmp_path / "report_short" / "table1.md").read_text()
+
+
 def test_own_budget_when_all_runs_reach_it(runs, tmp_path):
     """CSPC alone: its own 240 steps, so the pool curve's 240 scores count: max(60, 90, 50) = 90, 110."""
     for seed in SAC:

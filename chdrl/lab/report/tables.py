@@ -759,7 +759,53 @@ def table1_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
         "| --- |" + " --- |" * len(envs),
     ]
     lines += [f"| {m} | " + " | ".join(cell.get((m, e), "-") for e in envs) + " |" for m in methods]
-    return "\n".join(lines) + "\n" + dmg.footnote(damaged)
+    beside = table1_beside_paper_markdown(rows)
+    return "\n".join(lines) + "\n" + ("\n" + beside if beside else "") + dmg.footnote(damaged)
+
+
+PAPER_TABLE1 = {
+    "Humanoid-v5": {"CSPC": (5412, 239), "PPO": (626, 23), "SAC": (5142, 133), "CEM": (616, 88)},
+    "Ant-v5": {"CSPC": (5337, 220), "PPO": (1169, 207), "SAC": (3766, 2359), "CEM": (1019, 33)},
+    "Walker2d-v5": {"CSPC": (5317, 256), "PPO": (1389, 387), "SAC": (4222, 290), "CEM": (1041, 65)},
+    "Hopper-v5": {"CSPC": (3619, 52), "PPO": (2923, 88), "SAC": (3558, 139), "CEM": (1057, 53)},
+    "Swimmer-v5": {"CSPC": (261, 117), "PPO": (68, 31), "SAC": (44, 3), "CEM": (274, 118)},
+}
+"""The paper's Table 1: max average return, mean and std over 5 seeds, of each method on the -v2 task that the
+-v5 env here stands for, at :data:`PAPER_BUDGET` summed steps."""
+
+PAPER_BUDGET = {"Humanoid-v5": 1_000_000, "Ant-v5": 1_000_000, "Walker2d-v5": 1_000_000, "Hopper-v5": 1_000_000}
+PAPER_BUDGET["Swimmer-v5"] = 4_000_000
+"""The paper's budget per task (its Section 5: one million summed steps, Swimmer four million)."""
+
+PAPER_COLUMN = {"CSPC": "CSPC", "CSPC-ref": "CSPC", "CSPC-ref v1": "CSPC", "SAC": "SAC", "PPO": "PPO", "CEM": "CEM"}
+"""The paper's Table 1 column a method here is set beside (CSPC-ref, either version, is CSPC as the authors' code
+runs it)."""
+
+
+def table1_beside_paper_markdown(rows: list[dict]) -> str:
+    """Each Table 1 cell of an env the paper has, run here to the paper's budget, beside the paper's figure for
+    the same method (:data:`PAPER_TABLE1`); '' where no env of ``rows`` is at the paper's budget (a shorter
+    study is not set beside the paper's figures)."""
+    rows = [r for r in rows if r.get("budget") == PAPER_BUDGET.get(r["env"]) and r["method"] in PAPER_COLUMN]
+    if not rows:
+        return ""
+    lines = [
+        "Beside the paper's Table 1 (mean ± std over its 5 seeds, on the mujoco-py -v2 task at the same budget). "
+        "A -v2 task is not its -v5 task (-v5 runs on the mujoco bindings, with fixes to the models; Ant- and "
+        "Humanoid-v2 under MuJoCo >= 2.0 have no contact forces in the observation and no contact cost), so the "
+        "paper's figure is a scale, not a target:\n",
+        "| env | budget (summed steps) | method | here | the paper's |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for r in sorted(rows, key=lambda r: (r["env"], r["method"])):
+        column = PAPER_COLUMN[r["method"]]
+        mean, std = PAPER_TABLE1[r["env"]][column]
+        here = f"{r['mean']:.1f}" + (f" ± {r['std']:.1f}" if r["seeds"] >= MIN_SEEDS else "") + f" (n={r['seeds']})"
+        task = r["env"].replace("-v5", "-v2")
+        lines.append(
+            f"| {r['env']} | {steps_label(r['budget'])} | {r['method']} | {here} | {column} {mean} ± {std} (n=5, {task}) |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def table2_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
