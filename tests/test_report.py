@@ -142,8 +142,9 @@ def test_table2_is_set_beside_the_papers(runs, tmp_path, fewer_resamples):
 
 def test_table1_is_set_beside_the_papers_only_at_the_papers_budget(tmp_path, fewer_resamples):
     """Walker2d at 1e6 summed steps, the paper's budget: each cell beside the paper's figure for its method
-    (CSPC-ref, here its first version, beside the paper's CSPC, 5317 ± 256; SAC beside 4222 ± 290), and a method the paper has no column for
-    (TD3) left out. Swimmer at 1e6 (the paper ran it to 4e6) and Walker2d at 3e5 are set beside nothing."""
+    (CSPC-ref, here its first version, beside the paper's CSPC, 5317 ± 256; SAC beside 4222 ± 290), and a method
+    the paper has no column for (TD3) left out. Swimmer at 1e6 (the paper ran it to 4e6) and Walker2d at 3e5 are
+    set beside nothing."""
     root = tmp_path / "runs"
     for seed, value in enumerate([4000.0, 5000.0, 6000.0]):
         for method, delta in (("CSPC-ref", 0.0), ("SAC", -1000.0), ("TD3", -2000.0)):

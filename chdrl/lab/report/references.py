@@ -8,8 +8,9 @@ figure, into ``references.json`` beside this module (the report's package data),
 from __future__ import annotations
 
 from chdrl.coop.heldout import HELDOUT_SEED, random_reference, still_reference
+from chdrl.lab.report.paper import TABLE1
 
-PAPER_SAC = {"Hopper-v5": 3558.0, "Walker2d-v5": 4222.0, "Ant-v5": 3766.0, "Humanoid-v5": 5142.0, "Swimmer-v5": 44.0}
+PAPER_SAC = {env: float(column["SAC"][0]) for env, column in TABLE1.items()}
 """The paper's SAC column (max average return; -v2 tasks, 1e6 steps; its Table 1): the 1 of the report's
 fixed-reference normalisation."""
 

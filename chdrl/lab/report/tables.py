@@ -42,6 +42,7 @@ from typing import NamedTuple
 import numpy as np
 
 import chdrl.lab.report.damaged as dmg
+import chdrl.lab.report.paper as published
 import chdrl.lab.report.stats as stats
 from chdrl.core.curves import capped
 from chdrl.lab.report.damaged import Damaged
@@ -738,18 +739,20 @@ def to_csv(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
+def _table1_cell(row: dict, damaged: list[Damaged] = ()) -> str:
+    """A Table 1 cell: mean ± std (no std below :data:`MIN_SEEDS` seeds) and n, with the damaged runs it leaves out."""
+    left_out = dmg.mark(len(dmg.of(damaged, row["method"], row["env"])))
+    spread = f" ± {row['std']:.1f}" if row["seeds"] >= MIN_SEEDS else ""
+    return f"{row['mean']:.1f}{spread} (n={row['seeds']}{left_out})"
+
+
 def table1_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
     """Table 1, a method per line and an env per column; a cell that leaves out a damaged run says so (a method
     whose every run of an env is damaged: '-' and that), and a footnote names the damaged runs."""
     budgets = {r["env"]: r["budget"] for r in rows}
     envs = sorted(budgets)
     methods = sorted({r["method"] for r in rows} | {d.run.method for d in damaged if d.run.env in budgets})
-    cell = {
-        (r["method"], r["env"]): f"{r['mean']:.1f}"
-        + (f" ± {r['std']:.1f}" if r["seeds"] >= MIN_SEEDS else "")
-        + f" (n={r['seeds']}{dmg.mark(len(dmg.of(damaged, r['method'], r['env'])))})"
-        for r in rows
-    }  # no std of one seed
+    cell = {(r["method"], r["env"]): _table1_cell(r, damaged) for r in rows}
     for d in damaged:
         key = (d.run.method, d.run.env)
         if key not in cell and d.run.env in budgets:
@@ -763,30 +766,11 @@ def table1_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
     return "\n".join(lines) + "\n" + ("\n" + beside if beside else "") + dmg.footnote(damaged)
 
 
-PAPER_TABLE1 = {
-    "Humanoid-v5": {"CSPC": (5412, 239), "PPO": (626, 23), "SAC": (5142, 133), "CEM": (616, 88)},
-    "Ant-v5": {"CSPC": (5337, 220), "PPO": (1169, 207), "SAC": (3766, 2359), "CEM": (1019, 33)},
-    "Walker2d-v5": {"CSPC": (5317, 256), "PPO": (1389, 387), "SAC": (4222, 290), "CEM": (1041, 65)},
-    "Hopper-v5": {"CSPC": (3619, 52), "PPO": (2923, 88), "SAC": (3558, 139), "CEM": (1057, 53)},
-    "Swimmer-v5": {"CSPC": (261, 117), "PPO": (68, 31), "SAC": (44, 3), "CEM": (274, 118)},
-}
-"""The paper's Table 1: max average return, mean and std over 5 seeds, of each method on the -v2 task that the
--v5 env here stands for, at :data:`PAPER_BUDGET` summed steps."""
-
-PAPER_BUDGET = {"Humanoid-v5": 1_000_000, "Ant-v5": 1_000_000, "Walker2d-v5": 1_000_000, "Hopper-v5": 1_000_000}
-PAPER_BUDGET["Swimmer-v5"] = 4_000_000
-"""The paper's budget per task (its Section 5: one million summed steps, Swimmer four million)."""
-
-PAPER_COLUMN = {"CSPC": "CSPC", "CSPC-ref": "CSPC", "CSPC-ref v1": "CSPC", "SAC": "SAC", "PPO": "PPO", "CEM": "CEM"}
-"""The paper's Table 1 column a method here is set beside (CSPC-ref, either version, is CSPC as the authors' code
-runs it)."""
-
-
 def table1_beside_paper_markdown(rows: list[dict]) -> str:
     """Each Table 1 cell of an env the paper has, run here to the paper's budget, beside the paper's figure for
-    the same method (:data:`PAPER_TABLE1`); '' where no env of ``rows`` is at the paper's budget (a shorter
-    study is not set beside the paper's figures)."""
-    rows = [r for r in rows if r.get("budget") == PAPER_BUDGET.get(r["env"]) and r["method"] in PAPER_COLUMN]
+    the same method (:data:`chdrl.lab.report.paper.TABLE1`); '' where no env of ``rows`` is at the paper's budget
+    (a shorter study is not set beside the paper's figures)."""
+    rows = [r for r in rows if r.get("budget") == published.BUDGET.get(r["env"]) and r["method"] in published.COLUMN]
     if not rows:
         return ""
     lines = [
@@ -798,9 +782,9 @@ def table1_beside_paper_markdown(rows: list[dict]) -> str:
         "| --- | --- | --- | --- | --- |",
     ]
     for r in sorted(rows, key=lambda r: (r["env"], r["method"])):
-        column = PAPER_COLUMN[r["method"]]
-        mean, std = PAPER_TABLE1[r["env"]][column]
-        here = f"{r['mean']:.1f}" + (f" ± {r['std']:.1f}" if r["seeds"] >= MIN_SEEDS else "") + f" (n={r['seeds']})"
+        column = published.COLUMN[r["method"]]
+        mean, std = published.TABLE1[r["env"]][column]
+        here = _table1_cell(r)
         task = r["env"].replace("-v5", "-v2")
         lines.append(
             f"| {r['env']} | {steps_label(r['budget'])} | {r['method']} | {here} | {column} {mean} ± {std} (n=5, {task}) |"
@@ -821,16 +805,6 @@ def table2_markdown(rows: list[dict], damaged: list[Damaged] = ()) -> str:
     return "\n".join(lines) + "\n" + ("\n" + beside if beside else "") + dmg.footnote(damaged)
 
 
-PAPER_TABLE2 = {
-    "Humanoid-v5": ("SAC", "CEM", "PPO", "PPO", "SAC"),
-    "Ant-v5": ("SAC", "SAC", "CEM", "CEM", "PPO"),
-    "Walker2d-v5": ("PPO", "CEM", "CEM", "CEM", "CEM"),
-    "Hopper-v5": ("CEM", "CEM", "CEM", "SAC", "CEM"),
-    "Swimmer-v5": ("CEM", "CEM", "CEM", "CEM", "CEM"),
-}
-"""The paper's Table 2: CSPC's elite agent on seeds 0-4 of each task (-v2 tasks, 1e6 summed steps)."""
-
-
 def table2_beside_paper(rows: list[dict]) -> list[dict]:
     """Per env of the paper's Table 2 and seed: the paper's elite agent and each cooperative method's here
     (``None`` where a method has no run of that seed, :data:`chdrl.lab.report.damaged.CELL` where its only run of
@@ -841,14 +815,14 @@ def table2_beside_paper(rows: list[dict]) -> list[dict]:
     def bad(r):
         return r["elite_agent"] == dmg.CELL
 
-    for env in sorted({r["env"] for r in rows} & set(PAPER_TABLE2)):
+    for env in sorted({r["env"] for r in rows} & set(published.TABLE2)):
         elite = {(r["method"], r["seed"]): r["elite_agent"].upper() for r in rows if r["env"] == env and not bad(r)}
         for r in rows:  # a damaged run's seed, where no sound run has it
             if r["env"] == env and bad(r):
                 elite.setdefault((r["method"], r["seed"]), dmg.CELL)
-        seeds = sorted({s for _, s in elite} | set(range(len(PAPER_TABLE2[env]))))
+        seeds = sorted({s for _, s in elite} | set(range(len(published.TABLE2[env]))))
         for seed in seeds:
-            paper = PAPER_TABLE2[env][seed] if seed < len(PAPER_TABLE2[env]) else None
+            paper = published.TABLE2[env][seed] if seed < len(published.TABLE2[env]) else None
             out.append({"env": env, "seed": seed, "paper": paper, **{m: elite.get((m, seed)) for m in methods}})
     return out
 
