@@ -334,3 +334,20 @@ def test_the_committed_walker2d_run_resumed_on_the_budget_fix_is_left_out():
         assert path in readme.split("more than one commit")[1], report
     others = [r for r in find_runs([ROOT / "results/study-mujoco/walker2d"]) if r.path.name != mixed.path.name]
     assert not any(r.mixed_code for r in others)
+
+
+def test_every_committed_run_that_records_its_code_ran_on_one_clean_commit():
+    """A run that records its code (``summary.json``'s ``code``, from the commit record on) is committed only when
+    all of it ran on one commit with no uncommitted change: one ``code_parts`` entry, ``dirty`` false, the events'
+    commits that one. The re-runs held in ``results/study-mujoco/incoming/`` (no report reads them yet) also have
+    the held-out score they were made for."""
+    recorded = [p.parent for p in RESULTS.glob("**/summary.json") if "code" in json.loads(p.read_text())]
+    assert recorded
+    for path in recorded:
+        r = load_run(path)
+        code = r.summary["code"]
+        assert code["dirty"] is False and len(r.summary["code_parts"]) == 1, path
+        assert r.commits == [code["commit"]] and not r.mixed_code, (path, r.commits)
+    held = sorted(p.parent for p in (RESULTS / "study-mujoco/incoming").glob("*/*/summary.json"))
+    for path in held:
+        assert path in recorded and run(str(path.relative_to(ROOT))).summary.get("heldout"), path
