@@ -351,3 +351,59 @@ def test_every_committed_run_that_records_its_code_ran_on_one_clean_commit():
     held = sorted(p.parent for p in (RESULTS / "study-mujoco/incoming").glob("*/*/summary.json"))
     for path in held:
         assert path in recorded and run(str(path.relative_to(ROOT))).summary.get("heldout"), path
+
+
+# --- the figures the docs quote are the committed reports' ----------------------------------------------------
+
+NUMBER = r"[+-]?\d+(?:\.\d+)?"
+# a difference with its two 95% intervals, as the docs quote it: "-96.7 (bootstrap CI [-380.0, +186.7], Welch
+# [-623.5, +430.1])", "-35.7 [-311.7, +195.1] [-529.8, +458.5]", "+24.1 ([+0.1, +67.3], Welch [-69.3, +117.5])"
+QUOTED_DIFF = re.compile(
+    rf"({NUMBER}) \(?(?:bootstrap )?(?:CI )?\[({NUMBER}), ({NUMBER})\],? (?:Welch(?: t)? )?(?:CI )?"
+    rf"\[({NUMBER}), ({NUMBER})\]"
+)
+DIFF_COLUMNS = ("diff", "diff_low", "diff_high", "welch_low", "welch_high")
+
+
+def result_docs() -> list[Path]:
+    """The docs that state the study's results in prose: the front README, docs/results.md and every README
+    under results/ but a rendered report's own."""
+    readmes = [p for p in RESULTS.glob("**/README.md") if p.parent.name != "report"]
+    return [ROOT / "README.md", ROOT / "docs/results.md", *sorted(readmes)]
+
+
+def off_report_diffs() -> list[tuple[float, ...]]:
+    """The differences the study README computes outside any report, by the report's own function on the runs'
+    ``summary.json`` scores (every run of them ends at its budget): C3SAC minus 3SAC on Swimmer, best and final."""
+    from chdrl.lab.report.stats import improvement
+
+    def scores(method: str, key: str) -> list[float]:
+        folder = RESULTS / "study-mujoco/ablations/swimmer"
+        return [json.loads((folder / f"{method}_swimmer_seed{s}/summary.json").read_text())[key] for s in range(3)]
+
+    out = []
+    for key in ("best_score", "final_score"):
+        d = improvement(scores("c3sac", key), scores("3sac", key))
+        out.append(tuple(d[c] for c in DIFF_COLUMNS))
+    return out
+
+
+def test_every_difference_the_docs_quote_with_its_intervals_is_a_committed_reports():
+    """A difference quoted with its bootstrap and Welch intervals in the docs (the study README's verdicts, the
+    paper-budget verdict, docs/results.md, README.md) is, to the 0.1 printed, a row of a committed report's
+    ``comparison.csv`` or ``ablations.csv`` (or one of the few the study README computes outside a report,
+    recomputed here). A report rendered again after new runs leaves a stale quote failing here, by file and
+    figures."""
+    known = off_report_diffs()
+    for table in ("comparison.csv", "ablations.csv"):
+        for path in RESULTS.glob(f"**/report/{table}"):
+            known += [tuple(float(r[c]) for c in DIFF_COLUMNS) for r in rows(path) if r["welch_low"]]
+    quoted, stale = 0, []
+    for doc in result_docs():
+        for q in QUOTED_DIFF.findall(doc.read_text()):
+            quoted += 1
+            figures = tuple(map(float, q))
+            if not any(all(abs(a - b) <= 0.05 + 1e-9 for a, b in zip(figures, k)) for k in known):
+                stale.append(f"{doc.relative_to(ROOT)}: {q[0]} [{q[1]}, {q[2]}] [{q[3]}, {q[4]}]")
+    assert quoted > 50  # the pattern still reads the docs' form
+    assert not stale, "quoted in the docs but in no committed report:\n" + "\n".join(stale)
