@@ -366,10 +366,10 @@ DIFF_COLUMNS = ("diff", "diff_low", "diff_high", "welch_low", "welch_high")
 
 
 def result_docs() -> list[Path]:
-    """The docs that state the study's results in prose: the front README, docs/results.md and every README
-    under results/ but a rendered report's own."""
+    """The docs that state results in prose: the front README, the docs site's pages and every README under
+    results/ but a rendered report's own."""
     readmes = [p for p in RESULTS.glob("**/README.md") if p.parent.name != "report"]
-    return [ROOT / "README.md", ROOT / "docs/results.md", *sorted(readmes)]
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted(readmes)]
 
 
 def off_report_diffs() -> list[tuple[float, ...]]:
@@ -407,3 +407,28 @@ def test_every_difference_the_docs_quote_with_its_intervals_is_a_committed_repor
                 stale.append(f"{doc.relative_to(ROOT)}: {q[0]} [{q[1]}, {q[2]}] [{q[3]}, {q[4]}]")
     assert quoted > 50  # the pattern still reads the docs' form
     assert not stale, "quoted in the docs but in no committed report:\n" + "\n".join(stale)
+
+
+QUOTED_MEAN_STD = re.compile(r"(?<![\d.])(-?\d+(?:\.\d+)?) ± (\d+(?:\.\d+)?)")
+
+
+def test_every_mean_and_std_the_docs_quote_is_a_committed_reports_or_the_papers():
+    """A "mean ± std" in the docs is, to its printed digits, a (mean, std) of a committed report (``table1.csv``,
+    or a figure and its std in ``figures.csv``) or one of the paper's Table 1 (``chdrl.lab.report.paper``)."""
+    from chdrl.lab.report.paper import TABLE1
+
+    known = [pair for cells in TABLE1.values() for pair in cells.values()]
+    for path in RESULTS.glob("**/table1.csv"):
+        known += [(float(r["mean"]), float(r["std"])) for r in rows(path) if r["std"]]
+    for path in RESULTS.glob("**/figures.csv"):
+        known += [(float(r[m]), float(r[f"{m}_std"])) for r in rows(path) for m in METRICS if r[f"{m}_std"]]
+    quoted, stale = 0, []
+    for doc in result_docs():
+        for mean, std in QUOTED_MEAN_STD.findall(doc.read_text()):
+            quoted += 1
+            digits = len(mean.partition(".")[2])
+            tol = 0.5 * 10**-digits + 1e-9
+            if not any(abs(float(mean) - a) <= tol and abs(float(std) - b) <= tol for a, b in known):
+                stale.append(f"{doc.relative_to(ROOT)}: {mean} ± {std}")
+    assert quoted > 50  # the pattern still reads the docs' form
+    assert not stale, "quoted in the docs but in no committed report nor the paper:\n" + "\n".join(stale)
