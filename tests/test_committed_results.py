@@ -25,6 +25,7 @@ import json
 import math
 import re
 from functools import cache
+from itertools import takewhile
 from pathlib import Path
 
 import numpy as np
@@ -432,3 +433,48 @@ def test_every_mean_and_std_the_docs_quote_is_a_committed_reports_or_the_papers(
                 stale.append(f"{doc.relative_to(ROOT)}: {mean} ± {std}")
     assert quoted > 50  # the pattern still reads the docs' form
     assert not stale, "quoted in the docs but in no committed report nor the paper:\n" + "\n".join(stale)
+
+
+PER_RUN_HEADER = "| run | final / best | final-k | held-out final / best | elite |"
+
+
+def per_run_tables() -> list[tuple[Path, list[dict[str, str]]]]:
+    """Each per-run table of the results READMEs (written by hand from the runs' ``summary.json``): its README
+    and its rows, keyed by column."""
+    out = []
+    for doc in result_docs():
+        lines = doc.read_text().splitlines()
+        for i, line in enumerate(lines):
+            if line.startswith(PER_RUN_HEADER):
+                head = [c.strip() for c in line.strip("|").split("|")]
+                body = list(takewhile(lambda r: r.startswith("|"), lines[i + 2 :]))
+                out.append((doc, [dict(zip(head, (c.strip() for c in r.strip("|").split("|")))) for r in body]))
+    return out
+
+
+def test_every_per_run_table_in_the_docs_is_its_runs_summary():
+    """The per-run tables of the results READMEs (final and best, final-k, the held-out scores and the best
+    policy's step, the elite, transfers, re-injections, local share, wall time, CPU and commit) say what each
+    run's ``summary.json`` says, to the digits printed."""
+    tables = per_run_tables()
+    assert tables and all(rows_ for _, rows_ in tables)
+    for doc, table in tables:
+        for row in table:
+            name = row["run"].strip("`")
+            (folder,) = [p.parent for p in doc.parent.glob(f"**/{name}/summary.json")]
+            s = json.loads((folder / "summary.json").read_text())
+            h, where = s["heldout"], f"{doc.relative_to(ROOT)}: {name}"
+            assert row["final / best"] == f"{s['final_score']:.1f} / {s['best_score']:.1f}", where
+            assert row["final-k"] == f"{s['final_k']:.1f}", where
+            assert row["held-out final / best"] == f"{h['final']:.1f} / {h['best']:.1f} (best at {h['best_step']})"
+            pool = s["method"] != "SAC"
+            assert row["elite"] == (s["elite_agent"] if pool else "-"), where
+            assert row["transfers"] == (str(s["transfers"]) if pool else "-"), where
+            assert row["re-injections"] == (str(s["reinjections"]) if pool else "-"), where
+            assert row["local share"] == (f"{s['local_fraction']:.0%}" if pool else "-"), where
+            assert row["wall time (s)"] == str(round(s["wall_time_s"])), where
+            m = s["machine"]
+            assert row["CPU"].startswith(m["cpu"]) and f"; {m['cpu_capability']})" in row["CPU"], where
+            if "cpu_family" in m:
+                assert f"family {m['cpu_family']}, model {m['cpu_model_number']};" in row["CPU"], where
+            assert s["code"]["commit"].startswith(row["commit"]), where
