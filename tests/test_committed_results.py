@@ -467,7 +467,7 @@ def test_every_per_run_table_in_the_docs_is_its_runs_summary():
             assert row["final / best"] == f"{s['final_score']:.1f} / {s['best_score']:.1f}", where
             assert row["final-k"] == f"{s['final_k']:.1f}", where
             assert row["held-out final / best"] == f"{h['final']:.1f} / {h['best']:.1f} (best at {h['best_step']})"
-            pool = s["method"] != "SAC"
+            pool = len(s["final_scores"]) > 1  # a pool of agents; one agent alone has no elite or transfers
             assert row["elite"] == (s["elite_agent"] if pool else "-"), where
             assert row["transfers"] == (str(s["transfers"]) if pool else "-"), where
             assert row["re-injections"] == (str(s["reinjections"]) if pool else "-"), where
