@@ -1,9 +1,6 @@
-# CSPC on Walker2d-v5, as shipped: the paper's settings with the reference code's cooperation keys (CSPC-ref:
-# re-injection into CEM, SAC and PPO scored with sampled actions, the reference's turn lengths, SAC's updates for
-# a local turn as one block after it). The MuJoCo study (results/study-mujoco/README.md, Walker2d-v5, 5 seeds at
-# 3e5 summed steps) chose these keys on held-out scores that counted scorings past the budget; capped at the
-# budget, with both intervals, neither key set is ahead (docs/decisions.md says so, and what decides it again).
-# CSPC's own keys: recipes/cspc_own_walker2d.yaml.
-# The cooperation keys are CSPC-ref's as that study ran them (recipes/reference_v1/), not the later ones.
-extends: reference_v1/cspc_reference_walker2d.yaml
-name: cspc_walker2d
+# CSPC on Walker2d-v5, as shipped: the paper's settings with CSPC's own cooperation keys (fixed turns of T = 1e4,
+# no re-injection, deterministic scoring, SAC's updates one per step), as on every other env. The MuJoCo study
+# (results/study-mujoco/README.md, Walker2d-v5, 5 seeds against 5 at 3e5 summed steps, capped at the budget, both
+# intervals) finds CSPC and CSPC-ref v1 level on every figure: no evidence either way, so the paper's keys stay
+# (docs/decisions.md). The same recipe is recipes/cspc_own_walker2d.yaml, the name the study and the ablations use.
+extends: cspc_own_walker2d.yaml

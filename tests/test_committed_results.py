@@ -320,21 +320,16 @@ def test_a_run_of_two_code_versions_in_code_parts_json_is_left_out_of_every_cell
     assert row["seeds"] == "3" and close(float(row["mean"]), np.mean([20.0, 21.0, 22.0]))
 
 
-def test_the_committed_walker2d_run_resumed_on_the_budget_fix_is_left_out():
-    """cspc_reference_walker2d_seed3 ran its last part on the code with the end-of-turn budget fix and its first
-    parts on the code before it (its log; code_parts.json): the committed reports that would hold it leave it out."""
+def test_the_committed_walker2d_runs_are_each_on_one_code_version():
+    """cspc_reference_walker2d_seed3 was made again on one commit (its earlier run had parts on code before and
+    after the end-of-turn budget fix; git keeps it): every Walker2d run the reports count is on one code version,
+    and the reports that hold Walker2d count all of its CSPC-ref v1 seeds."""
     path = "results/study-mujoco/walker2d/cspc_reference_walker2d_seed3"
-    mixed = run(path)
-    assert mixed.mixed_code and mixed.commits == ["without b1b8687", "with b1b8687"]
-    parts = json.loads((ROOT / path / "code_parts.json").read_text())["parts"]
-    assert parts[0]["from_step"] == 0 and parts[-1]["to_step"] == mixed.summary["summed_steps"]
-    assert all(a["to_step"] == b["from_step"] for a, b in zip(parts, parts[1:]))  # the parts cover the run
+    again = run(path)
+    assert not again.mixed_code and len(again.commits) == 1 and not (ROOT / path / "code_parts.json").exists()
+    assert not any(r.mixed_code for r in find_runs([ROOT / "results/study-mujoco/walker2d"]))
     for report in (RESULTS / f"study-mujoco/{r}/report" for r in ("walker2d", "ablations/walker2d", ".")):
-        readme = (report / "README.md").read_text()
-        assert path not in listed_runs(report), report
-        assert path in readme.split("more than one commit")[1], report
-    others = [r for r in find_runs([ROOT / "results/study-mujoco/walker2d"]) if r.path.name != mixed.path.name]
-    assert not any(r.mixed_code for r in others)
+        assert path in listed_runs(report), report
 
 
 def test_every_committed_run_that_records_its_code_ran_on_one_clean_commit():

@@ -256,17 +256,18 @@ def test_reference_presets_differ_from_cspc_only_on_the_reference_keys(env):
 
 
 def test_shipped_cspc_recipes_carry_the_keys_the_study_chose():
-    """recipes/cspc_<env>.yaml ships the cooperation keys the MuJoCo study chose for its env (docs/decisions.md):
-    CSPC-ref's on Walker2d-v5, where it was ahead on the held-out score; CSPC's own on Ant-v5, where CSPC was ahead
-    on it, and where no study result tells the two apart."""
+    """recipes/cspc_<env>.yaml ships CSPC's own cooperation keys (the paper's) on every env (docs/decisions.md): the
+    MuJoCo study, capped at the budget and with both intervals, finds no evidence for CSPC-ref's keys over them on
+    Hopper-v5, Walker2d-v5 (5 seeds against 5) or Ant-v5, and runs no CSPC-ref on Swimmer-v5 or Humanoid-v5."""
     shipped = {
         env: load_recipe(ROOT / f"recipes/cspc_{env}.yaml").to_dict()
         for env in ("hopper", "walker2d", "ant", "humanoid", "swimmer")
     }
     for env, recipe in shipped.items():
         ref = load_recipe(ROOT / f"recipes/reference_v1/cspc_reference_{env}.yaml").to_dict()  # the study's CSPC-ref
-        same_as_ref = {k for k in set(recipe) | set(ref) if recipe.get(k) != ref.get(k)} == {"name"}
-        assert same_as_ref == (env == "walker2d"), env
-        assert recipe["name"] == f"cspc_{env}" and recipe["method"] == ("CSPC-ref" if same_as_ref else "CSPC")
+        assert _changed(recipe["coop"], ref["coop"]) == COOPERATION_KEYS, env
+        assert recipe["eval"]["sampled_agents"] == [] and ref["eval"]["sampled_agents"] == ["sac", "ppo"], env
+        assert recipe["name"] == f"cspc_{env}" and recipe["method"] == "CSPC", env
+        assert recipe["coop"] == shipped["hopper"]["coop"], env
     own = load_recipe(ROOT / "recipes/cspc_own_walker2d.yaml").to_dict()
-    assert own["method"] == "CSPC" and own["coop"] == shipped["hopper"]["coop"] and own["env"] == "Walker2d-v5"
+    assert own == shipped["walker2d"] and own["env"] == "Walker2d-v5"

@@ -13,6 +13,7 @@ network:
   - 400
   - 300
   activation: relu
+  bias_init: default
 eval:
   episodes: 5
   every: 10000
@@ -22,6 +23,7 @@ eval:
   - sac
   - ppo
   heldout_episodes: 20
+  max_from: start
 memory:
   global_capacity: 1000000
   local_capacity: 20000
@@ -76,6 +78,8 @@ agents:
     entropy_coeff: 0.0
     log_std_init: -0.5
     max_grad_norm: null
+    rollouts: continue
+    time_limit: truncate
   cem:
     type: cem
     hidden: null
@@ -88,6 +92,8 @@ agents:
     antithetic: true
     elitism: false
     eval_workers: 1
+    first_policy: mean
+    action_map: squash
 coop:
   global_agent: sac
   order:
@@ -118,5 +124,8 @@ coop:
   turn_cap: 10000
   warmup_turn_steps: 10000
   update_timing: after_local_turn
+  reset_optimizers: true
+  own_turn: steps
   worker: true
   backend: process
+  worker_timeout_s: 60.0

@@ -13,11 +13,15 @@ network:
   - 400
   - 300
   activation: relu
+  bias_init: default
 eval:
   episodes: 5
   every: 10000
   max_episode_steps: null
   same_start_states: true
+  sampled_agents: []
+  heldout_episodes: 20
+  max_from: start
 memory:
   global_capacity: 1000000
   local_capacity: 20000
@@ -72,6 +76,8 @@ agents:
     entropy_coeff: 0.0
     log_std_init: -0.5
     max_grad_norm: null
+    rollouts: continue
+    time_limit: truncate
   cem:
     type: cem
     hidden: null
@@ -84,6 +90,8 @@ agents:
     antithetic: true
     elitism: false
     eval_workers: 1
+    first_policy: mean
+    action_map: squash
 coop:
   global_agent: sac
   order:
@@ -109,5 +117,13 @@ coop:
   cooperative_exploration: true
   global_updates: all_steps
   transfer_after_warmup: true
+  reinject: false
+  turns: fixed
+  turn_cap: 10000
+  warmup_turn_steps: null
+  update_timing: per_step
+  reset_optimizers: true
+  own_turn: steps
   worker: true
   backend: process
+  worker_timeout_s: 60.0

@@ -13,11 +13,15 @@ network:
   - 400
   - 300
   activation: relu
+  bias_init: default
 eval:
   episodes: 5
   every: 10000
   max_episode_steps: null
   same_start_states: true
+  sampled_agents: []
+  heldout_episodes: 20
+  max_from: start
 memory:
   global_capacity: 1000000
   local_capacity: 20000
