@@ -368,19 +368,27 @@ def result_docs() -> list[Path]:
     return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted(readmes)]
 
 
+def prose(doc: Path) -> str:
+    """The doc's text with every run of whitespace one space, so that a figure the doc wraps across lines is read
+    as one."""
+    return " ".join(doc.read_text().split())
+
+
 def off_report_diffs() -> list[tuple[float, ...]]:
     """The differences the study README computes outside any report, by the report's own function on the runs'
-    ``summary.json`` scores (every run of them ends at its budget): C3SAC minus 3SAC on Swimmer, best and final."""
+    ``summary.json`` scores (every run of them ends at its budget): C3SAC minus 3SAC on Swimmer and on Walker2d,
+    best and final."""
     from chdrl.lab.report.stats import improvement
 
-    def scores(method: str, key: str) -> list[float]:
-        folder = RESULTS / "study-mujoco/ablations/swimmer"
-        return [json.loads((folder / f"{method}_swimmer_seed{s}/summary.json").read_text())[key] for s in range(3)]
+    def scores(env: str, method: str, key: str) -> list[float]:
+        folder = RESULTS / f"study-mujoco/ablations/{env}"
+        return [json.loads((folder / f"{method}_{env}_seed{s}/summary.json").read_text())[key] for s in range(3)]
 
     out = []
-    for key in ("best_score", "final_score"):
-        d = improvement(scores("c3sac", key), scores("3sac", key))
-        out.append(tuple(d[c] for c in DIFF_COLUMNS))
+    for env in ("swimmer", "walker2d"):
+        for key in ("best_score", "final_score"):
+            d = improvement(scores(env, "c3sac", key), scores(env, "3sac", key))
+            out.append(tuple(d[c] for c in DIFF_COLUMNS))
     return out
 
 
@@ -396,7 +404,7 @@ def test_every_difference_the_docs_quote_with_its_intervals_is_a_committed_repor
             known += [tuple(float(r[c]) for c in DIFF_COLUMNS) for r in rows(path) if r["welch_low"]]
     quoted, stale = 0, []
     for doc in result_docs():
-        for q in QUOTED_DIFF.findall(doc.read_text()):
+        for q in QUOTED_DIFF.findall(prose(doc)):
             quoted += 1
             figures = tuple(map(float, q))
             if not any(all(abs(a - b) <= 0.05 + 1e-9 for a, b in zip(figures, k)) for k in known):
@@ -420,7 +428,7 @@ def test_every_mean_and_std_the_docs_quote_is_a_committed_reports_or_the_papers(
         known += [(float(r[m]), float(r[f"{m}_std"])) for r in rows(path) for m in METRICS if r[f"{m}_std"]]
     quoted, stale = 0, []
     for doc in result_docs():
-        for mean, std in QUOTED_MEAN_STD.findall(doc.read_text()):
+        for mean, std in QUOTED_MEAN_STD.findall(prose(doc)):
             quoted += 1
             digits = len(mean.partition(".")[2])
             tol = 0.5 * 10**-digits + 1e-9
