@@ -354,9 +354,10 @@ def test_every_committed_run_that_records_its_code_ran_on_one_clean_commit():
 NUMBER = r"[+-]?\d+(?:\.\d+)?"
 # a difference with its two 95% intervals, as the docs quote it: "-96.7 (bootstrap CI [-380.0, +186.7], Welch
 # [-623.5, +430.1])", "-35.7 [-311.7, +195.1] [-529.8, +458.5]", "+24.1 ([+0.1, +67.3], Welch [-69.3, +117.5])",
-# "-258.4, bootstrap [-418.0, -101.7], Welch [-548.5, +31.8]", "-440.9 on Ant ([-1156.6, +254.9], [-1864.8, +982.9])"
+# "-258.4, bootstrap [-418.0, -101.7], Welch [-548.5, +31.8]", "-440.9 on Ant ([-1156.6, +254.9], [-1864.8, +982.9])",
+# "+836.8 on the final return (bootstrap [+98.5, +1732.3], Welch [-887.8, +2561.3])"
 QUOTED_DIFF = re.compile(
-    rf"({NUMBER}),?(?: on [A-Z][\w-]*)? \(?(?:bootstrap )?(?:CI )?\[({NUMBER}), ({NUMBER})\],? (?:Welch(?: t)? )?(?:CI )?"
+    rf"({NUMBER}),?(?: on (?:[A-Z][\w-]*|the [a-z-]+(?: [a-z-]+)?))? \(?(?:bootstrap )?(?:CI )?\[({NUMBER}), ({NUMBER})\],? (?:Welch(?: t)? )?(?:CI )?"
     rf"\[({NUMBER}), ({NUMBER})\]"
 )
 DIFF_COLUMNS = ("diff", "diff_low", "diff_high", "welch_low", "welch_high")
