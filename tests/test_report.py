@@ -404,6 +404,17 @@ def test_probability_of_improvement_equals_rliables():
         assert probability_of_improvement(x, y) == metrics.probability_of_improvement(x, y)
 
 
+def test_a_namespaced_env_gets_its_curves_in_the_report_folder(tmp_path, fewer_resamples):
+    """An env id with a namespace (``chdrl/AntPaper-v5``) names its curves file with ``_`` for ``/``, in the
+    report's own folder, not a sub-folder that does not exist."""
+    root = tmp_path / "runs"
+    for seed in (0, 1):
+        _write_run(root, f"sac_{seed}", "SAC", seed, {"sac": [(0, 0.0), (100, 10.0 + seed)]}, env="chdrl/AntPaper-v5")
+    written = make_report([root], tmp_path / "r")
+    assert (tmp_path / "r" / "curves_chdrl_AntPaper-v5.png").is_file()
+    assert "![curves_chdrl_AntPaper-v5](curves_chdrl_AntPaper-v5.png)" in written["README.md"].read_text()
+
+
 def test_pngs_are_images(runs, tmp_path, fewer_resamples):
     written = make_report([runs], tmp_path / "r")
     pngs = [p for n, p in written.items() if n.endswith(".png")]

@@ -41,6 +41,11 @@ def mean_ci_band(values: np.ndarray, level: float = 0.95):
     return mean, mean - half, mean + half
 
 
+def file_part(name: str) -> str:
+    """``name`` as one file name's part: a namespaced env id (``chdrl/AntPaper-v5``) would name a sub-folder."""
+    return name.replace("/", "_")
+
+
 def _save(fig, axes, path: Path, xlabel: str = "summed env steps", ylabel: str | None = "average return") -> Path:
     """Label, legend and grid ``axes`` (one Axes or a list; ``ylabel=None`` keeps each one's own), write, close."""
     for ax in axes if isinstance(axes, list) else [axes]:
@@ -78,7 +83,7 @@ def plot_methods(runs: list[RunRecord], out: Path) -> list[Path]:
                 label=f"common budget {steps_label(budgets[env])}",
             )
         ax.set_title(f"{env}: mean and 95% CI over seeds (Student t)")
-        written.append(_save(fig, ax, out / f"curves_{env}.png"))
+        written.append(_save(fig, ax, out / f"curves_{file_part(env)}.png"))
     return written
 
 
