@@ -379,18 +379,32 @@ def prose(doc: Path) -> str:
 def off_report_diffs() -> list[tuple[float, ...]]:
     """The differences the study README computes outside any report, by the report's own function on the runs'
     ``summary.json`` scores (every run of them ends at its budget): C3SAC minus 3SAC on Swimmer and on Walker2d,
-    best and final."""
+    best and final; SAC alone on the paper's Ant (``chdrl/AntPaper-v5``) minus SAC alone on Ant-v5's defaults,
+    best, final and the held-out best and final."""
     from chdrl.lab.report.stats import improvement
 
-    def scores(env: str, method: str, key: str) -> list[float]:
-        folder = RESULTS / f"study-mujoco/ablations/{env}"
-        return [json.loads((folder / f"{method}_{env}_seed{s}/summary.json").read_text())[key] for s in range(3)]
+    def summaries(folder: str, run: str) -> list[dict]:
+        return [
+            json.loads((RESULTS / f"study-mujoco/{folder}/{run}_seed{s}/summary.json").read_text()) for s in range(3)
+        ]
+
+    def diff(a: list[float], b: list[float]) -> tuple[float, ...]:
+        d = improvement(a, b)
+        return tuple(d[c] for c in DIFF_COLUMNS)
 
     out = []
     for env in ("swimmer", "walker2d"):
+        c3sac, sac3 = summaries(f"ablations/{env}", f"c3sac_{env}"), summaries(f"ablations/{env}", f"3sac_{env}")
         for key in ("best_score", "final_score"):
-            d = improvement(scores(env, "c3sac", key), scores(env, "3sac", key))
-            out.append(tuple(d[c] for c in DIFF_COLUMNS))
+            out.append(diff([s[key] for s in c3sac], [s[key] for s in sac3]))
+    paper, v5 = summaries("ant_paperobs", "sac_ant_paperobs"), summaries("ant", "sac_ant")
+    for get in (
+        lambda s: s["best_score"],
+        lambda s: s["final_score"],
+        lambda s: s["heldout"]["best"],
+        lambda s: s["heldout"]["final"],
+    ):
+        out.append(diff([get(s) for s in paper], [get(s) for s in v5]))
     return out
 
 
